@@ -1,0 +1,5 @@
+import sys
+
+from affnas.cli import main
+
+sys.exit(main())

@@ -1,0 +1,53 @@
+"""Entry point of the `affnas` console script (CONTRACT §3).
+
+Each command lives in its own module and is imported only when it runs, so that
+`affnas describe` or `affnas serve` never load torch.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from affnas.errors import CommandError
+
+# command module → it defines add_parser(subparsers), which sets `handler`.
+COMMAND_MODULES: tuple[str, ...] = (
+    "affnas.describe",
+    "worker.cli",
+    "server.cli",
+    "affnas.demo",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="affnas", description=__doc__.splitlines()[0] if __doc__ else None)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name != name:
+                raise
+            continue
+        module.add_parser(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        status: int = args.handler(args)
+    except CommandError as exc:
+        print(f"affnas {args.command}: error: {exc}", file=sys.stderr)
+        return CommandError.exit_status
+    except KeyboardInterrupt:
+        return 130
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,116 @@
+"""Device profiles: the empirical Flops → latency model of a board and its memories.
+
+The default profile is the seed paper's STM32F746G-DISCO (eq. 4)::
+
+    latency_s = flops / 1e6 * 0.054 + 0.2648
+
+A team can calibrate its own board with :func:`fit_profile` from measured
+(flops, latency_s) pairs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from search_space.cost import Cost
+
+BASE_FLOPS = 13_400_000
+"""The paper's base threshold: about 1 s on the STM32F746G-DISCO."""
+MIN_MULTIPLIER = 0.25
+MAX_MULTIPLIER = 6.0
+PAPER_MULTIPLIERS: tuple[float, ...] = (0.25, 0.33, 0.5, 1.0, 2.0, 4.0, 6.0)
+
+
+@dataclass(frozen=True, slots=True)
+class DeviceProfile:
+    name: str
+    seconds_per_mflop: float
+    intercept_s: float
+    sram_bytes: int
+    flash_bytes: int
+
+    def __post_init__(self) -> None:
+        if self.seconds_per_mflop <= 0:
+            raise ValueError(f"seconds_per_mflop: must be positive (got {self.seconds_per_mflop!r})")
+        if self.sram_bytes <= 0 or self.flash_bytes <= 0:
+            raise ValueError("sram_bytes and flash_bytes: must be positive")
+
+    def predicted_latency_s(self, flops: int | float) -> float:
+        return flops / 1e6 * self.seconds_per_mflop + self.intercept_s
+
+    def flops_for_latency(self, latency_s: float) -> int:
+        """The largest Flops whose predicted latency is within ``latency_s`` (eq. 4 inverted)."""
+        if latency_s <= self.intercept_s:
+            raise ValueError(
+                f"latency_s: {latency_s!r} s is not above the board's fixed cost of {self.intercept_s} s"
+            )
+        return int((latency_s - self.intercept_s) / self.seconds_per_mflop * 1e6)
+
+    def fits(self, cost: Cost) -> bool:
+        """Whether weights fit in flash and peak activations in SRAM (no external memory)."""
+        return cost.peak_ram_bytes <= self.sram_bytes and cost.flash_bytes <= self.flash_bytes
+
+
+STM32F746G_DISCO = DeviceProfile(
+    name="stm32f746g-disco",
+    seconds_per_mflop=0.054,
+    intercept_s=0.2648,
+    sram_bytes=320 * 1024,
+    flash_bytes=1024 * 1024,
+)
+DEVICES: dict[str, DeviceProfile] = {STM32F746G_DISCO.name: STM32F746G_DISCO}
+DEFAULT_DEVICE = STM32F746G_DISCO.name
+
+
+def get_device(name: str) -> DeviceProfile:
+    try:
+        return DEVICES[name]
+    except KeyError:
+        raise ValueError(f"device: unknown device {name!r}; known: {', '.join(sorted(DEVICES))}") from None
+
+
+def flops_threshold(multiplier: float, base_flops: int = BASE_FLOPS) -> int:
+    """A run's Flops threshold: ``base_flops * multiplier`` (multiplier in [0.25, 6])."""
+    if not MIN_MULTIPLIER <= multiplier <= MAX_MULTIPLIER:
+        raise ValueError(f"multiplier: must be between {MIN_MULTIPLIER} and {MAX_MULTIPLIER} (got {multiplier!r})")
+    if base_flops <= 0:
+        raise ValueError(f"base_flops: must be positive (got {base_flops!r})")
+    return int(round(base_flops * multiplier))
+
+
+@dataclass(frozen=True, slots=True)
+class ProfileFit:
+    profile: DeviceProfile
+    r_squared: float
+    max_abs_error_s: float
+    n_points: int
+
+
+def fit_profile(
+    name: str,
+    measurements: Sequence[tuple[float, float]],
+    sram_bytes: int = STM32F746G_DISCO.sram_bytes,
+    flash_bytes: int = STM32F746G_DISCO.flash_bytes,
+) -> ProfileFit:
+    """Least-squares fit of ``latency_s = a * flops/1e6 + b`` from (flops, latency_s) pairs."""
+    if len(measurements) < 2:
+        raise ValueError(f"measurements: need at least 2 (flops, latency_s) pairs (got {len(measurements)})")
+    xs = [f / 1e6 for f, _ in measurements]
+    ys = [t for _, t in measurements]
+    n = len(xs)
+    mean_x, mean_y = sum(xs) / n, sum(ys) / n
+    sxx = sum((x - mean_x) ** 2 for x in xs)
+    if sxx == 0:
+        raise ValueError("measurements: all pairs have the same flops; the slope is undetermined")
+    sxy = sum((x - mean_x) * (y - mean_y) for x, y in zip(xs, ys, strict=True))
+    slope = sxy / sxx
+    intercept = mean_y - slope * mean_x
+    residuals = [y - (slope * x + intercept) for x, y in zip(xs, ys, strict=True)]
+    ss_res = sum(r * r for r in residuals)
+    ss_tot = sum((y - mean_y) ** 2 for y in ys)
+    r_squared = 1.0 - ss_res / ss_tot if ss_tot > 0 else 1.0
+    profile = DeviceProfile(
+        name=name, seconds_per_mflop=slope, intercept_s=intercept, sram_bytes=sram_bytes, flash_bytes=flash_bytes
+    )
+    return ProfileFit(profile=profile, r_squared=r_squared, max_abs_error_s=max(abs(r) for r in residuals), n_points=n)

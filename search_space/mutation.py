@@ -1,0 +1,225 @@
+"""The mutation operator R_m (seed paper §III.B, eq. 1–2) and child generation.
+
+:func:`mutate` is a pure function of (parent, space, rng): it performs exactly one
+action, chosen uniformly among the actions that are possible from the parent:
+
+- ``input_size``: the input side moves by one step (±2 by default);
+- ``add_block`` / ``remove_block``: a stride-1 copy of a block is inserted after it,
+  or a block is removed (never leaving fewer than two stride-2 blocks);
+- ``block.<param>``: one parameter of one block changes (kernel size ±1, filters ±4,
+  expand filters ±8, the other activation, the other stride);
+- ``head_filters``: the head width moves by one step (±2).
+
+The child is always a valid genome inside the space and differs from the parent.
+:func:`spawn_children` draws N_c children under a Flops threshold and keeps every
+over-threshold genome it rejected, with its Flops and the reason.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import random
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from search_space.cost import genome_flops
+from search_space.genome import MIN_STRIDE2_BLOCKS, Block, Genome
+from search_space.space import IntRange, SearchSpace, space_violations
+
+REJECTED_OVER_THRESHOLD = "flops_over_threshold"
+
+
+@dataclass(frozen=True, slots=True)
+class Mutation:
+    child: Genome
+    action: str
+    """What changed, e.g. ``blocks[2].kernel_size 5->6`` or ``add_block at 3``."""
+
+
+def _steps(value: int, r: IntRange) -> list[int]:
+    """Values one natural step away inside ``r``; a single unit when the step overshoots both ways."""
+    moves = [v for v in (value - r.step, value + r.step) if v in r]
+    if not moves:
+        moves = [v for v in (value - 1, value + 1) if v in r]
+    return moves
+
+
+def _input_steps(value: int, space: SearchSpace) -> list[int]:
+    allowed = set(space.input_sizes())
+    moves = [v for v in (value - space.input_size.step, value + space.input_size.step) if v in allowed]
+    if not moves:
+        sizes = sorted(allowed - {value}, key=lambda s: abs(s - value))
+        moves = sizes[:1]
+    return moves
+
+
+Action = Callable[[random.Random], Mutation]
+
+
+def _with_block(parent: Genome, index: int, block: Block) -> Genome:
+    blocks = list(parent.blocks)
+    blocks[index] = block
+    return parent.replace(blocks=tuple(blocks))
+
+
+def _actions(parent: Genome, space: SearchSpace) -> list[tuple[str, Action]]:
+    """Every mutation possible from ``parent``, each as a (kind, apply) pair."""
+    actions: list[tuple[str, Action]] = []
+
+    sizes = _input_steps(parent.input_size, space)
+    if sizes:
+        def change_input(rng: random.Random) -> Mutation:
+            new = rng.choice(sizes)
+            return Mutation(parent.replace(input_size=new), f"input_size {parent.input_size}->{new}")
+        actions.append(("input_size", change_input))
+
+    heads = _steps(parent.head_filters, space.head_filters)
+    if heads:
+        def change_head(rng: random.Random) -> Mutation:
+            new = rng.choice(heads)
+            return Mutation(parent.replace(head_filters=new), f"head_filters {parent.head_filters}->{new}")
+        actions.append(("head_filters", change_head))
+
+    n = len(parent.blocks)
+    stride2 = sum(1 for b in parent.blocks if b.stride == 2)
+    if n < space.num_blocks.high:
+        def add_block(rng: random.Random) -> Mutation:
+            at = rng.randrange(n)
+            source = parent.blocks[at]
+            stride = 1 if 1 in space.strides else 2
+            new_block = dataclasses.replace(source, stride=stride, expand_filters=source.expand_filters)
+            blocks = (*parent.blocks[: at + 1], new_block, *parent.blocks[at + 1 :])
+            return Mutation(parent.replace(blocks=blocks), f"add_block at {at + 1}")
+        actions.append(("add_block", add_block))
+
+    removable = [i for i, b in enumerate(parent.blocks) if b.stride == 1 or stride2 > MIN_STRIDE2_BLOCKS]
+    if n > max(space.num_blocks.low, MIN_STRIDE2_BLOCKS) and removable:
+        def remove_block(rng: random.Random) -> Mutation:
+            at = rng.choice(removable)
+            blocks = parent.blocks[:at] + parent.blocks[at + 1 :]
+            return Mutation(parent.replace(blocks=blocks), f"remove_block at {at}")
+        actions.append(("remove_block", remove_block))
+
+    for i, block in enumerate(parent.blocks):
+        for name in ("kernel_size", "filters", "expand_filters"):
+            moves = _steps(getattr(block, name), getattr(space, name))
+            if moves:
+                actions.append((f"block.{name}", _block_change(parent, i, name, moves)))
+        other_acts = [a for a in space.activations if a != block.activation]
+        if other_acts:
+            actions.append(("block.activation", _block_change(parent, i, "activation", other_acts)))
+        other_strides = [s for s in space.strides if s != block.stride]
+        if block.stride == 2 and stride2 <= MIN_STRIDE2_BLOCKS:
+            other_strides = []
+        if other_strides:
+            actions.append(("block.stride", _block_change(parent, i, "stride", other_strides)))
+    return actions
+
+
+def _block_change(parent: Genome, index: int, name: str, choices: list[int] | list[str]) -> Action:
+    def apply(rng: random.Random) -> Mutation:
+        old = getattr(parent.blocks[index], name)
+        new = rng.choice(choices)
+        child = _with_block(parent, index, dataclasses.replace(parent.blocks[index], **{name: new}))
+        return Mutation(child, f"blocks[{index}].{name} {old}->{new}")
+    return apply
+
+
+ACTION_KINDS: tuple[str, ...] = (
+    "input_size",
+    "head_filters",
+    "add_block",
+    "remove_block",
+    "block.kernel_size",
+    "block.filters",
+    "block.expand_filters",
+    "block.activation",
+    "block.stride",
+)
+
+
+def mutate(parent: Genome, space: SearchSpace, rng: random.Random) -> Mutation:
+    """R_m: one random action applied to ``parent``; the child lies in ``space``.
+
+    The parent itself must lie in ``space`` (``ValueError`` naming the field otherwise).
+    Actions are grouped by kind and a kind is drawn uniformly, so that a deep network
+    does not make block edits crowd out input-size and head changes.
+    """
+    problems = space_violations(parent, space)
+    if problems:
+        raise ValueError(f"parent is outside the search space: {problems[0]}")
+    by_kind: dict[str, list[Action]] = {}
+    for kind, action in _actions(parent, space):
+        by_kind.setdefault(kind, []).append(action)
+    if not by_kind:
+        raise ValueError("parent: no mutation is possible inside this search space")
+    kind = rng.choice(sorted(by_kind, key=ACTION_KINDS.index))
+    return rng.choice(by_kind[kind])(rng)
+
+
+@dataclass(frozen=True, slots=True)
+class Child:
+    genome: Genome
+    flops: int
+    action: str
+
+
+@dataclass(frozen=True, slots=True)
+class Rejected:
+    genome: Genome
+    flops: int
+    action: str
+    reason: str
+
+
+@dataclass(frozen=True, slots=True)
+class Offspring:
+    children: tuple[Child, ...]
+    rejected: tuple[Rejected, ...]
+    attempts: int
+
+
+class ChildGenerationError(RuntimeError):
+    """Too many attempts without finding N_c distinct children under the threshold."""
+
+
+def spawn_children(
+    parent: Genome,
+    space: SearchSpace,
+    n_children: int,
+    flops_threshold: int,
+    rng: random.Random,
+    max_attempts: int | None = None,
+) -> Offspring:
+    """Eq. 2 with the Flops constraint: N_c distinct children of ``parent`` under the threshold.
+
+    Over-threshold children are recorded in ``rejected`` and resampled. A child equal
+    to one already accepted in this generation is redrawn without being recorded. After
+    ``max_attempts`` draws (default ``50 * n_children``) without enough children,
+    :class:`ChildGenerationError` says how many were found.
+    """
+    if n_children < 1:
+        raise ValueError(f"n_children: must be at least 1 (got {n_children})")
+    limit = max_attempts if max_attempts is not None else 50 * n_children
+    children: list[Child] = []
+    rejected: list[Rejected] = []
+    seen: set[str] = set()
+    attempts = 0
+    while len(children) < n_children:
+        if attempts >= limit:
+            raise ChildGenerationError(
+                f"found {len(children)} of {n_children} children under {flops_threshold} flops after "
+                f"{attempts} mutations of {parent.canonical()} ({len(rejected)} over the threshold)"
+            )
+        attempts += 1
+        mutation = mutate(parent, space, rng)
+        flops = genome_flops(mutation.child)
+        if flops > flops_threshold:
+            rejected.append(Rejected(mutation.child, flops, mutation.action, REJECTED_OVER_THRESHOLD))
+            continue
+        key = mutation.child.canonical()
+        if key in seen:
+            continue
+        seen.add(key)
+        children.append(Child(mutation.child, flops, mutation.action))
+    return Offspring(children=tuple(children), rejected=tuple(rejected), attempts=attempts)
