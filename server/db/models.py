@@ -1,0 +1,280 @@
+"""The SQL schema (SQLAlchemy 2.x typed ORM): the single source of truth of every search.
+
+Tables: ``teams`` and ``api_keys`` (only a sha256 of each key is stored), ``datasets`` and
+``device_profiles`` (snapshots of the catalog entries a search named), ``searches``,
+``runs`` (one per Flops multiplier), ``generations``, ``candidates`` (every child ever
+proposed, trained, cached or rejected) and ``final_models`` (one per run).
+
+Statuses are short strings checked by a constraint; the allowed values are the tuples
+below. Every timestamp is timezone-aware UTC. ``runs``, ``generations`` and
+``candidates`` reference each other (a run's parent and best candidate, a generation's
+parent and selected child); those foreign keys are created after the tables
+(``use_alter``) so both PostgreSQL and SQLite can build the cycle.
+"""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Any
+
+from sqlalchemy import (
+    JSON,
+    BigInteger,
+    CheckConstraint,
+    Float,
+    ForeignKey,
+    Index,
+    Integer,
+    MetaData,
+    String,
+    Text,
+    UniqueConstraint,
+)
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
+
+from server.db.types import UTCDateTime, utcnow
+
+SEARCH_STATUSES: tuple[str, ...] = ("queued", "running", "succeeded", "failed", "cancelled")
+RUN_STATUSES: tuple[str, ...] = SEARCH_STATUSES
+FINAL_STATUSES: tuple[str, ...] = SEARCH_STATUSES
+GENERATION_STATUSES: tuple[str, ...] = ("open", "closed")
+CANDIDATE_STATUSES: tuple[str, ...] = ("queued", "running", "succeeded", "failed", "rejected", "cached")
+FINISHED_STATUSES: frozenset[str] = frozenset({"succeeded", "failed", "cancelled"})
+"""A search, run or final model in one of these states never changes again."""
+RESULT_STATUSES: tuple[str, ...] = ("succeeded", "cached")
+"""Candidate states that carry validation metrics (and may be a run's best)."""
+
+NAMING_CONVENTION: dict[str, str] = {
+    "ix": "ix_%(table_name)s_%(column_0_N_name)s",
+    "uq": "uq_%(table_name)s_%(column_0_N_name)s",
+    "ck": "ck_%(table_name)s_%(constraint_name)s",
+    "fk": "fk_%(table_name)s_%(column_0_name)s_%(referred_table_name)s",
+    "pk": "pk_%(table_name)s",
+}
+
+
+def _status_check(values: tuple[str, ...]) -> CheckConstraint:
+    allowed = ", ".join(f"'{v}'" for v in values)
+    return CheckConstraint(f"status IN ({allowed})", name="status")
+
+
+class Base(DeclarativeBase):
+    metadata = MetaData(naming_convention=NAMING_CONVENTION)
+    type_annotation_map = {datetime: UTCDateTime(), dict[str, Any]: JSON(), list[Any]: JSON()}
+
+
+class Team(Base):
+    __tablename__ = "teams"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    name: Mapped[str] = mapped_column(String(100), unique=True)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
+class ApiKey(Base):
+    """A team's bearer key: only ``key_hash`` (sha256 hex of the key) is stored."""
+
+    __tablename__ = "api_keys"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    team_id: Mapped[int] = mapped_column(ForeignKey("teams.id", ondelete="CASCADE"), index=True)
+    key_hash: Mapped[str] = mapped_column(String(64), unique=True)
+    key_prefix: Mapped[str] = mapped_column(String(16), index=True)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    revoked_at: Mapped[datetime | None] = mapped_column(default=None)
+
+
+class Dataset(Base):
+    """A snapshot of the catalog entry a search named (upserted on submission)."""
+
+    __tablename__ = "datasets"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    name: Mapped[str] = mapped_column(String(64), unique=True)
+    kind: Mapped[str] = mapped_column(String(32))
+    path: Mapped[str | None] = mapped_column(Text, default=None)
+    options: Mapped[dict[str, Any]] = mapped_column(default=dict)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
+class DeviceProfileRow(Base):
+    """A board's Flops → latency model and memories (``search_space.devices.DeviceProfile``)."""
+
+    __tablename__ = "device_profiles"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    name: Mapped[str] = mapped_column(String(64), unique=True)
+    seconds_per_mflop: Mapped[float] = mapped_column(Float)
+    intercept_s: Mapped[float] = mapped_column(Float)
+    sram_bytes: Mapped[int] = mapped_column(BigInteger)
+    flash_bytes: Mapped[int] = mapped_column(BigInteger)
+
+
+class Search(Base):
+    """One submitted search with every parameter it was submitted with."""
+
+    __tablename__ = "searches"
+    __table_args__ = (
+        _status_check(SEARCH_STATUSES),
+        Index(None, "team_id", "created_at"),
+    )
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    team_id: Mapped[int] = mapped_column(ForeignKey("teams.id"))
+    dataset_id: Mapped[int] = mapped_column(ForeignKey("datasets.id"))
+    device_id: Mapped[int] = mapped_column(ForeignKey("device_profiles.id"))
+    status: Mapped[str] = mapped_column(String(16), default="queued", index=True)
+    status_reason: Mapped[str | None] = mapped_column(Text, default=None)
+    base_flops: Mapped[int] = mapped_column(BigInteger)
+    flops_multipliers: Mapped[list[Any]] = mapped_column()
+    generations: Mapped[int] = mapped_column(Integer)
+    children: Mapped[int] = mapped_column(Integer)
+    epochs: Mapped[int] = mapped_column(Integer)
+    seed: Mapped[int] = mapped_column(BigInteger)
+    recipe: Mapped[dict[str, Any]] = mapped_column()
+    search_space: Mapped[dict[str, Any]] = mapped_column()
+    request: Mapped[dict[str, Any]] = mapped_column()
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    started_at: Mapped[datetime | None] = mapped_column(default=None)
+    finished_at: Mapped[datetime | None] = mapped_column(default=None)
+
+
+class Run(Base):
+    """The search at one Flops multiplier: its threshold, generation reached, parent and best."""
+
+    __tablename__ = "runs"
+    __table_args__ = (
+        _status_check(RUN_STATUSES),
+        UniqueConstraint("search_id", "multiplier"),
+    )
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    search_id: Mapped[int] = mapped_column(ForeignKey("searches.id", ondelete="CASCADE"), index=True)
+    multiplier: Mapped[float] = mapped_column(Float)
+    flops_threshold: Mapped[int] = mapped_column(BigInteger)
+    status: Mapped[str] = mapped_column(String(16), default="queued")
+    generation: Mapped[int] = mapped_column(Integer, default=0)
+    parent_candidate_id: Mapped[int | None] = mapped_column(
+        ForeignKey("candidates.id", use_alter=True, ondelete="SET NULL"), default=None
+    )
+    best_candidate_id: Mapped[int | None] = mapped_column(
+        ForeignKey("candidates.id", use_alter=True, ondelete="SET NULL"), default=None
+    )
+    error: Mapped[str | None] = mapped_column(Text, default=None)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    started_at: Mapped[datetime | None] = mapped_column(default=None)
+    finished_at: Mapped[datetime | None] = mapped_column(default=None)
+
+
+class Generation(Base):
+    """One generation of a run (``index`` is 1-based); closed once its child is selected."""
+
+    __tablename__ = "generations"
+    __table_args__ = (
+        CheckConstraint("status IN ('open', 'closed')", name="status"),
+        UniqueConstraint("run_id", "index"),
+    )
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    run_id: Mapped[int] = mapped_column(ForeignKey("runs.id", ondelete="CASCADE"))
+    index: Mapped[int] = mapped_column(Integer)
+    parent_candidate_id: Mapped[int | None] = mapped_column(
+        ForeignKey("candidates.id", use_alter=True, ondelete="SET NULL"), default=None
+    )
+    status: Mapped[str] = mapped_column(String(16), default="open")
+    selected_candidate_id: Mapped[int | None] = mapped_column(
+        ForeignKey("candidates.id", use_alter=True, ondelete="SET NULL"), default=None
+    )
+    attempts: Mapped[int] = mapped_column(Integer, default=0)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    closed_at: Mapped[datetime | None] = mapped_column(default=None)
+
+
+class Candidate(Base):
+    """One child: its genome and cost, and (once trained or cached) its validation result.
+
+    ``slot`` is the child slot 0..children-1 of its generation (NULL for rejected rows,
+    which never occupy a slot); ``(generation_id, slot)`` is unique.
+    """
+
+    __tablename__ = "candidates"
+    __table_args__ = (
+        CheckConstraint(
+            "status IN (" + ", ".join(f"'{v}'" for v in CANDIDATE_STATUSES) + ")", name="status"
+        ),
+        UniqueConstraint("generation_id", "slot"),
+        Index(None, "search_id", "run_id", "generation"),
+        Index(None, "search_id", "status"),
+        Index(None, "search_id", "id"),
+        Index(None, "search_id", "flops"),
+        Index(None, "search_id", "penalty"),
+        Index(None, "run_id", "status"),
+        Index(None, "cache_key", "status"),
+    )
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    search_id: Mapped[int] = mapped_column(ForeignKey("searches.id", ondelete="CASCADE"))
+    run_id: Mapped[int] = mapped_column(ForeignKey("runs.id", ondelete="CASCADE"))
+    generation_id: Mapped[int] = mapped_column(ForeignKey("generations.id", ondelete="CASCADE"))
+    generation: Mapped[int] = mapped_column(Integer)
+    slot: Mapped[int | None] = mapped_column(Integer, default=None)
+    genome: Mapped[dict[str, Any]] = mapped_column()
+    canonical: Mapped[str] = mapped_column(Text)
+    hash: Mapped[str] = mapped_column(String(16))
+    mutation: Mapped[str | None] = mapped_column(Text, default=None)
+    status: Mapped[str] = mapped_column(String(16), default="queued")
+    flops: Mapped[int] = mapped_column(BigInteger)
+    params: Mapped[int] = mapped_column(Integer)
+    predicted_latency_s: Mapped[float] = mapped_column(Float)
+    flash_bytes: Mapped[int] = mapped_column(BigInteger)
+    peak_ram_bytes: Mapped[int] = mapped_column(BigInteger)
+    fits_device: Mapped[bool] = mapped_column()
+    rejection_reason: Mapped[str | None] = mapped_column(Text, default=None)
+    cache_key: Mapped[str | None] = mapped_column(String(64), default=None)
+    cached_from_id: Mapped[int | None] = mapped_column(ForeignKey("candidates.id", ondelete="SET NULL"), default=None)
+    val_acc_background: Mapped[float | None] = mapped_column(Float, default=None)
+    val_acc_grasp: Mapped[float | None] = mapped_column(Float, default=None)
+    val_acc_dont_grasp: Mapped[float | None] = mapped_column(Float, default=None)
+    val_acc_mean: Mapped[float | None] = mapped_column(Float, default=None)
+    val_miou: Mapped[float | None] = mapped_column(Float, default=None)
+    val_loss: Mapped[float | None] = mapped_column(Float, default=None)
+    penalty: Mapped[float | None] = mapped_column(Float, default=None)
+    epochs_run: Mapped[int | None] = mapped_column(Integer, default=None)
+    train_seconds: Mapped[float | None] = mapped_column(Float, default=None)
+    worker: Mapped[str | None] = mapped_column(Text, default=None)
+    job_id: Mapped[str | None] = mapped_column(Text, default=None)
+    attempts: Mapped[int] = mapped_column(Integer, default=0)
+    progress_epoch: Mapped[int | None] = mapped_column(Integer, default=None)
+    progress_loss: Mapped[float | None] = mapped_column(Float, default=None)
+    heartbeat_at: Mapped[datetime | None] = mapped_column(default=None)
+    error: Mapped[str | None] = mapped_column(Text, default=None)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    started_at: Mapped[datetime | None] = mapped_column(default=None)
+    finished_at: Mapped[datetime | None] = mapped_column(default=None)
+
+
+class FinalModel(Base):
+    """The final training of a run's best architecture: test metrics and artifact paths."""
+
+    __tablename__ = "final_models"
+    __table_args__ = (_status_check(FINAL_STATUSES),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    run_id: Mapped[int] = mapped_column(ForeignKey("runs.id", ondelete="CASCADE"), unique=True)
+    candidate_id: Mapped[int] = mapped_column(ForeignKey("candidates.id"))
+    status: Mapped[str] = mapped_column(String(16), default="queued")
+    job_id: Mapped[str | None] = mapped_column(Text, default=None)
+    attempts: Mapped[int] = mapped_column(Integer, default=0)
+    metrics: Mapped[dict[str, Any] | None] = mapped_column(default=None)
+    weights_path: Mapped[str | None] = mapped_column(Text, default=None)
+    onnx_path: Mapped[str | None] = mapped_column(Text, default=None)
+    metrics_path: Mapped[str | None] = mapped_column(Text, default=None)
+    overlay_path: Mapped[str | None] = mapped_column(Text, default=None)
+    error: Mapped[str | None] = mapped_column(Text, default=None)
+    worker: Mapped[str | None] = mapped_column(Text, default=None)
+    progress_epoch: Mapped[int | None] = mapped_column(Integer, default=None)
+    progress_loss: Mapped[float | None] = mapped_column(Float, default=None)
+    heartbeat_at: Mapped[datetime | None] = mapped_column(default=None)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    started_at: Mapped[datetime | None] = mapped_column(default=None)
+    finished_at: Mapped[datetime | None] = mapped_column(default=None)

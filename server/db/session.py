@@ -1,0 +1,92 @@
+"""Engines and sessions: one engine per database URL in a process, transactions as context managers.
+
+PostgreSQL URLs without a driver (``postgresql://``, ``postgres://``) are given the psycopg 3
+driver. SQLite connections enforce foreign keys, use WAL and wait for locks (the API server,
+the workers and the command line share the file).
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import Any
+
+from sqlalchemy import Engine, create_engine, event
+from sqlalchemy.orm import Session, sessionmaker
+
+from server.settings import Settings
+
+SQLITE_BUSY_TIMEOUT_MS = 30_000
+"""How long a SQLite connection waits for another process's write lock."""
+
+
+def normalize_url(url: str) -> str:
+    """``url`` with the psycopg 3 driver named for PostgreSQL (SQLAlchemy would pick psycopg2)."""
+    for prefix in ("postgresql://", "postgres://"):
+        if url.startswith(prefix):
+            return "postgresql+psycopg://" + url[len(prefix):]
+    return url
+
+
+def _sqlite_pragmas(dbapi_connection: Any, _record: Any) -> None:
+    cursor = dbapi_connection.cursor()
+    cursor.execute("PRAGMA foreign_keys=ON")
+    cursor.execute(f"PRAGMA busy_timeout={SQLITE_BUSY_TIMEOUT_MS}")
+    cursor.execute("PRAGMA journal_mode=WAL")
+    cursor.close()
+
+
+def make_engine(url: str) -> Engine:
+    """A new engine for ``url`` (prefer :func:`get_engine`, which shares one per URL)."""
+    url = normalize_url(url)
+    if url.startswith("sqlite"):
+        engine = create_engine(url, connect_args={"check_same_thread": False, "timeout": SQLITE_BUSY_TIMEOUT_MS / 1000})
+        event.listen(engine, "connect", _sqlite_pragmas)
+        return engine
+    return create_engine(url, pool_pre_ping=True, pool_size=10, max_overflow=20)
+
+
+_ENGINES: dict[str, Engine] = {}
+_MAKERS: dict[str, sessionmaker[Session]] = {}
+_LOCK = threading.Lock()
+
+
+def get_engine(url: str) -> Engine:
+    """The process-wide engine for ``url``."""
+    with _LOCK:
+        if url not in _ENGINES:
+            _ENGINES[url] = make_engine(url)
+        return _ENGINES[url]
+
+
+def sessionmaker_for(url: str) -> sessionmaker[Session]:
+    """The process-wide session factory for ``url`` (``expire_on_commit=False``)."""
+    engine = get_engine(url)
+    with _LOCK:
+        if url not in _MAKERS:
+            _MAKERS[url] = sessionmaker(bind=engine, expire_on_commit=False)
+        return _MAKERS[url]
+
+
+def session_factory(settings: Settings) -> sessionmaker[Session]:
+    """Sessions on the configured database."""
+    return sessionmaker_for(settings.resolved_database_url)
+
+
+@contextmanager
+def transaction(settings: Settings) -> Iterator[Session]:
+    """A session in one transaction: committed when the block ends, rolled back if it raises."""
+    with session_factory(settings).begin() as session:
+        yield session
+
+
+def dispose_engines(url: str | None = None) -> None:
+    """Close the pooled connections of ``url``'s engine (every engine when None) and forget it."""
+    with _LOCK:
+        urls = [url] if url is not None else list(_ENGINES)
+        for key in urls:
+            engine = _ENGINES.pop(key, None)
+            _MAKERS.pop(key, None)
+            if engine is not None:
+                engine.dispose()
