@@ -65,3 +65,70 @@ def get_redis(settings: Settings) -> Redis:
 
 def get_queue(settings: Settings, connection: Redis | None = None) -> Queue:
     return Queue(settings.queue_name, connection=connection or get_redis(settings))
+
+
+# -- jobs ------------------------------------------------------------------------------
+
+
+def candidate_job_id(candidate_id: int, attempt: int) -> str:
+    """A fresh RQ job id per attempt, so a stale job of an earlier attempt cannot claim the row."""
+    return f"affnas-cand-{candidate_id}-a{attempt}"
+
+
+def final_job_id(run_id: int, attempt: int) -> str:
+    return f"affnas-final-{run_id}-a{attempt}"
+
+
+class JobQueue:
+    """The only writer to Redis: enqueues ids, withdraws jobs, and answers whether a job is alive."""
+
+    def __init__(self, queue: Queue) -> None:
+        self.queue = queue
+
+    @classmethod
+    def from_settings(cls, settings: Settings) -> JobQueue:
+        return cls(get_queue(settings))
+
+    def enqueue_candidate(self, candidate_id: int, job_id: str) -> None:
+        self.queue.enqueue_call(
+            TRAIN_JOB,
+            args=(candidate_id,),
+            job_id=job_id,
+            timeout=CHILD_JOB_TIMEOUT_S,
+            result_ttl=RESULT_TTL_S,
+            failure_ttl=FAILURE_TTL_S,
+            description=f"train candidate {candidate_id}",
+        )
+
+    def enqueue_final(self, run_id: int, job_id: str) -> None:
+        self.queue.enqueue_call(
+            FINAL_JOB,
+            args=(run_id,),
+            job_id=job_id,
+            timeout=FINAL_JOB_TIMEOUT_S,
+            result_ttl=RESULT_TTL_S,
+            failure_ttl=FAILURE_TTL_S,
+            description=f"final training of run {run_id}",
+        )
+
+    def withdraw(self, job_ids: list[str]) -> int:
+        """Remove queued jobs from the queue; returns how many were still queued."""
+        from rq.job import Job
+
+        removed = 0
+        for job_id in job_ids:
+            removed += self.queue.remove(job_id)
+            job = Job.fetch(job_id, connection=self.queue.connection) if Job.exists(job_id, self.queue.connection) else None
+            if job is not None and job.get_status(refresh=True) == "queued":
+                job.cancel()
+        return removed
+
+    def alive(self, job_ids: list[str]) -> set[str]:
+        """The subset of ``job_ids`` that Redis still holds as waiting (in the queue) or running work."""
+        from rq.registry import StartedJobRegistry
+
+        if not job_ids:
+            return set()
+        waiting = set(self.queue.get_job_ids())
+        running = set(StartedJobRegistry(queue=self.queue).get_job_ids())
+        return {job_id for job_id in job_ids if job_id in waiting or job_id in running}

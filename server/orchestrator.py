@@ -1,0 +1,82 @@
+"""The orchestrator: runs :mod:`server.planner` transitions in transactions, then enqueues.
+
+It is what the API calls (``start_search``, ``cancel_search``) and what the worker's
+job functions call when a child or a final training ends. Every method commits its
+transaction before touching Redis, so the queue never holds work SQL does not know.
+If enqueueing fails after the commit, the rows stay ``queued`` with a job id Redis does
+not hold, and the reconciler enqueues them.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable, Iterable
+from typing import Any
+
+from redis.exceptions import RedisError
+from sqlalchemy.orm import Session, sessionmaker
+
+from server import planner
+from server.planner import Job
+from server.queueing import JobQueue
+from server.settings import Settings
+
+log = logging.getLogger(__name__)
+
+
+class Orchestrator:
+    def __init__(self, session_factory: sessionmaker[Session], queue: JobQueue) -> None:
+        self.session_factory = session_factory
+        self.queue = queue
+
+    def _transact(self, fn: Callable[[Session], list[Job]]) -> list[Job]:
+        with self.session_factory.begin() as session:
+            jobs = fn(session)
+        self.enqueue(jobs)
+        return jobs
+
+    def enqueue(self, jobs: Iterable[Job]) -> None:
+        """Push committed work to Redis; a failure is logged and left to the reconciler."""
+        for job in jobs:
+            try:
+                if job.kind == "train":
+                    self.queue.enqueue_candidate(job.target_id, job.job_id)
+                else:
+                    self.queue.enqueue_final(job.target_id, job.job_id)
+            except RedisError as exc:
+                log.warning("could not enqueue %s (%s); the reconciler will retry", job.job_id, exc)
+
+    # -- called by the API ---------------------------------------------------------------
+    def start_search(self, search_id: int) -> None:
+        """Spawn generation 1 of every run of a committed search and enqueue its children."""
+        self._transact(lambda s: planner.start_search(s, search_id))
+
+    def cancel_search(self, search_id: int) -> None:
+        """Cancel the search: queued work is withdrawn, running children stop at their next epoch."""
+        with self.session_factory.begin() as session:
+            job_ids = planner.cancel_search(session, search_id)
+        try:
+            self.queue.withdraw(job_ids)
+        except RedisError as exc:
+            # The rows are already failed/cancelled: a job that still runs later claims nothing.
+            log.warning("could not withdraw %d jobs of search %d (%s)", len(job_ids), search_id, exc)
+
+    # -- called by workers ---------------------------------------------------------------
+    def candidate_succeeded(self, candidate_id: int, job_id: str | None, result: dict[str, Any]) -> None:
+        self._transact(lambda s: planner.finish_candidate(s, candidate_id, job_id, result=result, error=None))
+
+    def candidate_failed(self, candidate_id: int, job_id: str | None, error: str) -> None:
+        self._transact(lambda s: planner.finish_candidate(s, candidate_id, job_id, result=None, error=error))
+
+    def final_finished(
+        self, run_id: int, job_id: str | None, *, outcome: dict[str, Any] | None, error: str | None
+    ) -> None:
+        with self.session_factory.begin() as session:
+            planner.finish_final(session, run_id, job_id, outcome=outcome, error=error)
+
+
+def build_orchestrator(settings: Settings) -> Orchestrator:
+    """The orchestrator for the configured database and queue."""
+    from server.db.session import session_factory_for
+
+    return Orchestrator(session_factory_for(settings), JobQueue.from_settings(settings))

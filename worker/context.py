@@ -1,0 +1,46 @@
+"""Per-process state of a worker: settings, database sessions, the orchestrator, its name."""
+
+from __future__ import annotations
+
+import os
+import socket
+from dataclasses import dataclass
+from functools import lru_cache
+
+from sqlalchemy.orm import Session, sessionmaker
+
+from server.orchestrator import Orchestrator, build_orchestrator
+from server.settings import Settings, get_settings
+
+
+@dataclass
+class WorkerContext:
+    settings: Settings
+    orchestrator: Orchestrator
+    worker_name: str
+    threads: int
+
+    @property
+    def session_factory(self) -> sessionmaker[Session]:
+        return self.orchestrator.session_factory
+
+
+_overrides: dict[str, object] = {}
+
+
+def configure(*, name: str | None = None, threads: int | None = None) -> None:
+    """Set this process's worker name and torch threads before the first job runs."""
+    if name is not None:
+        _overrides["name"] = name
+    if threads is not None:
+        _overrides["threads"] = threads
+    get_context.cache_clear()
+
+
+@lru_cache(maxsize=1)
+def get_context() -> WorkerContext:
+    settings = get_settings()
+    name = str(_overrides.get("name") or f"{socket.gethostname()}:{os.getpid()}")
+    threads = int(_overrides.get("threads") or settings.torch_threads)  # type: ignore[call-overload]
+    return WorkerContext(settings=settings, orchestrator=build_orchestrator(settings), worker_name=name,
+                         threads=threads)
