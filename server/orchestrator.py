@@ -10,10 +10,12 @@ not hold, and the reconciler enqueues them.
 from __future__ import annotations
 
 import logging
+import time
 from collections.abc import Callable, Iterable
-from typing import Any
+from typing import Any, TypeVar
 
 from redis.exceptions import RedisError
+from sqlalchemy.exc import OperationalError
 from sqlalchemy.orm import Session, sessionmaker
 
 from server import planner
@@ -22,6 +24,30 @@ from server.queueing import JobQueue
 from server.settings import Settings
 
 log = logging.getLogger(__name__)
+T = TypeVar("T")
+
+
+TRANSACTION_ATTEMPTS = 5
+"""A transaction that lost a deadlock (PostgreSQL) or a lock wait (SQLite) is run again this often."""
+
+
+def _retryable(exc: OperationalError) -> bool:
+    code = getattr(exc.orig, "sqlstate", None)
+    return code in ("40P01", "40001") or "database is locked" in str(exc.orig)
+
+
+def in_transaction(session_factory: sessionmaker[Session], fn: Callable[[Session], T]) -> T:
+    """Run ``fn`` in one transaction, again from the start if the database chose it as a deadlock victim."""
+    for attempt in range(1, TRANSACTION_ATTEMPTS + 1):
+        try:
+            with session_factory.begin() as session:
+                return fn(session)
+        except OperationalError as exc:
+            if attempt == TRANSACTION_ATTEMPTS or not _retryable(exc):
+                raise
+            log.info("transaction retried after %s (attempt %d)", exc.orig, attempt)
+            time.sleep(0.05 * attempt)
+    raise AssertionError("unreachable")
 
 
 class Orchestrator:
@@ -29,9 +55,9 @@ class Orchestrator:
         self.session_factory = session_factory
         self.queue = queue
 
-    def _transact(self, fn: Callable[[Session], list[Job]]) -> list[Job]:
-        with self.session_factory.begin() as session:
-            jobs = fn(session)
+    def transact(self, fn: Callable[[Session], list[Job]]) -> list[Job]:
+        """Run a planner transition in a transaction, then enqueue the jobs it returned."""
+        jobs = in_transaction(self.session_factory, fn)
         self.enqueue(jobs)
         return jobs
 
@@ -49,12 +75,11 @@ class Orchestrator:
     # -- called by the API ---------------------------------------------------------------
     def start_search(self, search_id: int) -> None:
         """Spawn generation 1 of every run of a committed search and enqueue its children."""
-        self._transact(lambda s: planner.start_search(s, search_id))
+        self.transact(lambda s: planner.start_search(s, search_id))
 
     def cancel_search(self, search_id: int) -> None:
         """Cancel the search: queued work is withdrawn, running children stop at their next epoch."""
-        with self.session_factory.begin() as session:
-            job_ids = planner.cancel_search(session, search_id)
+        job_ids = in_transaction(self.session_factory, lambda s: planner.cancel_search(s, search_id))
         try:
             self.queue.withdraw(job_ids)
         except RedisError as exc:
@@ -63,16 +88,17 @@ class Orchestrator:
 
     # -- called by workers ---------------------------------------------------------------
     def candidate_succeeded(self, candidate_id: int, job_id: str | None, result: dict[str, Any]) -> None:
-        self._transact(lambda s: planner.finish_candidate(s, candidate_id, job_id, result=result, error=None))
+        self.transact(lambda s: planner.finish_candidate(s, candidate_id, job_id, result=result, error=None))
 
     def candidate_failed(self, candidate_id: int, job_id: str | None, error: str) -> None:
-        self._transact(lambda s: planner.finish_candidate(s, candidate_id, job_id, result=None, error=error))
+        self.transact(lambda s: planner.finish_candidate(s, candidate_id, job_id, result=None, error=error))
 
     def final_finished(
         self, run_id: int, job_id: str | None, *, outcome: dict[str, Any] | None, error: str | None
     ) -> None:
-        with self.session_factory.begin() as session:
-            planner.finish_final(session, run_id, job_id, outcome=outcome, error=error)
+        in_transaction(
+            self.session_factory, lambda s: planner.finish_final(s, run_id, job_id, outcome=outcome, error=error)
+        )
 
 
 def build_orchestrator(settings: Settings) -> Orchestrator:

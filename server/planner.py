@@ -23,9 +23,9 @@ import random
 from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
-from typing import Any, Literal
+from typing import Any, Literal, cast
 
-from sqlalchemy import func, select, update
+from sqlalchemy import CursorResult, Update, func, select, update
 from sqlalchemy.orm import Session
 
 from search_space.cost import genome_cost
@@ -46,6 +46,12 @@ RUN_ACTIVE = ("queued", "running")
 
 def utcnow() -> datetime:
     return datetime.now(UTC)
+
+
+def updated(session: Session, statement: Update) -> int:
+    """Execute a conditional UPDATE; the number of rows it changed (0: someone else won)."""
+    result = session.execute(statement.execution_options(synchronize_session=False))
+    return int(cast(CursorResult[Any], result).rowcount)
 
 
 @dataclass(frozen=True, slots=True)
@@ -223,12 +229,11 @@ def claim_candidate(session: Session, candidate_id: int, job_id: str | None, wor
     conditions = [Candidate.id == candidate_id, Candidate.status == "queued"]
     if job_id is not None:
         conditions.append(Candidate.job_id == job_id)
-    claimed = session.execute(
-        update(Candidate).where(*conditions)
+    claimed = updated(
+        session, update(Candidate).where(*conditions)
         .values(status="running", worker=worker, started_at=now, heartbeat_at=now, progress_epoch=None,
                 progress_loss=None)
-        .execution_options(synchronize_session=False)
-    ).rowcount
+    )
     if not claimed:
         return None
     candidate = session.get_one(Candidate, candidate_id, populate_existing=True)
@@ -262,9 +267,9 @@ def finish_candidate(
     conditions = [Candidate.id == candidate_id, Candidate.status == "running"]
     if job_id is not None:
         conditions.append(Candidate.job_id == job_id)
-    won = session.execute(
-        update(Candidate).where(*conditions).values(**values).execution_options(synchronize_session=False)
-    ).rowcount
+    won = updated(
+        session, update(Candidate).where(*conditions).values(**values)
+    )
     if not won:
         return []
     session.expire_all()
@@ -277,12 +282,11 @@ def fail_waiting_candidate(session: Session, candidate_id: int, error: str) -> l
     if candidate is None:
         return []
     generation = session.get_one(Generation, candidate.generation_id, with_for_update=True)
-    won = session.execute(
-        update(Candidate)
+    won = updated(
+        session, update(Candidate)
         .where(Candidate.id == candidate_id, Candidate.status.in_(("queued", "running")))
         .values(status="failed", error=error, finished_at=utcnow(), heartbeat_at=None)
-        .execution_options(synchronize_session=False)
-    ).rowcount
+    )
     if not won:
         return []
     session.expire_all()
@@ -320,10 +324,10 @@ def _close_generation(
     Returns (new parent genome, its candidate id, next generation index), or ``None`` when
     the run cannot go on (every child failed; the run is then failed).
     """
-    closed = session.execute(
-        update(Generation).where(Generation.id == generation.id, Generation.status == "open")
-        .values(status="closed", closed_at=utcnow()).execution_options(synchronize_session=False)
-    ).rowcount
+    closed = updated(
+        session, update(Generation).where(Generation.id == generation.id, Generation.status == "open")
+        .values(status="closed", closed_at=utcnow())
+    )
     if not closed:
         raise RuntimeError(f"generation {generation.id} was closed twice")  # the row lock prevents this
     children = session.scalars(
@@ -331,12 +335,11 @@ def _close_generation(
     ).all()
     best = select_best(children)
     if best is None:
-        errors = sorted({c.error or c.status for c in children})
-        _fail_run(session, search, run, f"generation {generation.index}: every child failed ({'; '.join(errors)[:500]})")
+        errors = "; ".join(sorted({c.error or c.status for c in children}))[:500]
+        _fail_run(session, search, run, f"generation {generation.index}: every child failed ({errors})")
         return None
-    session.execute(
-        update(Generation).where(Generation.id == generation.id).values(selected_candidate_id=best.id)
-        .execution_options(synchronize_session=False)
+    updated(
+        session, update(Generation).where(Generation.id == generation.id).values(selected_candidate_id=best.id)
     )
     run.generation = generation.index
     run.parent_candidate_id = best.id
@@ -390,11 +393,10 @@ def claim_final(session: Session, run_id: int, job_id: str | None, worker: str) 
     conditions = [FinalModel.run_id == run_id, FinalModel.status == "queued"]
     if job_id is not None:
         conditions.append(FinalModel.job_id == job_id)
-    claimed = session.execute(
-        update(FinalModel).where(*conditions)
+    claimed = updated(
+        session, update(FinalModel).where(*conditions)
         .values(status="running", worker=worker, started_at=now, heartbeat_at=now)
-        .execution_options(synchronize_session=False)
-    ).rowcount
+    )
     if not claimed:
         return None
     return session.scalars(select(FinalModel).where(FinalModel.run_id == run_id).execution_options(
@@ -416,9 +418,9 @@ def finish_final(
     conditions = [FinalModel.run_id == run_id, FinalModel.status.in_(("queued", "running"))]
     if job_id is not None:
         conditions.append(FinalModel.job_id == job_id)
-    won = session.execute(
-        update(FinalModel).where(*conditions).values(**values).execution_options(synchronize_session=False)
-    ).rowcount
+    won = updated(
+        session, update(FinalModel).where(*conditions).values(**values)
+    )
     if not won or run.status not in RUN_ACTIVE:
         return
     if outcome is None:

@@ -118,9 +118,8 @@ class JobQueue:
         removed = 0
         for job_id in job_ids:
             removed += self.queue.remove(job_id)
-            job = Job.fetch(job_id, connection=self.queue.connection) if Job.exists(job_id, self.queue.connection) else None
-            if job is not None and job.get_status(refresh=True) == "queued":
-                job.cancel()
+            if Job.exists(job_id, self.queue.connection):
+                Job.fetch(job_id, connection=self.queue.connection).delete()
         return removed
 
     def alive(self, job_ids: list[str]) -> set[str]:

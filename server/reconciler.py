@@ -7,7 +7,8 @@ tells what should be happening. One pass:
 1. searches still ``queued`` whose runs have no generation yet are started;
 2. ``queued`` children and final trainings whose job Redis does not hold (and that are
    older than :data:`ENQUEUE_GRACE_S`) are enqueued again under the same job id;
-3. ``running`` ones whose heartbeat is older than :data:`STALE_AFTER_S` (the worker died)
+3. ``running`` ones whose heartbeat is older than ``settings.stale_after_s`` (the worker died;
+   workers beat every ``settings.heartbeat_s``)
    go back to ``queued`` under a new job id with ``attempts + 1``, or, after
    :data:`MAX_ATTEMPTS`, are recorded ``failed`` with the reason, and the generation goes on.
 
@@ -21,6 +22,7 @@ import logging
 import threading
 from dataclasses import dataclass, field
 from datetime import timedelta
+from functools import partial
 from typing import Any
 
 from redis.exceptions import RedisError
@@ -32,19 +34,14 @@ from server.db.models import Candidate, FinalModel, Generation, Run, Search
 from server.orchestrator import Orchestrator
 from server.planner import Job, utcnow
 from server.queueing import candidate_job_id, final_job_id
+from server.settings import Settings
 
 log = logging.getLogger(__name__)
 
-HEARTBEAT_S = 5.0
-"""How often a worker refreshes the heartbeat of the row it trains."""
-STALE_AFTER_S = 30.0
-"""A running row without a heartbeat for this long belongs to a dead worker."""
 ENQUEUE_GRACE_S = 5.0
 """A queued row younger than this may still be on its way to Redis."""
 MAX_ATTEMPTS = 3
 """Runs of one child (or final training) before it is recorded failed."""
-INTERVAL_S = 5.0
-"""Time between passes of the background reconciler."""
 
 
 @dataclass
@@ -59,7 +56,7 @@ class PassReport:
 
 
 class Reconciler:
-    def __init__(self, orchestrator: Orchestrator, stale_after_s: float = STALE_AFTER_S) -> None:
+    def __init__(self, orchestrator: Orchestrator, stale_after_s: float) -> None:
         self.orchestrator = orchestrator
         self.stale_after_s = stale_after_s
 
@@ -122,17 +119,11 @@ class Reconciler:
                 .where(FinalModel.status == "running", FinalModel.heartbeat_at < cutoff)
             ).all()
         for cid, attempts, job_id, worker in stale_children:
-            self.orchestrator._transact(
-                lambda s, cid=cid, attempts=attempts, job_id=job_id, worker=worker: self._retry_child(
-                    s, cid, attempts, job_id, worker, report
-                )
-            )
+            self.orchestrator.transact(partial(self._retry_child, cid=cid, attempts=attempts, job_id=job_id,
+                                               worker=worker, report=report))
         for rid, attempts, job_id, worker in stale_finals:
-            self.orchestrator._transact(
-                lambda s, rid=rid, attempts=attempts, job_id=job_id, worker=worker: self._retry_final(
-                    s, rid, attempts, job_id, worker, report
-                )
-            )
+            self.orchestrator.transact(partial(self._retry_final, rid=rid, attempts=attempts, job_id=job_id,
+                                               worker=worker, report=report))
 
     def _retry_child(
         self, session: Session, cid: int, attempts: int, job_id: str | None, worker: str | None, report: PassReport
@@ -142,13 +133,12 @@ class Reconciler:
             report.gave_up.append(job_id or str(cid))
             return planner.fail_waiting_candidate(session, cid, f"gave up: {lost}")
         new_job = candidate_job_id(cid, attempts + 1)
-        won = session.execute(
-            update(Candidate)
+        won = planner.updated(
+            session, update(Candidate)
             .where(Candidate.id == cid, Candidate.status == "running", Candidate.job_id == job_id)
             .values(status="queued", attempts=attempts + 1, job_id=new_job, worker=None,
                     started_at=None, progress_epoch=None, progress_loss=None, error=lost, heartbeat_at=utcnow())
-            .execution_options(synchronize_session=False)
-        ).rowcount
+        )
         if not won:
             return []
         report.retried.append(new_job)
@@ -163,13 +153,12 @@ class Reconciler:
             planner.finish_final(session, rid, job_id, outcome=None, error=f"gave up: {lost}")
             return []
         new_job = final_job_id(rid, attempts + 1)
-        won = session.execute(
-            update(FinalModel)
+        won = planner.updated(
+            session, update(FinalModel)
             .where(FinalModel.run_id == rid, FinalModel.status == "running", FinalModel.job_id == job_id)
             .values(status="queued", attempts=attempts + 1, job_id=new_job, worker=None,
                     error=lost, heartbeat_at=utcnow())
-            .execution_options(synchronize_session=False)
-        ).rowcount
+        )
         if not won:
             return []
         report.retried.append(new_job)
@@ -185,10 +174,15 @@ def _grace() -> timedelta:
     return timedelta(seconds=ENQUEUE_GRACE_S)
 
 
+def reconciler_for(settings: Settings, orchestrator: Orchestrator) -> ReconcilerThread:
+    """The background reconciler of an API process, configured from ``settings``."""
+    return ReconcilerThread(Reconciler(orchestrator, settings.stale_after_s), settings.reconcile_interval_s)
+
+
 class ReconcilerThread(threading.Thread):
     """Runs :meth:`Reconciler.run_once` every ``interval_s`` until :meth:`stop`."""
 
-    def __init__(self, reconciler: Reconciler, interval_s: float = INTERVAL_S) -> None:
+    def __init__(self, reconciler: Reconciler, interval_s: float) -> None:
         super().__init__(name="affnas-reconciler", daemon=True)
         self.reconciler = reconciler
         self.interval_s = interval_s

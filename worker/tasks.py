@@ -23,7 +23,6 @@ from search_space.genome import Genome
 from server import planner
 from server.catalog import DatasetSpec
 from server.db.models import Candidate, Dataset, FinalModel, Run, Search
-from server.reconciler import HEARTBEAT_S
 from worker.context import WorkerContext, get_context
 
 log = logging.getLogger(__name__)
@@ -42,7 +41,7 @@ def _error_text(exc: BaseException) -> str:
 
 
 class Heartbeat:
-    """Refreshes a row's heartbeat every :data:`HEARTBEAT_S` and records progress.
+    """Refreshes a row's heartbeat every ``settings.heartbeat_s`` and records progress.
 
     ``lost`` turns true when the row is no longer ours (re-queued by the reconciler,
     or the search was cancelled): training stops at its next epoch.
@@ -67,23 +66,22 @@ class Heartbeat:
 
     def __exit__(self, *exc: object) -> None:
         self._stop.set()
-        self._thread.join(timeout=HEARTBEAT_S * 2)
+        self._thread.join(timeout=self.ctx.settings.heartbeat_s * 2)
 
     def _touch(self, **values: Any) -> None:
         conditions = [self.key_column == self.key, self.model.status == "running"]
         if self.job_id is not None:
             conditions.append(self.model.job_id == self.job_id)
         with self.ctx.session_factory.begin() as session:
-            owned = session.execute(
-                update(self.model).where(*conditions).values(heartbeat_at=planner.utcnow(), **values)
-                .execution_options(synchronize_session=False)
-            ).rowcount
+            owned = planner.updated(
+                session, update(self.model).where(*conditions).values(heartbeat_at=planner.utcnow(), **values)
+            )
             status = session.get_one(Search, self.search_id).status
         self.lost = self.lost or not owned
         self.cancelled = status == "cancelled"
 
     def _beat(self) -> None:
-        while not self._stop.wait(HEARTBEAT_S):
+        while not self._stop.wait(self.ctx.settings.heartbeat_s):
             try:
                 self._touch()
             except Exception:  # a missed beat is retried; the reconciler tolerates several

@@ -1,0 +1,171 @@
+"""End-to-end: real PostgreSQL, Redis, API and worker processes run searches.
+
+Every test checks the same invariants at the end (:func:`assert_consistent`): each
+generation holds exactly ``children`` slotted candidates, none left queued or running;
+trained candidates are under their run's Flops threshold, rejected ones over it; the
+predicted latency follows eq. 4; ``best`` is the run's lowest penalty.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import onnx as onnx_lib
+import psycopg
+import pytest
+
+from tests.e2e.conftest import SMALL_SEARCH, Stack
+
+pytestmark = pytest.mark.slow
+
+FAULTY_WORKER = Path(__file__).with_name("faulty_worker.py")
+
+
+def assert_consistent(stack: Stack, search: dict[str, Any], *, children: int, generations: int,
+                      allow_failed: bool = False) -> list[dict[str, Any]]:
+    candidates = stack.candidates(search["id"])
+    by_run: dict[int, list[dict[str, Any]]] = defaultdict(list)
+    for c in candidates:
+        by_run[c["run"]].append(c)
+    done = {"succeeded", "cached"} | ({"failed"} if allow_failed else set())
+    for run in search["runs"]:
+        rows = by_run[run["id"]]
+        threshold = run["flops_threshold"]
+        for generation in range(1, generations + 1):
+            slotted = [c for c in rows if c["generation"] == generation and c["slot"] is not None]
+            assert sorted(c["slot"] for c in slotted) == list(range(children)), (run["id"], generation, slotted)
+            assert {c["status"] for c in slotted} <= done, [(c["id"], c["status"], c["error"]) for c in slotted]
+        for c in rows:
+            if c["status"] == "rejected":
+                assert c["flops"] > threshold and c["slot"] is None
+            else:
+                assert c["flops"] <= threshold
+            assert c["predicted_latency_s"] == pytest.approx(c["flops"] / 1e6 * 0.054 + 0.2648, rel=1e-9)
+        ranked = [c for c in rows if c["status"] in ("succeeded", "cached")]
+        best = min(ranked, key=lambda c: c["penalty"])
+        assert run["best"] is not None
+        assert run["best"]["penalty"] == pytest.approx(best["penalty"])
+        assert run["generation"] == generations
+    assert not [c for c in candidates if c["status"] in ("queued", "running")]
+    return candidates
+
+
+def db_rows(stack: Stack, sql: str) -> list[tuple[Any, ...]]:
+    with psycopg.connect(stack.database_url.replace("postgresql+psycopg", "postgresql")) as conn:
+        return conn.execute(sql).fetchall()
+
+
+def wait_for_running(stack: Stack, search_id: int, worker: str | None = None, timeout_s: float = 120) -> dict[str, Any]:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        for c in stack.candidates(search_id, status="running"):
+            if worker is None or c["worker"] == worker:
+                return c
+        time.sleep(0.2)
+    pytest.fail(f"no candidate of search {search_id} started running on {worker or 'any worker'}")
+
+
+def test_two_threshold_search_completes_with_two_workers(stack: Stack) -> None:
+    stack.start_worker("w1")
+    stack.start_worker("w2")
+    submitted = stack.submit()
+    assert submitted["status"] == "queued"
+    search = stack.wait(submitted["id"])
+    assert search["status"] == "succeeded", search
+    candidates = assert_consistent(stack, search, children=SMALL_SEARCH["children"],
+                                   generations=SMALL_SEARCH["generations"])
+    assert {c["worker"] for c in candidates if c["status"] == "succeeded"} == {"w1", "w2"}
+    for run in search["runs"]:
+        final = run["final"]
+        assert final["status"] == "succeeded", final
+        assert set(final["metrics"]["test_accuracy"]) >= {"background", "grasp", "dont_grasp", "mean"}
+        with stack.client as c:
+            onnx = c.get(f"/searches/{search['id']}/runs/{run['id']}/model.onnx")
+        assert onnx.status_code == 200
+        graph = onnx_lib.load_model_from_string(onnx.content).graph
+        dims = [d.dim_value for d in graph.input[0].type.tensor_type.shape.dim]
+        assert dims[1:] == [3, run["best"]["genome"]["input_size"], run["best"]["genome"]["input_size"]]
+
+
+def test_killed_worker_child_is_retried_and_nothing_is_lost(stack: Stack) -> None:
+    stack.start_worker("doomed")
+    submitted = stack.submit(flops_multipliers=[1.0], epochs=3)
+    victim = wait_for_running(stack, submitted["id"], worker="doomed")
+    stack.kill("doomed", signal.SIGKILL)
+    stack.start_worker("w2")
+    stack.start_worker("w3")
+    search = stack.wait(submitted["id"])
+    assert search["status"] == "succeeded", search
+    assert_consistent(stack, search, children=SMALL_SEARCH["children"], generations=SMALL_SEARCH["generations"])
+    [(status, attempts, worker)] = db_rows(
+        stack, f"SELECT status, attempts, worker FROM candidates WHERE id = {victim['id']}")
+    assert status == "succeeded" and attempts == 1 and worker in ("w2", "w3")
+    duplicates = db_rows(stack, "SELECT generation_id, slot, count(*) FROM candidates WHERE slot IS NOT NULL "
+                                "GROUP BY generation_id, slot HAVING count(*) > 1")
+    assert duplicates == []
+
+
+def test_redis_flushed_mid_search_loses_nothing(stack: Stack) -> None:
+    stack.start_worker("w1")
+    submitted = stack.submit(generations=3)
+    wait_for_running(stack, submitted["id"])
+    assert stack.redis().llen("rq:queue:affnas") > 0
+    stack.redis().flushdb()
+    search = stack.wait(submitted["id"])
+    assert search["status"] == "succeeded", search
+    assert_consistent(stack, search, children=SMALL_SEARCH["children"], generations=3)
+
+
+def test_cancel_withdraws_queued_work_and_stops_running_children(stack: Stack) -> None:
+    stack.start_worker("w1")
+    submitted = stack.submit(generations=30, epochs=20)
+    wait_for_running(stack, submitted["id"])
+    with stack.client as c:
+        response = c.post(f"/searches/{submitted['id']}/cancel")
+    assert response.status_code == 200, response.text
+    assert response.json()["status"] == "cancelled"
+    search = stack.wait(submitted["id"], until=("cancelled",))
+    assert search["status"] == "cancelled"
+    deadline = time.monotonic() + 60
+    while stack.candidates(submitted["id"], status="running") and time.monotonic() < deadline:
+        time.sleep(0.5)
+    candidates = stack.candidates(submitted["id"])
+    assert not [c for c in candidates if c["status"] in ("queued", "running")]
+    assert {c["error"] for c in candidates if c["status"] == "failed"} <= {
+        "cancelled before training", "cancelled during training"}
+    assert "cancelled during training" in {c["error"] for c in candidates}
+    assert stack.redis().llen("rq:queue:affnas") == 0
+    with stack.client as c:
+        assert c.post(f"/searches/{submitted['id']}/cancel").status_code == 409
+
+
+def test_identical_search_reuses_every_result_from_the_cache(stack: Stack) -> None:
+    stack.start_worker("w1")
+    first = stack.wait(stack.submit(flops_multipliers=[0.5])["id"])
+    assert first["status"] == "succeeded"
+    second = stack.wait(stack.submit(flops_multipliers=[0.5])["id"])
+    assert second["status"] == "succeeded", second
+    candidates = assert_consistent(stack, second, children=SMALL_SEARCH["children"],
+                                   generations=SMALL_SEARCH["generations"])
+    slotted = [c for c in candidates if c["slot"] is not None]
+    assert {c["status"] for c in slotted} == {"cached"}
+    originals = {c["id"]: c for c in stack.candidates(first["id"])}
+    for c in slotted:
+        source = originals[c["cached_from"]]
+        assert source["hash"] == c["hash"] and source["penalty"] == c["penalty"]
+
+
+def test_child_that_raises_is_recorded_failed_and_the_generation_goes_on(stack: Stack) -> None:
+    stack.start_worker("flaky", argv=[sys.executable, str(FAULTY_WORKER), "--name", "flaky"])
+    search = stack.wait(stack.submit(flops_multipliers=[1.0], generations=3)["id"])
+    assert search["status"] == "succeeded", search
+    candidates = assert_consistent(stack, search, children=SMALL_SEARCH["children"], generations=3,
+                                   allow_failed=True)
+    failed = [c for c in candidates if c["status"] == "failed"]
+    assert failed and all("injected failure" in c["error"] for c in failed)
+    assert len({c["generation"] for c in failed}) >= 2
