@@ -69,7 +69,7 @@ def sessionmaker_for(url: str) -> sessionmaker[Session]:
         return _MAKERS[url]
 
 
-def session_factory(settings: Settings) -> sessionmaker[Session]:
+def session_factory_for(settings: Settings) -> sessionmaker[Session]:
     """Sessions on the configured database."""
     return sessionmaker_for(settings.resolved_database_url)
 
@@ -77,7 +77,7 @@ def session_factory(settings: Settings) -> sessionmaker[Session]:
 @contextmanager
 def transaction(settings: Settings) -> Iterator[Session]:
     """A session in one transaction: committed when the block ends, rolled back if it raises."""
-    with session_factory(settings).begin() as session:
+    with session_factory_for(settings).begin() as session:
         yield session
 
 

@@ -1,0 +1,16 @@
+"""The HTTP API (CONTRACT §4): one router per resource, gathered under ``/api/v1``."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter
+
+from server.api import artifacts, candidates, datasets, health, searches
+
+API_PREFIX = "/api/v1"
+
+
+def api_router() -> APIRouter:
+    router = APIRouter(prefix=API_PREFIX)
+    for module in (health, datasets, searches, candidates, artifacts):
+        router.include_router(module.router)
+    return router

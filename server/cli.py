@@ -1,0 +1,213 @@
+"""Server commands: ``affnas serve``, ``affnas db …``, ``affnas team …``, ``affnas dataset …``.
+
+Configuration comes from the environment (``AFFNAS_DATABASE_URL``, ``AFFNAS_REDIS_URL``,
+``AFFNAS_DATA_DIR``). Heavy imports happen inside the handlers, so that ``affnas describe``
+does not load FastAPI or SQLAlchemy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from affnas.errors import CommandError
+
+DEFAULT_HOST = "127.0.0.1"
+DEFAULT_PORT = 8000
+
+
+def add_parser(sub: Any) -> None:
+    serve = sub.add_parser("serve", help="serve the HTTP API (uvicorn)")
+    serve.add_argument("--host", default=DEFAULT_HOST, help="interface to listen on (default: %(default)s)")
+    serve.add_argument("--port", type=int, default=DEFAULT_PORT, help="TCP port (default: %(default)s)")
+    serve.set_defaults(handler=run_serve)
+
+    db = sub.add_parser("db", help="database migrations (Alembic)")
+    db_sub = db.add_subparsers(dest="db_command", required=True, metavar="ACTION")
+    db_sub.add_parser("upgrade", help="apply every migration").set_defaults(handler=run_db_upgrade)
+    down = db_sub.add_parser("downgrade", help="revert migrations down to REV (base: empty)")
+    down.add_argument("revision", metavar="REV")
+    down.set_defaults(handler=run_db_downgrade)
+    db_sub.add_parser("current", help="print the database's revision").set_defaults(handler=run_db_current)
+
+    team = sub.add_parser("team", help="teams and their API keys")
+    team_sub = team.add_subparsers(dest="team_command", required=True, metavar="ACTION")
+    create = team_sub.add_parser("create", help="create a team; prints its API key alone on the last line")
+    create.add_argument("name")
+    create.set_defaults(handler=run_team_create)
+    new_key = team_sub.add_parser("new-key", help="issue another API key to a team")
+    new_key.add_argument("name")
+    new_key.set_defaults(handler=run_team_new_key)
+    revoke = team_sub.add_parser("revoke-key", help="revoke a key, named by its id, its 8-character prefix or itself")
+    revoke.add_argument("key", metavar="KEY_ID_OR_PREFIX")
+    revoke.set_defaults(handler=run_team_revoke_key)
+    team_sub.add_parser("list", help="teams and their keys (prefixes only)").set_defaults(handler=run_team_list)
+
+    dataset = sub.add_parser("dataset", help="the dataset catalog")
+    ds_sub = dataset.add_subparsers(dest="dataset_command", required=True, metavar="ACTION")
+    add = ds_sub.add_parser("add", help="register a dataset directory under a name")
+    add.add_argument("name")
+    add.add_argument("--kind", required=True, help="synthetic, umd, iit_aff or folder")
+    add.add_argument("--path", type=Path, default=None, help="root directory of the dataset's files")
+    add.add_argument("--options", default=None, help="JSON object of loader options")
+    add.set_defaults(handler=run_dataset_add)
+    ds_sub.add_parser("list", help="datasets a search may name").set_defaults(handler=run_dataset_list)
+
+
+def _settings() -> Any:
+    from server.settings import get_settings
+
+    return get_settings()
+
+
+def _store() -> Any:
+    from server.db.repository import Store
+    from server.db.session import session_factory_for
+
+    return Store(session_factory_for(_settings()))
+
+
+def _database_error(exc: Exception) -> CommandError:
+    first_line = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    return CommandError(f"database: {first_line} (has `affnas db upgrade` run on it?)")
+
+
+# -- serve ---------------------------------------------------------------------------------
+def run_serve(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    if not 0 < args.port < 65536:
+        raise CommandError(f"--port: {args.port} is not a TCP port")
+    uvicorn.run("server.main:create_app", factory=True, host=args.host, port=args.port)
+    return 0
+
+
+# -- db ------------------------------------------------------------------------------------
+def run_db_upgrade(args: argparse.Namespace) -> int:
+    from sqlalchemy.exc import SQLAlchemyError
+
+    from server.db.migrate import current_revision, upgrade
+
+    url = _settings().resolved_database_url
+    if url.startswith("sqlite:///"):
+        Path(url.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
+    try:
+        upgrade(url)
+        print(f"database at revision {current_revision(url)}")
+    except SQLAlchemyError as exc:
+        raise _database_error(exc) from None
+    return 0
+
+
+def run_db_downgrade(args: argparse.Namespace) -> int:
+    from alembic.util import CommandError as AlembicError
+    from sqlalchemy.exc import SQLAlchemyError
+
+    from server.db.migrate import current_revision, downgrade
+
+    url = _settings().resolved_database_url
+    try:
+        downgrade(url, args.revision)
+        print(f"database at revision {current_revision(url) or 'base'}")
+    except AlembicError as exc:
+        raise CommandError(f"REV: {exc}") from None
+    except SQLAlchemyError as exc:
+        raise _database_error(exc) from None
+    return 0
+
+
+def run_db_current(args: argparse.Namespace) -> int:
+    from sqlalchemy.exc import SQLAlchemyError
+
+    from server.db.migrate import current_revision, head_revision
+
+    try:
+        current = current_revision(_settings().resolved_database_url)
+    except SQLAlchemyError as exc:
+        raise _database_error(exc) from None
+    print(f"current: {current or 'base (empty)'}; head: {head_revision()}")
+    return 0
+
+
+# -- team ----------------------------------------------------------------------------------
+def _check_team_name(name: str) -> None:
+    if not name.strip() or len(name) > 100:
+        raise CommandError(f"NAME: {name!r} must be 1-100 characters")
+
+
+def run_team_create(args: argparse.Namespace) -> int:
+    from sqlalchemy.exc import SQLAlchemyError
+
+    _check_team_name(args.name)
+    try:
+        team, key = _store().create_team(args.name)
+    except ValueError as exc:
+        raise CommandError(str(exc)) from None
+    except SQLAlchemyError as exc:
+        raise _database_error(exc) from None
+    print(f"created team {team.name!r} (id {team.id}); its API key (shown once, store it now):")
+    print(key)
+    return 0
+
+
+def run_team_new_key(args: argparse.Namespace) -> int:
+    try:
+        key = _store().issue_key(args.name)
+    except LookupError as exc:
+        raise CommandError(str(exc)) from None
+    print(f"new API key of team {args.name!r} (shown once):")
+    print(key)
+    return 0
+
+
+def run_team_revoke_key(args: argparse.Namespace) -> int:
+    revoked = _store().revoke_keys(args.key)
+    if not revoked:
+        raise CommandError(f"KEY_ID_OR_PREFIX: no live key matches {args.key!r} (see `affnas team list`)")
+    for key in revoked:
+        print(f"revoked key {key.id} ({key.key_prefix}…) of team {key.team!r}")
+    return 0
+
+
+def run_team_list(args: argparse.Namespace) -> int:
+    store = _store()
+    keys: dict[str, list[str]] = {}
+    for key in store.list_keys():
+        keys.setdefault(key.team, []).append(f"{key.id}:{key.key_prefix}…{' (revoked)' if key.revoked else ''}")
+    for team in store.list_teams():
+        print(f"{team.id}\t{team.name}\t{', '.join(keys.get(team.name, [])) or '(no keys)'}")
+    return 0
+
+
+# -- dataset -------------------------------------------------------------------------------
+def run_dataset_add(args: argparse.Namespace) -> int:
+    from server.catalog import CatalogError, register_dataset
+
+    options: dict[str, Any] = {}
+    if args.options:
+        try:
+            options = json.loads(args.options)
+        except json.JSONDecodeError as exc:
+            raise CommandError(f"--options: not JSON ({exc})") from None
+        if not isinstance(options, dict):
+            raise CommandError("--options: must be a JSON object")
+    try:
+        spec = register_dataset(args.name, args.kind, args.path, _settings().datasets_dir, options)
+    except CatalogError as exc:
+        raise CommandError(str(exc)) from None
+    print(json.dumps(spec.to_dict()))
+    return 0
+
+
+def run_dataset_list(args: argparse.Namespace) -> int:
+    from server.catalog import CatalogError, list_datasets
+
+    try:
+        specs = list_datasets(_settings().datasets_dir)
+    except CatalogError as exc:
+        raise CommandError(str(exc)) from None
+    for spec in specs:
+        print(json.dumps(spec.to_dict()))
+    return 0

@@ -1,0 +1,395 @@
+"""The API's reads and writes: every method of :class:`Store` is one transaction.
+
+Routes and the command line call the store and get frozen snapshots (pydantic models or
+dataclasses) back, never ORM rows. The generation loop's own transitions live in
+:mod:`server.planner`; the store writes only what the API and the command line create:
+teams and keys, dataset and device snapshots, and a submitted search with its runs.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import secrets
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, TypeVar, cast
+
+from sqlalchemy import ColumnElement, CursorResult, Select, func, select, text, update
+from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session, sessionmaker
+
+from search_space.devices import DeviceProfile, flops_threshold
+from search_space.space import SearchSpace
+from server.catalog import DatasetSpec
+from server.db import snapshots
+from server.db.models import (
+    CANDIDATE_STATUSES,
+    RESULT_STATUSES,
+    ApiKey,
+    Candidate,
+    Dataset,
+    DeviceProfileRow,
+    FinalModel,
+    Run,
+    Search,
+    Team,
+)
+from server.db.types import utcnow
+from server.schemas import CandidateOut, Page, SearchOut, SearchRequest, SearchSummary
+
+KEY_PREFIX = "affnas_"
+KEY_PREFIX_CHARS = len(KEY_PREFIX) + 8
+"""Leading characters of a key stored in the clear to name it (``affnas_`` and 8 random ones)."""
+
+SORT_COLUMNS: dict[str, Any] = {
+    "id": Candidate.id,
+    "flops": Candidate.flops,
+    "params": Candidate.params,
+    "predicted_latency_s": Candidate.predicted_latency_s,
+    "flash_bytes": Candidate.flash_bytes,
+    "peak_ram_bytes": Candidate.peak_ram_bytes,
+    "val_loss": Candidate.val_loss,
+    "val_miou": Candidate.val_miou,
+    "penalty": Candidate.penalty,
+    "train_seconds": Candidate.train_seconds,
+    "epochs_run": Candidate.epochs_run,
+    "generation": Candidate.generation,
+    "created_at": Candidate.created_at,
+    "finished_at": Candidate.finished_at,
+    "val_accuracy.mean": Candidate.val_acc_mean,
+    "val_accuracy.background": Candidate.val_acc_background,
+    "val_accuracy.grasp": Candidate.val_acc_grasp,
+    "val_accuracy.dont_grasp": Candidate.val_acc_dont_grasp,
+}
+"""Sort keys of ``GET /searches/{id}/candidates`` (``-key`` for descending)."""
+
+
+@dataclass(frozen=True, slots=True)
+class TeamInfo:
+    id: int
+    name: str
+
+
+@dataclass(frozen=True, slots=True)
+class KeyInfo:
+    id: int
+    team: str
+    key_prefix: str
+    revoked: bool
+
+
+@dataclass(frozen=True, slots=True)
+class CandidateQuery:
+    """Filters, order and page of a candidates listing; ``sort`` is a key of SORT_COLUMNS, maybe ``-``-prefixed."""
+
+    run: int | None = None
+    statuses: tuple[str, ...] = ()
+    generation: int | None = None
+    sort: str = "id"
+    limit: int = 50
+    offset: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class FinalFiles:
+    """A run's final model: its status and artifact paths on disk."""
+
+    status: str
+    paths: dict[str, str | None]
+
+
+_Named = TypeVar("_Named", Dataset, DeviceProfileRow)
+
+
+def hash_key(key: str) -> str:
+    """The stored form of an API key: sha256, hex."""
+    return hashlib.sha256(key.encode("utf-8")).hexdigest()
+
+
+def new_api_key() -> str:
+    return KEY_PREFIX + secrets.token_urlsafe(32)
+
+
+class Store:
+    """The SQL store as the API sees it."""
+
+    def __init__(self, session_factory: sessionmaker[Session]) -> None:
+        self.session_factory = session_factory
+
+    # -- health -----------------------------------------------------------------------------
+    def ping(self) -> None:
+        """Raise if the database cannot answer a trivial query."""
+        with self.session_factory() as session:
+            session.execute(text("SELECT 1"))
+
+    # -- teams and keys -----------------------------------------------------------------------
+    def create_team(self, name: str) -> tuple[TeamInfo, str]:
+        """A new team and its first API key (returned once, stored only as a hash)."""
+        with self.session_factory.begin() as session:
+            if session.scalar(select(Team.id).where(Team.name == name)) is not None:
+                raise ValueError(f"name: team {name!r} already exists")
+            team = Team(name=name)
+            session.add(team)
+            session.flush()
+            key = _add_key(session, team.id)
+            return TeamInfo(team.id, team.name), key
+
+    def issue_key(self, team_name: str) -> str:
+        """Another API key for an existing team."""
+        with self.session_factory.begin() as session:
+            team_id = session.scalar(select(Team.id).where(Team.name == team_name))
+            if team_id is None:
+                raise LookupError(f"team: no team named {team_name!r}")
+            return _add_key(session, team_id)
+
+    def revoke_keys(self, key_prefix_or_id: str) -> list[KeyInfo]:
+        """Revoke the live key whose id, stored prefix (with or without ``affnas_``) or whole text is given."""
+        with self.session_factory.begin() as session:
+            prefix = key_prefix_or_id.removesuffix("…")
+            if not prefix.startswith(KEY_PREFIX):
+                prefix = KEY_PREFIX + prefix
+            match: ColumnElement[bool] = ApiKey.key_prefix == prefix
+            if key_prefix_or_id.isdigit():
+                match = ApiKey.id == int(key_prefix_or_id)
+            elif len(key_prefix_or_id) > KEY_PREFIX_CHARS:
+                match = ApiKey.key_hash == hash_key(key_prefix_or_id)
+            rows = session.execute(
+                select(ApiKey, Team.name).join(Team).where(match, ApiKey.revoked_at.is_(None))
+            ).all()
+            now = utcnow()
+            for key, _ in rows:
+                key.revoked_at = now
+            return [KeyInfo(key.id, team, key.key_prefix, True) for key, team in rows]
+
+    def list_keys(self) -> list[KeyInfo]:
+        """Every key of every team (prefix only), teams in name order."""
+        with self.session_factory() as session:
+            rows = session.execute(select(ApiKey, Team.name).join(Team).order_by(Team.name, ApiKey.id)).all()
+            return [KeyInfo(k.id, team, k.key_prefix, k.revoked_at is not None) for k, team in rows]
+
+    def list_teams(self) -> list[TeamInfo]:
+        with self.session_factory() as session:
+            return [TeamInfo(t.id, t.name) for t in session.scalars(select(Team).order_by(Team.name))]
+
+    def team_for_key(self, key: str) -> TeamInfo | None:
+        """The team a live (unrevoked) key belongs to."""
+        with self.session_factory() as session:
+            row = session.execute(
+                select(Team.id, Team.name).join(ApiKey, ApiKey.team_id == Team.id)
+                .where(ApiKey.key_hash == hash_key(key), ApiKey.revoked_at.is_(None))
+            ).first()
+            return TeamInfo(row.id, row.name) if row is not None else None
+
+    # -- searches ---------------------------------------------------------------------------
+    def create_search(
+        self, team_id: int, request: SearchRequest, dataset: DatasetSpec, device: DeviceProfile, space: SearchSpace
+    ) -> int:
+        """Insert a validated search (status ``queued``) and one run per multiplier; the search id."""
+        with self.session_factory.begin() as session:
+            search = Search(
+                team_id=team_id,
+                dataset_id=_upsert_dataset(session, dataset),
+                device_id=_upsert_device(session, device),
+                status="queued",
+                base_flops=request.base_flops,
+                flops_multipliers=list(request.flops_multipliers),
+                generations=request.generations,
+                children=request.children,
+                epochs=request.epochs,
+                seed=request.seed,
+                recipe=request.recipe(),
+                search_space=space.to_dict(),
+                request=request.model_dump(mode="json", exclude_unset=True),
+            )
+            session.add(search)
+            session.flush()
+            session.add_all(
+                Run(search_id=search.id, multiplier=m, flops_threshold=flops_threshold(m, request.base_flops))
+                for m in request.flops_multipliers
+            )
+            return search.id
+
+    def list_searches(self, team_id: int, limit: int, offset: int) -> Page[SearchSummary]:
+        """The team's searches, newest first."""
+        with self.session_factory() as session:
+            total = session.scalar(select(func.count()).select_from(Search).where(Search.team_id == team_id)) or 0
+            rows = session.execute(
+                _search_select().where(Search.team_id == team_id)
+                .order_by(Search.created_at.desc(), Search.id.desc()).limit(limit).offset(offset)
+            ).all()
+            items = [snapshots.search_summary(s, dataset, device.name) for s, dataset, device in rows]
+            return Page[SearchSummary](items=items, total=total, limit=limit, offset=offset)
+
+    def search_status(self, team_id: int, search_id: int) -> str | None:
+        """The status of the team's search (None when it has no such search)."""
+        with self.session_factory() as session:
+            return session.scalar(select(Search.status).where(Search.id == search_id, Search.team_id == team_id))
+
+    def get_search(self, team_id: int, search_id: int) -> SearchOut | None:
+        """The team's search with its runs, each with its best candidate, counts and final model."""
+        with self.session_factory() as session:
+            row = session.execute(
+                _search_select().where(Search.id == search_id, Search.team_id == team_id)
+            ).first()
+            if row is None:
+                return None
+            search, dataset, device = row
+            runs = session.scalars(select(Run).where(Run.search_id == search_id).order_by(Run.id)).all()
+            counts = _candidate_counts(session, search_id)
+            finals = {f.run_id: f for f in session.scalars(
+                select(FinalModel).join(Run, FinalModel.run_id == Run.id).where(Run.search_id == search_id)
+            )}
+            run_views = [
+                snapshots.run_out(run, device, _best_candidate(session, run), counts.get(run.id, _zero_counts()),
+                                  finals.get(run.id))
+                for run in runs
+            ]
+            summary = snapshots.search_summary(search, dataset, device.name)
+            return SearchOut(**dict(summary), runs=run_views)
+
+    def list_candidates(self, team_id: int, search_id: int, query: CandidateQuery) -> Page[CandidateOut] | None:
+        """One page of the search's candidates (None when the team has no such search)."""
+        with self.session_factory() as session:
+            owned = session.scalar(select(Search.id).where(Search.id == search_id, Search.team_id == team_id))
+            if owned is None:
+                return None
+            where = _candidate_filters(search_id, query)
+            total = session.scalar(select(func.count()).select_from(Candidate).where(*where)) or 0
+            rows = session.scalars(
+                select(Candidate).where(*where).order_by(*_candidate_order(query.sort))
+                .limit(query.limit).offset(query.offset)
+            ).all()
+            items = [snapshots.candidate_out(c) for c in rows]
+            return Page[CandidateOut](items=items, total=total, limit=query.limit, offset=query.offset)
+
+    def final_files(self, team_id: int, search_id: int, run_id: int) -> FinalFiles | None:
+        """The final model of the team's run (None when there is no such run or no final model yet)."""
+        with self.session_factory() as session:
+            row = session.scalar(
+                select(FinalModel).join(Run, FinalModel.run_id == Run.id).join(Search, Run.search_id == Search.id)
+                .where(Run.id == run_id, Search.id == search_id, Search.team_id == team_id)
+            )
+            if row is None:
+                return None
+            paths = {"onnx": row.onnx_path, "overlay": row.overlay_path, "metrics": row.metrics_path,
+                     "weights": row.weights_path}
+            return FinalFiles(status=row.status, paths=paths)
+
+    def run_exists(self, team_id: int, search_id: int, run_id: int) -> bool:
+        with self.session_factory() as session:
+            found = session.scalar(
+                select(Run.id).join(Search, Run.search_id == Search.id)
+                .where(Run.id == run_id, Search.id == search_id, Search.team_id == team_id)
+            )
+            return found is not None
+
+    def mark_search_cancelled(self, search_id: int, reason: str) -> bool:
+        """Conditionally mark an unfinished search and its unfinished runs cancelled; whether it won.
+
+        For tests and tools; the orchestrator's ``cancel_search`` does this and more.
+        """
+        with self.session_factory.begin() as session:
+            now = utcnow()
+            result = session.execute(
+                update(Search).where(Search.id == search_id, Search.status.in_(("queued", "running")))
+                .values(status="cancelled", status_reason=reason, finished_at=now)
+            )
+            won = cast(CursorResult[Any], result).rowcount
+            if won:
+                session.execute(
+                    update(Run).where(Run.search_id == search_id, Run.status.in_(("queued", "running")))
+                    .values(status="cancelled", finished_at=now)
+                )
+            return bool(won)
+
+
+# -- helpers (inside a transaction) -------------------------------------------------------------
+def _add_key(session: Session, team_id: int) -> str:
+    key = new_api_key()
+    session.add(ApiKey(team_id=team_id, key_hash=hash_key(key), key_prefix=key[:KEY_PREFIX_CHARS]))
+    return key
+
+
+def _upsert_dataset(session: Session, spec: DatasetSpec) -> int:
+    """The id of the dataset row named ``spec.name``, refreshed from the catalog (inserted if new)."""
+    values = {"kind": spec.kind, "path": str(spec.path) if spec.path else None, "options": dict(spec.options)}
+    return _upsert_by_name(session, Dataset, spec.name, values)
+
+
+def _upsert_device(session: Session, profile: DeviceProfile) -> int:
+    values = {"seconds_per_mflop": profile.seconds_per_mflop, "intercept_s": profile.intercept_s,
+              "sram_bytes": profile.sram_bytes, "flash_bytes": profile.flash_bytes}
+    return _upsert_by_name(session, DeviceProfileRow, profile.name, values)
+
+
+def _upsert_by_name(session: Session, model: type[_Named], name: str, values: dict[str, Any]) -> int:
+    for _ in range(2):
+        row = session.scalar(select(model).where(model.name == name))
+        if row is not None:
+            for column, value in values.items():
+                if getattr(row, column) != value:
+                    setattr(row, column, value)
+            return row.id
+        try:
+            created = model(name=name, **values)
+            with session.begin_nested():
+                session.add(created)
+            return created.id
+        except IntegrityError:
+            continue  # another transaction inserted the same name: read it
+    raise RuntimeError(f"could not upsert {model.__tablename__} row {name!r}")
+
+
+def _search_select() -> Select[Search, str, DeviceProfileRow]:
+    return (
+        select(Search, Dataset.name, DeviceProfileRow)
+        .join(Dataset, Search.dataset_id == Dataset.id)
+        .join(DeviceProfileRow, Search.device_id == DeviceProfileRow.id)
+    )
+
+
+def _zero_counts() -> dict[str, int]:
+    return dict.fromkeys(CANDIDATE_STATUSES, 0)
+
+
+def _candidate_counts(session: Session, search_id: int) -> dict[int, dict[str, int]]:
+    counts: dict[int, dict[str, int]] = {}
+    rows = session.execute(
+        select(Candidate.run_id, Candidate.status, func.count())
+        .where(Candidate.search_id == search_id).group_by(Candidate.run_id, Candidate.status)
+    ).all()
+    for run_id, status, n in rows:
+        counts.setdefault(run_id, _zero_counts())[status] = n
+    return counts
+
+
+def _best_candidate(session: Session, run: Run) -> Candidate | None:
+    """``runs.best_candidate_id`` if the orchestrator set it, else the lowest penalty (then id) with a result."""
+    if run.best_candidate_id is not None:
+        return session.get(Candidate, run.best_candidate_id)
+    return session.scalar(
+        select(Candidate)
+        .where(Candidate.run_id == run.id, Candidate.status.in_(RESULT_STATUSES), Candidate.penalty.is_not(None))
+        .order_by(Candidate.penalty, Candidate.id).limit(1)
+    )
+
+
+def _candidate_filters(search_id: int, query: CandidateQuery) -> list[ColumnElement[bool]]:
+    where: list[ColumnElement[bool]] = [Candidate.search_id == search_id]
+    if query.run is not None:
+        where.append(Candidate.run_id == query.run)
+    if query.statuses:
+        where.append(Candidate.status.in_(query.statuses))
+    if query.generation is not None:
+        where.append(Candidate.generation == query.generation)
+    return where
+
+
+def _candidate_order(sort: str) -> Sequence[Any]:
+    descending = sort.startswith("-")
+    key = sort.removeprefix("-")
+    column = SORT_COLUMNS[key]
+    primary = column.desc() if descending else column.asc()
+    if column.expression.nullable:
+        primary = primary.nulls_last()
+    return (primary,) if key == "id" else (primary, Candidate.id.asc())

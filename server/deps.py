@@ -1,0 +1,59 @@
+"""Request dependencies shared by the routers, as ``Annotated`` aliases.
+
+The app keeps its settings, store and orchestrator on ``app.state`` (see
+:func:`server.main.create_app`); these dependencies hand them to routes.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import Depends, HTTPException, Request, status
+from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+
+from server.db.repository import Store, TeamInfo
+from server.hooks import Orchestrator
+from server.settings import Settings
+
+__all__ = ["CurrentTeam", "Orchestrator", "OrchestratorDep", "SettingsDep", "StoreDep"]
+
+_bearer = HTTPBearer(auto_error=False, description="A team API key: `Authorization: Bearer affnas_...`")
+
+
+def get_app_settings(request: Request) -> Settings:
+    settings: Settings = request.app.state.settings
+    return settings
+
+
+def get_store(request: Request) -> Store:
+    store: Store = request.app.state.store
+    return store
+
+
+def get_orchestrator(request: Request) -> Orchestrator:
+    orchestrator: Orchestrator = request.app.state.orchestrator
+    return orchestrator
+
+
+SettingsDep = Annotated[Settings, Depends(get_app_settings)]
+StoreDep = Annotated[Store, Depends(get_store)]
+OrchestratorDep = Annotated[Orchestrator, Depends(get_orchestrator)]
+
+
+def _unauthorized(message: str) -> HTTPException:
+    return HTTPException(status.HTTP_401_UNAUTHORIZED, detail=message, headers={"WWW-Authenticate": "Bearer"})
+
+
+def get_current_team(
+    store: StoreDep, credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)]
+) -> TeamInfo:
+    """The team whose live API key is the bearer token; 401 otherwise."""
+    if credentials is None or credentials.scheme.lower() != "bearer" or not credentials.credentials:
+        raise _unauthorized("missing API key: send Authorization: Bearer <team API key>")
+    team = store.team_for_key(credentials.credentials)
+    if team is None:
+        raise _unauthorized("invalid or revoked API key")
+    return team
+
+
+CurrentTeam = Annotated[TeamInfo, Depends(get_current_team)]

@@ -1,0 +1,45 @@
+"""The FastAPI application: :func:`create_app` wires settings, the store and the orchestrator.
+
+Serve it with ``affnas serve`` (``uvicorn server.main:create_app --factory``). The server
+process never imports torch: Flops and latency come from :mod:`search_space`.
+"""
+
+from __future__ import annotations
+
+from fastapi import FastAPI
+
+from server.api import api_router
+from server.db.repository import Store
+from server.db.session import session_factory_for
+from server.hooks import Orchestrator
+from server.settings import Settings, get_settings
+
+DESCRIPTION = (
+    "Hardware-aware neural architecture search for tiny affordance-segmentation networks on "
+    "microcontrollers. Every call but GET /api/v1/health needs `Authorization: Bearer <team API key>`."
+)
+
+
+def default_orchestrator(settings: Settings) -> Orchestrator:
+    """``server.orchestrator.build_orchestrator(settings)``, imported only now."""
+    try:
+        from server.orchestrator import build_orchestrator
+    except ModuleNotFoundError as exc:
+        if exc.name != "server.orchestrator":
+            raise
+        raise RuntimeError(
+            "server.orchestrator is missing: create_app needs it (or an orchestrator passed in)"
+        ) from exc
+    orchestrator: Orchestrator = build_orchestrator(settings)
+    return orchestrator
+
+
+def create_app(settings: Settings | None = None, orchestrator: Orchestrator | None = None) -> FastAPI:
+    """The API app on ``settings`` (default: from the environment) and ``orchestrator`` (default: the real one)."""
+    settings = settings or get_settings()
+    app = FastAPI(title="affnas", version="0.1.0", description=DESCRIPTION)
+    app.state.settings = settings
+    app.state.store = Store(session_factory_for(settings))
+    app.state.orchestrator = orchestrator if orchestrator is not None else default_orchestrator(settings)
+    app.include_router(api_router())
+    return app

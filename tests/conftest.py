@@ -1,0 +1,206 @@
+"""Shared fixtures: real PostgreSQL, SQLite and Redis stores, settings, and an API client.
+
+- PostgreSQL: one database per test session, named ``affnas_test_<pid>_<random>``, migrated
+  with the project's Alembic scripts and dropped at the end; every test that asks for it
+  gets it emptied first (``TRUNCATE``), so tests see a fresh, migrated database.
+- SQLite: a migrated template file per session, copied into each test's ``tmp_path``.
+- Redis: a database number of the server on 127.0.0.1:6379 claimed for the session (so
+  concurrent test runs do not share one), flushed before and after each test.
+
+The server on 127.0.0.1:5432 (trust auth, user ``postgres``) and Redis on 6379 must be
+running (``scripts/services`` starts them). ``AFFNAS_TEST_PG_ADMIN_URL`` and
+``AFFNAS_TEST_REDIS`` override where they are.
+"""
+
+from __future__ import annotations
+
+import os
+import secrets
+import shutil
+import uuid
+from collections.abc import Iterator
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import pytest
+
+if TYPE_CHECKING:
+    from fastapi.testclient import TestClient
+
+    from server.db.repository import Store
+    from server.settings import Settings
+    from tests.doubles import RecordingOrchestrator
+
+PG_ADMIN_URL = os.environ.get("AFFNAS_TEST_PG_ADMIN_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/postgres")
+REDIS_SERVER = os.environ.get("AFFNAS_TEST_REDIS", "redis://127.0.0.1:6379")
+REDIS_CLAIM_KEY = "affnas:test-session-claim"
+REDIS_DBS = range(1, 16)
+
+
+# -- PostgreSQL ------------------------------------------------------------------------------
+def _pg_admin_execute(sql: str) -> None:
+    from sqlalchemy import create_engine, text
+
+    engine = create_engine(PG_ADMIN_URL, isolation_level="AUTOCOMMIT")
+    try:
+        with engine.connect() as connection:
+            connection.execute(text(sql))
+    finally:
+        engine.dispose()
+
+
+@pytest.fixture(scope="session")
+def pg_session_url() -> Iterator[str]:
+    """URL of this session's migrated PostgreSQL database (shared by every test; see ``pg_url``)."""
+    from sqlalchemy.engine import make_url
+
+    from server.db.migrate import upgrade
+    from server.db.session import dispose_engines
+
+    name = f"affnas_test_{os.getpid()}_{secrets.token_hex(4)}"
+    _pg_admin_execute(f'CREATE DATABASE "{name}"')
+    url = make_url(PG_ADMIN_URL).set(database=name).render_as_string(hide_password=False)
+    try:
+        upgrade(url)
+        yield url
+    finally:
+        dispose_engines()
+        _pg_admin_execute(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
+
+
+def truncate_all(url: str) -> None:
+    """Empty every table of the migrated database at ``url`` (ids restart at 1)."""
+    from sqlalchemy import text
+
+    from server.db.models import Base
+    from server.db.session import get_engine
+
+    tables = ", ".join(f'"{t.name}"' for t in Base.metadata.sorted_tables)
+    with get_engine(url).begin() as connection:
+        connection.execute(text("SET LOCAL lock_timeout = '15s'"))
+        connection.execute(text(f"TRUNCATE {tables} RESTART IDENTITY CASCADE"))
+
+
+@pytest.fixture
+def pg_url(pg_session_url: str) -> str:
+    """A migrated, empty PostgreSQL database for this test (the session's database, truncated)."""
+    truncate_all(pg_session_url)
+    return pg_session_url
+
+
+# -- SQLite ----------------------------------------------------------------------------------
+@pytest.fixture(scope="session")
+def _sqlite_template(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from server.db.migrate import upgrade
+
+    path = tmp_path_factory.mktemp("sqlite-template") / "affnas.sqlite3"
+    upgrade(f"sqlite:///{path}")
+    return path
+
+
+@pytest.fixture
+def sqlite_url(_sqlite_template: Path, tmp_path: Path) -> Iterator[str]:
+    """A migrated, empty SQLite database in a file under this test's ``tmp_path``."""
+    from server.db.session import dispose_engines
+
+    path = tmp_path / "affnas.sqlite3"
+    shutil.copyfile(_sqlite_template, path)
+    url = f"sqlite:///{path}"
+    yield url
+    dispose_engines(url)
+
+
+@pytest.fixture(params=["postgresql", "sqlite"])
+def db_url(request: pytest.FixtureRequest) -> str:
+    """A fresh migrated database URL; tests using it run once on PostgreSQL and once on SQLite."""
+    fixture = "pg_url" if request.param == "postgresql" else "sqlite_url"
+    url: str = request.getfixturevalue(fixture)
+    return url
+
+
+# -- Redis -----------------------------------------------------------------------------------
+@pytest.fixture(scope="session")
+def _redis_db() -> Iterator[int]:
+    from redis import Redis
+
+    claim = f"{os.getpid()}-{uuid.uuid4().hex}"
+    for db in REDIS_DBS:
+        client = Redis.from_url(f"{REDIS_SERVER}/{db}")
+        if client.set(REDIS_CLAIM_KEY, claim, nx=True, ex=2 * 3600):
+            try:
+                yield db
+            finally:
+                client.flushdb()
+                client.close()
+            return
+        client.close()
+    pytest.fail(f"every Redis database {REDIS_DBS.start}..{REDIS_DBS.stop - 1} on {REDIS_SERVER} is claimed")
+
+
+@pytest.fixture
+def redis_url(_redis_db: int) -> Iterator[str]:
+    """A Redis database of its own for this test session, flushed before and after each test."""
+    from redis import Redis
+
+    url = f"{REDIS_SERVER}/{_redis_db}"
+    client = Redis.from_url(url)
+    claim = client.get(REDIS_CLAIM_KEY)
+
+    def flush() -> None:
+        client.flushdb()
+        client.set(REDIS_CLAIM_KEY, claim or b"claimed", ex=2 * 3600)
+
+    flush()
+    yield url
+    flush()
+    client.close()
+
+
+# -- settings, store, app --------------------------------------------------------------------
+@pytest.fixture
+def settings(tmp_path: Path, db_url: str, redis_url: str) -> Settings:
+    """``Settings`` on a tmp data dir, this test's database (both backends) and Redis database."""
+    from server.settings import Settings
+
+    return Settings(data_dir=tmp_path / "data", database_url=db_url, redis_url=redis_url)
+
+
+@pytest.fixture
+def store(settings: Settings) -> Store:
+    """The API's repository on ``settings``' database."""
+    from server.db.repository import Store
+    from server.db.session import session_factory_for
+
+    return Store(session_factory_for(settings))
+
+
+@pytest.fixture
+def orchestrator(store: Store) -> RecordingOrchestrator:
+    """A recording stand-in for the orchestrator (override this fixture to run the real one)."""
+    from tests.doubles import RecordingOrchestrator
+
+    return RecordingOrchestrator(store)
+
+
+@pytest.fixture
+def api_client(settings: Settings, orchestrator: Any) -> Iterator[TestClient]:
+    """A FastAPI ``TestClient`` on ``create_app(settings, orchestrator)``."""
+    from fastapi.testclient import TestClient
+
+    from server.main import create_app
+
+    with TestClient(create_app(settings, orchestrator=orchestrator)) as client:
+        yield client
+
+
+@pytest.fixture
+def team_key(store: Store) -> str:
+    """The API key of a new team (unique name per test)."""
+    _, key = store.create_team(f"team-{uuid.uuid4().hex[:8]}")
+    return key
+
+
+@pytest.fixture
+def auth(team_key: str) -> dict[str, str]:
+    """Request headers carrying ``team_key`` as the bearer token."""
+    return {"Authorization": f"Bearer {team_key}"}
