@@ -1,0 +1,121 @@
+"""The worker's commands: ``affnas bench-train``, ``affnas evaluate`` and ``affnas worker`` (CONTRACT §3).
+
+Parsers only; torch and the datasets are imported when a command runs, so that
+``affnas describe`` never loads them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+from affnas.errors import CommandError
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer (got {text!r})") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer (got {value})")
+    return value
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer (got {text!r})") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer (got {value})")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number (got {text!r})") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number (got {value})")
+    return value
+
+
+def _default_threads() -> int:
+    from server.settings import get_settings
+
+    return get_settings().torch_threads
+
+
+def add_parser(sub: Any) -> None:
+    p = sub.add_parser("bench-train", help="time the worker's training step on random data of a genome's size")
+    p.add_argument("genome", metavar="GENOME.json")
+    p.add_argument("--seconds", type=_positive_float, default=5.0, help="how long to time (default 5)")
+    p.add_argument("--threads", type=_positive_int, default=None, help="torch threads (default: settings)")
+    p.add_argument("--batch", type=_positive_int, default=64, help="batch size (default 64)")
+    p.set_defaults(handler=run_bench_train)
+
+    p = sub.add_parser("evaluate", help="train a genome as a search trains a child; print validation scores")
+    p.add_argument("genome", metavar="GENOME.json")
+    p.add_argument("--dataset", required=True, metavar="NAME", help="a dataset name from the catalog")
+    p.add_argument("--epochs", type=_positive_int, default=None, help="maximum epochs (default 10)")
+    p.add_argument("--seed", type=_non_negative_int, default=None, help="seed (default 0)")
+    p.add_argument("--threads", type=_positive_int, default=None, help="torch threads (default: settings)")
+    p.set_defaults(handler=run_evaluate)
+
+    p = sub.add_parser("worker", help="one queue worker (scale by starting more)")
+    p.add_argument("--burst", action="store_true", help="exit when the queue is empty")
+    p.add_argument("--threads", type=_positive_int, default=None, help="torch threads (default: settings)")
+    p.add_argument("--name", default=None, help="worker name (default: host and pid)")
+    p.set_defaults(handler=run_worker)
+
+
+def run_bench_train(args: argparse.Namespace) -> int:
+    from affnas.inputs import load_genome_file
+
+    genome = load_genome_file(args.genome)
+    from worker.bench import bench_train
+
+    threads = args.threads or _default_threads()
+    result = bench_train(genome, seconds=args.seconds, threads=threads, batch=args.batch)
+    print(json.dumps(result.to_dict()))
+    return 0
+
+
+def run_evaluate(args: argparse.Namespace) -> int:
+    from affnas.inputs import load_genome_file
+    from server.catalog import CatalogError, UnknownDatasetError, get_dataset
+    from server.settings import get_settings
+
+    genome = load_genome_file(args.genome)
+    settings = get_settings()
+    try:
+        spec = get_dataset(args.dataset, settings.datasets_dir)
+    except UnknownDatasetError as exc:
+        raise CommandError(f"--dataset: unknown dataset {exc.name!r}; known: {', '.join(exc.known)}") from None
+    except CatalogError as exc:
+        raise CommandError(f"--dataset: {exc}") from None
+
+    from worker.datasets import DatasetError
+    from worker.training import Recipe, evaluate
+
+    changes = {k: v for k, v in (("epochs", args.epochs), ("seed", args.seed)) if v is not None}
+    recipe = Recipe(**changes)
+    try:
+        result = evaluate(genome, spec, recipe, cache_dir=settings.cache_dir,
+                          threads=args.threads or settings.torch_threads)
+    except DatasetError as exc:
+        raise CommandError(str(exc)) from None
+    print(json.dumps(result.to_dict()))
+    return 0
+
+
+def run_worker(args: argparse.Namespace) -> int:
+    from worker.runner import run_worker as run
+
+    if args.threads is None:
+        args.threads = _default_threads()
+    status: int = run(args)
+    return status

@@ -1,0 +1,141 @@
+"""Final training of a run's best architecture, its test metrics and its artifacts.
+
+Seed paper §IV.B: up to ``max_epochs`` (100) epochs, Adam at the recipe's learning
+rate (1e-3), the learning rate reduced on a validation-loss plateau
+(:data:`LR_FACTOR`, :data:`LR_PATIENCE`), early stopping on the validation loss
+(:data:`STOP_PATIENCE`) and the best epoch's weights restored. Then, on the test split
+only: per-class pixel accuracy, IoU and mIoU, F^w_beta per class, and the grasp
+descriptor errors. Artifacts written to ``out_dir``:
+
+- ``weights.pt``: the model's ``state_dict``;
+- ``model.onnx``: input ``input``, float32 NCHW ``(N, 3, S, S)`` with RGB scaled to
+  [-1, 1]; output ``logits`` ``(N, 3, m, m)``; checked against onnxruntime;
+- ``metrics.json``: the test metrics and how they were obtained;
+- ``overlay.png``: example test crops with ground-truth and predicted masks (Fig. 5).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from search_space.build import build_model
+from search_space.cost import genome_cost
+from search_space.genome import Genome
+from server.catalog import DatasetSpec
+from worker.datasets import load_splits
+from worker.descriptors import grasp_descriptor_errors
+from worker.export import export_onnx
+from worker.metrics import BETA2, confusion_matrix, mean_iou, per_class_accuracy, per_class_iou, weighted_f_per_class
+from worker.overlay import save_overlay
+from worker.training import Progress, Recipe, ShouldStop, TensorData, fit, make_optimizer, predict
+
+LR_FACTOR = 0.5
+LR_PATIENCE = 3
+STOP_PATIENCE = 8
+
+
+@dataclass(frozen=True)
+class FinalResult:
+    metrics: dict[str, Any]
+    weights_path: Path
+    onnx_path: Path
+    metrics_path: Path
+    overlay_path: Path
+
+
+def _clean(value: Any) -> Any:
+    """JSON-safe copy: ``nan`` becomes ``None``."""
+    if isinstance(value, float) and value != value:
+        return None
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    return value
+
+
+def test_metrics(targets: np.ndarray, preds: np.ndarray) -> dict[str, Any]:
+    """Every test-split score of one model's predictions (``N x m x m`` class ids)."""
+    confusion = confusion_matrix(targets, preds)
+    return {
+        "test_accuracy": per_class_accuracy(confusion),
+        "test_iou": per_class_iou(confusion),
+        "test_miou": mean_iou(confusion),
+        "test_weighted_f": weighted_f_per_class(targets, preds),
+        "weighted_f_beta2": BETA2,
+        "grasp_descriptors": grasp_descriptor_errors(targets, preds),
+    }
+
+
+def final_train(
+    genome: Genome,
+    spec: DatasetSpec,
+    recipe: Recipe,
+    out_dir: Path,
+    *,
+    cache_dir: Path,
+    max_epochs: int = 100,
+    threads: int = 1,
+    progress: Progress | None = None,
+    should_stop: ShouldStop | None = None,
+) -> FinalResult:
+    """Train ``genome`` to convergence, score it on the test split, and write its artifacts to ``out_dir``.
+
+    ``progress(epoch, val_loss)`` after every epoch; ``should_stop()`` after every epoch raises
+    :class:`worker.training.TrainingCancelled`. Raises ``RuntimeError`` when the ONNX export
+    disagrees with PyTorch by more than the tolerance.
+    """
+    torch.set_num_threads(threads)
+    splits = load_splits(spec, genome.input_size, cache_dir=cache_dir, seed=recipe.seed,
+                         val_fraction=recipe.val_fraction)
+    train, val, test = TensorData(splits.train), TensorData(splits.val), TensorData(splits.test)
+    torch.manual_seed(recipe.seed)
+    model = build_model(genome, channels_last=True)
+    optimizer = make_optimizer(model, recipe.lr)
+    scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(optimizer, factor=LR_FACTOR, patience=LR_PATIENCE)
+    start = time.perf_counter()
+    state = fit(model, optimizer, train, val, max_epochs=max_epochs, patience=STOP_PATIENCE,
+                batch_size=recipe.batch_size, seed=recipe.seed, keep_weights=True, scheduler=scheduler,
+                progress=progress, should_stop=should_stop)
+    train_seconds = time.perf_counter() - start
+    assert state.best_weights is not None
+    model.load_state_dict(state.best_weights)
+    _, preds = predict(model, test)
+    targets = np.asarray(splits.test.masks)
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    weights_path, onnx_path = out_dir / "weights.pt", out_dir / "model.onnx"
+    metrics_path, overlay_path = out_dir / "metrics.json", out_dir / "overlay.png"
+    torch.save(model.state_dict(), weights_path)
+    onnx_check = export_onnx(model, genome.input_size, test.batch(torch.arange(min(len(test), 16)))[0], onnx_path)
+    save_overlay(np.asarray(splits.test.images), targets, preds, overlay_path)
+    metrics = _clean({
+        **test_metrics(targets, preds),
+        "epochs_run": state.epochs_run,
+        "best_epoch": state.best_epoch,
+        "best_val_loss": state.best_loss,
+        "train_seconds": train_seconds,
+        "n_train": len(train), "n_val": len(val), "n_test": len(test),
+        "skipped": splits.skipped,
+        "genome": genome.to_dict(),
+        "genome_hash": genome.hash(),
+        "flops": genome_cost(genome).flops,
+        "dataset": spec.name,
+        "recipe": recipe.to_dict(),
+        "schedule": {"max_epochs": max_epochs, "lr_factor": LR_FACTOR, "lr_patience": LR_PATIENCE,
+                     "stop_patience": STOP_PATIENCE},
+        "onnx": onnx_check,
+        "input": "RGB, float32 NCHW, scaled to [-1, 1] (x / 127.5 - 1)",
+    })
+    tmp = metrics_path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
+    tmp.replace(metrics_path)
+    return FinalResult(metrics=metrics, weights_path=weights_path, onnx_path=onnx_path, metrics_path=metrics_path,
+                       overlay_path=overlay_path)

@@ -1,0 +1,290 @@
+"""Child training: the recipe, the training step, the epoch loop, and :func:`evaluate`.
+
+The step is a bare tuned PyTorch loop: the whole split lives in memory as one
+contiguous NHWC float tensor (built once from the cached uint8 crops), each batch is an
+``index_select`` of shuffled indices whose NCHW view is already channels_last, and
+:func:`make_train_step` does ``zero_grad(set_to_none=True)``, forward, cross-entropy on
+the logits at mask size, backward and an Adam step. No DataLoader, no worker processes.
+``affnas bench-train`` times this very step function.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from search_space.build import build_model
+from search_space.genome import Genome
+from server.catalog import DatasetSpec
+from worker.datasets import SplitArrays, load_splits
+from worker.metrics import confusion_matrix, mean_iou, per_class_accuracy
+
+PENALTIES: tuple[str, ...] = ("accuracy", "val_loss")
+EVAL_BATCH = 256
+MAX_FLOAT_BYTES = 1 << 30
+"""A split whose float32 copy would exceed this stays uint8 and is converted per batch."""
+
+TrainStep = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
+Progress = Callable[[int, float], None]
+ShouldStop = Callable[[], bool]
+
+
+class TrainingCancelled(Exception):
+    """Raised at an epoch end when ``should_stop()`` says the job was withdrawn."""
+
+
+@dataclass(frozen=True)
+class Recipe:
+    """How a child is trained (a search stores it as JSON; see docs/DESIGN.md)."""
+
+    epochs: int = 10
+    batch_size: int = 64
+    lr: float = 1e-3
+    patience: int = 3
+    """Epochs without a lower validation loss before early stopping."""
+    penalty: str = "accuracy"
+    """``accuracy``: P_f = 1 - mean per-class validation accuracy; ``val_loss``: P_f = validation loss."""
+    seed: int = 0
+    val_fraction: float = 0.15
+
+    def __post_init__(self) -> None:
+        for name, low in (("epochs", 1), ("batch_size", 1), ("patience", 1), ("seed", 0)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < low:
+                raise ValueError(f"{name}: must be an integer >= {low} (got {value!r})")
+        if isinstance(self.lr, bool) or not isinstance(self.lr, (int, float)) or not 0 < self.lr < 1:
+            raise ValueError(f"lr: must be a number in (0, 1) (got {self.lr!r})")
+        if self.penalty not in PENALTIES:
+            raise ValueError(f"penalty: must be one of {', '.join(PENALTIES)} (got {self.penalty!r})")
+        vf = self.val_fraction
+        if isinstance(vf, bool) or not isinstance(vf, (int, float)) or not 0 < vf < 1:
+            raise ValueError(f"val_fraction: must be a fraction strictly between 0 and 1 (got {vf!r})")
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Recipe:
+        """Validate a recipe JSON object; unknown or bad fields raise ``ValueError`` naming the field."""
+        if not isinstance(data, dict):
+            raise ValueError(f"recipe: must be a JSON object (got {type(data).__name__})")
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"{unknown[0]}: is not a recipe field (known: {', '.join(sorted(known))})")
+        return cls(**data)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def _json_float(value: float) -> float | None:
+    return None if math.isnan(value) else value
+
+
+@dataclass(frozen=True)
+class EvaluationResult:
+    """A trained child, scored at its best epoch (lowest validation loss)."""
+
+    val_accuracy: dict[str, float]
+    """Per-class pixel accuracy on validation: background, grasp, dont_grasp, mean."""
+    val_miou: float
+    val_loss: float
+    penalty: float
+    epochs_run: int
+    train_seconds: float
+    best_epoch: int = 0
+    data_seconds: float = 0.0
+    """Time to load (or decode, on a cold cache) the dataset splits."""
+    skipped: int = 0
+    n_train: int = 0
+    n_val: int = 0
+
+    def to_dict(self) -> dict[str, Any]:
+        out = asdict(self)
+        out["val_accuracy"] = {k: _json_float(v) for k, v in self.val_accuracy.items()}
+        out["val_miou"] = _json_float(self.val_miou)
+        return out
+
+
+def normalize_images(images: torch.Tensor) -> torch.Tensor:
+    """uint8 RGB → float32 in [-1, 1] (the network's input convention; the ONNX model expects it too)."""
+    return images.to(torch.float32).mul_(1 / 127.5).sub_(1.0)
+
+
+class TensorData:
+    """One split as tensors: NHWC images (float when it fits in :data:`MAX_FLOAT_BYTES`) and int64 masks."""
+
+    def __init__(self, split: SplitArrays) -> None:
+        images = torch.from_numpy(np.ascontiguousarray(split.images))
+        self.float_images = images.numel() * 4 <= MAX_FLOAT_BYTES
+        self.images = normalize_images(images) if self.float_images else images
+        self.masks = torch.from_numpy(np.ascontiguousarray(split.masks)).to(torch.int64)
+
+    def __len__(self) -> int:
+        return int(self.images.shape[0])
+
+    def batch(self, index: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Images as a channels_last NCHW view and masks, for the given sample indices."""
+        x = torch.index_select(self.images, 0, index)
+        if not self.float_images:
+            x = normalize_images(x)
+        return x.permute(0, 3, 1, 2), torch.index_select(self.masks, 0, index)
+
+
+def make_optimizer(model: nn.Module, lr: float) -> torch.optim.Optimizer:
+    return torch.optim.Adam(model.parameters(), lr=lr, foreach=True)
+
+
+def make_train_step(model: nn.Module, optimizer: torch.optim.Optimizer) -> TrainStep:
+    """One optimisation step on a batch; returns the (detached) mean cross-entropy."""
+
+    def step(x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+        optimizer.zero_grad(set_to_none=True)
+        loss = F.cross_entropy(model(x), y)
+        loss.backward()
+        optimizer.step()
+        return loss.detach()
+
+    return step
+
+
+def train_epoch(step: TrainStep, data: TensorData, batch_size: int, generator: torch.Generator) -> float:
+    """One pass over shuffled batches (the last, partial batch is dropped when there is a full one)."""
+    order = torch.randperm(len(data), generator=generator)
+    n_batches = max(1, len(data) // batch_size)
+    total = torch.zeros(())
+    for b in range(n_batches):
+        x, y = data.batch(order[b * batch_size : (b + 1) * batch_size])
+        total += step(x, y)
+    return float(total) / n_batches
+
+
+@torch.inference_mode()
+def predict(model: nn.Module, data: TensorData, batch_size: int = EVAL_BATCH) -> tuple[float, np.ndarray]:
+    """(mean pixel cross-entropy, ``N x m x m`` uint8 predicted class ids) in eval mode."""
+    model.eval()
+    loss_sum, preds = 0.0, []
+    for start in range(0, len(data), batch_size):
+        x, y = data.batch(torch.arange(start, min(start + batch_size, len(data))))
+        logits = model(x)
+        loss_sum += float(F.cross_entropy(logits, y, reduction="sum"))
+        preds.append(logits.argmax(dim=1).to(torch.uint8).numpy())
+    model.train()
+    return loss_sum / data.masks.numel(), np.concatenate(preds)
+
+
+@dataclass
+class FitState:
+    """The best epoch so far of a training run (lowest validation loss)."""
+
+    best_loss: float = math.inf
+    best_epoch: int = 0
+    best_confusion: np.ndarray | None = None
+    best_weights: dict[str, torch.Tensor] | None = None
+    epochs_run: int = 0
+    train_loss: float = math.nan
+
+
+def fit(
+    model: nn.Module,
+    optimizer: torch.optim.Optimizer,
+    train: TensorData,
+    val: TensorData,
+    *,
+    max_epochs: int,
+    patience: int,
+    batch_size: int,
+    seed: int,
+    keep_weights: bool = False,
+    scheduler: torch.optim.lr_scheduler.ReduceLROnPlateau | None = None,
+    progress: Progress | None = None,
+    should_stop: ShouldStop | None = None,
+) -> FitState:
+    """Train with early stopping on validation loss; ``progress(epoch, val_loss)`` after every epoch.
+
+    ``should_stop()`` is asked after every epoch; when it says True, :class:`TrainingCancelled`
+    is raised. With ``keep_weights`` the best epoch's weights are kept in the returned state.
+    """
+    step = make_train_step(model, optimizer)
+    generator = torch.Generator().manual_seed(seed)
+    state = FitState()
+    model.train()
+    for epoch in range(1, max_epochs + 1):
+        state.train_loss = train_epoch(step, train, batch_size, generator)
+        val_loss, preds = predict(model, val)
+        state.epochs_run = epoch
+        if scheduler is not None:
+            scheduler.step(val_loss)
+        if val_loss < state.best_loss:
+            state.best_loss, state.best_epoch = val_loss, epoch
+            state.best_confusion = confusion_matrix(val.masks.numpy(), preds)
+            if keep_weights:
+                state.best_weights = copy.deepcopy(model.state_dict())
+        if progress is not None:
+            progress(epoch, val_loss)
+        if should_stop is not None and should_stop():
+            raise TrainingCancelled(f"cancelled after epoch {epoch}")
+        if epoch - state.best_epoch >= patience:
+            break
+    return state
+
+
+def penalty_of(recipe: Recipe, val_accuracy: dict[str, float], val_loss: float) -> float:
+    """P_f, the value a search minimises: 1 - mean per-class accuracy, or the validation loss."""
+    return val_loss if recipe.penalty == "val_loss" else 1.0 - val_accuracy["mean"]
+
+
+def evaluate(
+    genome: Genome,
+    spec: DatasetSpec,
+    recipe: Recipe,
+    *,
+    cache_dir: Path,
+    threads: int = 1,
+    progress: Progress | None = None,
+    should_stop: ShouldStop | None = None,
+) -> EvaluationResult:
+    """Train ``genome`` on ``spec`` as a search trains a child and score it on validation.
+
+    Adam(lr), up to ``recipe.epochs`` epochs with early stopping on validation loss
+    (``recipe.patience``), seeded by ``recipe.seed``; scores are those of the best epoch.
+    ``progress(epoch, val_loss)`` is called after every epoch; ``should_stop()`` is checked
+    after every epoch and raises :class:`TrainingCancelled`. Dataset problems raise
+    :class:`worker.datasets.DatasetError`.
+    """
+    torch.set_num_threads(threads)
+    start = time.perf_counter()
+    splits = load_splits(spec, genome.input_size, cache_dir=cache_dir, seed=recipe.seed,
+                         val_fraction=recipe.val_fraction)
+    train, val = TensorData(splits.train), TensorData(splits.val)
+    data_seconds = time.perf_counter() - start
+    torch.manual_seed(recipe.seed)
+    model = build_model(genome, channels_last=True)
+    optimizer = make_optimizer(model, recipe.lr)
+    start = time.perf_counter()
+    state = fit(model, optimizer, train, val, max_epochs=recipe.epochs, patience=recipe.patience,
+                batch_size=recipe.batch_size, seed=recipe.seed, progress=progress, should_stop=should_stop)
+    train_seconds = time.perf_counter() - start
+    assert state.best_confusion is not None  # at least one epoch ran
+    accuracy = per_class_accuracy(state.best_confusion)
+    return EvaluationResult(
+        val_accuracy=accuracy,
+        val_miou=mean_iou(state.best_confusion),
+        val_loss=state.best_loss,
+        penalty=penalty_of(recipe, accuracy, state.best_loss),
+        epochs_run=state.epochs_run,
+        train_seconds=train_seconds,
+        best_epoch=state.best_epoch,
+        data_seconds=data_seconds,
+        skipped=splits.skipped,
+        n_train=len(train),
+        n_val=len(val),
+    )
