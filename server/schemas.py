@@ -133,14 +133,15 @@ class Progress(_Out):
 
 
 class CandidateOut(_Out):
-    id: int
+    id: int = Field(description="Candidate id")
     run: int = Field(description="Id of the run (multiplier) the candidate belongs to")
     generation: int = Field(description="Generation index, 1-based")
     slot: int | None = Field(description="Child slot 0..children-1 in its generation; null for rejected children")
     genome: dict[str, Any] = Field(description="The genome (CONTRACT §1)")
     canonical: str = Field(description="Canonical string form of the genome")
     hash: str = Field(description="16-hex-digit hash of the canonical form")
-    status: CandidateStatus
+    status: CandidateStatus = Field(description="queued, running, succeeded, failed, rejected (over the Flops "
+                                    "threshold, never trained) or cached (result reused from an identical genome)")
     mutation: str | None = Field(description="What the mutation R_m changed in the parent")
     flops: int = Field(description=FLOPS_TEXT)
     params: int = Field(description="Trainable parameters (count)")
@@ -175,7 +176,7 @@ class Artifacts(_Out):
 class FinalOut(_Out):
     """Final training of the run's best network; metrics and artifacts only once succeeded."""
 
-    status: SearchStatus
+    status: SearchStatus = Field(description="queued, running, succeeded, failed or cancelled")
     candidate: int = Field(description="Id of the candidate trained in full")
     metrics: dict[str, Any] | None = Field(description="Test metrics (per-class accuracy, F^w_β, grasp descriptors)")
     artifacts: Artifacts | None = Field(description="Links to the files, once succeeded")
@@ -185,11 +186,11 @@ class FinalOut(_Out):
 
 
 class RunOut(_Out):
-    id: int
+    id: int = Field(description="Run id")
     multiplier: float = Field(description="Multiplier of the search's base_flops")
     flops_threshold: int = Field(description=f"Children above this many {FLOPS_TEXT} are rejected")
     predicted_latency_budget_s: float = Field(description="Predicted latency of a network at the threshold, seconds")
-    status: SearchStatus
+    status: SearchStatus = Field(description="queued, running, succeeded, failed or cancelled")
     generation: int = Field(description="Generations completed")
     best: CandidateOut | None = Field(description="The succeeded or cached candidate with the lowest penalty")
     candidate_counts: dict[str, int] = Field(description="Candidates per status")
@@ -205,27 +206,27 @@ class Recipe(_Out):
     batch_size: int = Field(description="Images per batch")
     lr: float = Field(description="Adam learning rate")
     patience: int = Field(description="Early-stopping patience, epochs")
-    penalty: Penalty
-    seed: int
+    penalty: Penalty = Field(description="What selection minimises: accuracy or val_loss")
+    seed: int = Field(description="Seed of mutation and training")
     val_fraction: float = Field(description="Share of training images held out for validation")
 
 
 class SearchSummary(_Out):
-    id: int
-    status: SearchStatus
+    id: int = Field(description="Search id")
+    status: SearchStatus = Field(description="queued, running, succeeded, failed or cancelled")
     status_reason: str | None = Field(description="Why the search ended as it did")
-    dataset: str
-    device: str
-    flops_multipliers: list[float]
+    dataset: str = Field(description="Dataset name")
+    device: str = Field(description="Device profile name")
+    flops_multipliers: list[float] = Field(description="Multipliers of base_flops, one run each")
     base_flops: int = Field(description=f"{FLOPS_TEXT} of multiplier 1")
-    generations: int
-    children: int
-    epochs: int
-    seed: int
+    generations: int = Field(description="Generations per run")
+    children: int = Field(description="Children (λ) per generation")
+    epochs: int = Field(description="Training epochs per child (upper bound)")
+    seed: int = Field(description="Seed of mutation and training")
     batch_size: int = Field(description="Images per batch")
     lr: float = Field(description="Adam learning rate")
     patience: int = Field(description="Early-stopping patience, epochs")
-    penalty: Penalty
+    penalty: Penalty = Field(description="What selection minimises: accuracy or val_loss")
     recipe: Recipe = Field(description="The full training recipe the workers use")
     search_space: dict[str, Any] = Field(description="The resolved search space")
     created_at: datetime = Field(description="UTC")
@@ -238,17 +239,17 @@ class SearchOut(SearchSummary):
 
 
 class DatasetOut(_Out):
-    name: str
+    name: str = Field(description="Name a search request gives as dataset")
     kind: str = Field(description="synthetic, umd, iit_aff or folder")
     path: str | None = Field(description="Root directory of the files (null for synthetic)")
-    options: dict[str, Any]
+    options: dict[str, Any] = Field(description="Loader options of the manifest")
 
 
 class HealthOut(_Out):
-    status: Literal["ok", "degraded"]
+    status: Literal["ok", "degraded"] = Field(description="ok when the database and the queue both answer")
     database: str = Field(description="ok, or the error reaching it")
     queue: str = Field(description="ok, or the error reaching it")
 
 
 class ErrorOut(_Out):
-    detail: str
+    detail: str = Field(description="What is wrong")

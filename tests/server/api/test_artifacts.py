@@ -1,0 +1,66 @@
+"""The final model's files: 404 with a clear message until the final training succeeded, then served."""
+
+from __future__ import annotations
+
+import pytest
+
+from tests.server.api.helpers import API, search_body
+from tests.server.factories import add_final, add_generation
+
+FILES = {"onnx": ("model.onnx", b"onnx-bytes"), "overlay": ("overlay.png", b"\x89PNG"),
+         "metrics": ("metrics.json", b'{"f_beta_w": 0.7}'), "weights": ("weights.pt", b"torch")}
+
+
+@pytest.fixture
+def run(api_client, auth, store):
+    search = api_client.post(f"{API}/searches", json=search_body(), headers=auth).json()
+    run_id = search["runs"][0]["id"]
+    add_generation(store.session_factory, run_id, 1, 7)
+    return search["id"], run_id
+
+
+def test_404_before_a_final_model_exists(api_client, auth, run):
+    search_id, run_id = run
+    response = api_client.get(f"{API}/searches/{search_id}/runs/{run_id}/model.onnx", headers=auth)
+    assert response.status_code == 404
+    assert response.json() == {"detail": f"run {run_id} has no final model yet"}
+    response = api_client.get(f"{API}/searches/{search_id}/runs/9999/model.onnx", headers=auth)
+    assert response.json() == {"detail": f"run 9999 of search {search_id} not found"}
+
+
+def test_404_while_the_final_model_trains(api_client, auth, store, run):
+    search_id, run_id = run
+    add_final(store.session_factory, run_id, "running")
+    response = api_client.get(f"{API}/searches/{search_id}/runs/{run_id}/overlay.png", headers=auth)
+    assert response.status_code == 404
+    assert response.json() == {"detail": f"the final model of run {run_id} is not ready (status: running)"}
+
+
+def test_files_are_served_once_succeeded(api_client, auth, store, run, tmp_path):
+    search_id, run_id = run
+    paths = {}
+    for kind, (name, content) in FILES.items():
+        path = tmp_path / name
+        path.write_bytes(content)
+        paths[kind] = str(path)
+    add_final(store.session_factory, run_id, "succeeded", paths)
+    view = api_client.get(f"{API}/searches/{search_id}", headers=auth).json()
+    final = view["runs"][0]["final"]
+    assert final["status"] == "succeeded" and final["metrics"]["f_beta_w"] == 0.7
+    base = f"{API}/searches/{search_id}/runs/{run_id}"
+    assert final["artifacts"] == {kind: f"{base}/{name}" for kind, (name, _) in FILES.items()}
+    for kind, url in final["artifacts"].items():
+        response = api_client.get(url, headers=auth)
+        assert response.status_code == 200
+        assert response.content == FILES[kind][1]
+    assert api_client.get(f"{base}/overlay.png", headers=auth).headers["content-type"] == "image/png"
+
+
+def test_a_missing_file_is_404(api_client, auth, store, run, tmp_path):
+    search_id, run_id = run
+    add_final(store.session_factory, run_id, "succeeded", {"onnx": str(tmp_path / "gone.onnx")})
+    response = api_client.get(f"{API}/searches/{search_id}/runs/{run_id}/model.onnx", headers=auth)
+    assert response.status_code == 404
+    assert response.json() == {"detail": f"the onnx file of run {run_id} is missing"}
+    response = api_client.get(f"{API}/searches/{search_id}/runs/{run_id}/weights.pt", headers=auth)
+    assert response.status_code == 404

@@ -1,0 +1,116 @@
+"""GET /searches/{id}/candidates: filters, sort on every key, pagination, the item shape."""
+
+from __future__ import annotations
+
+import itertools
+
+import pytest
+
+from server.db.repository import SORT_COLUMNS
+from tests.server.api.helpers import API, search_body
+from tests.server.factories import add_generation
+
+ITEM_FIELDS = {
+    "id", "run", "generation", "slot", "genome", "canonical", "hash", "status", "mutation", "flops", "params",
+    "predicted_latency_s", "flash_bytes", "peak_ram_bytes", "fits_device", "rejection_reason", "val_accuracy",
+    "val_miou", "val_loss", "penalty", "epochs_run", "train_seconds", "worker", "progress", "cached_from", "error",
+    "created_at", "started_at", "finished_at", "heartbeat_at",
+}
+
+
+@pytest.fixture
+def seeded(api_client, auth, store):
+    """A search with two runs: run A has generations 1 and 2 (14 + 7 candidates), run B generation 1 (7)."""
+    search = api_client.post(f"{API}/searches", json=search_body(), headers=auth).json()
+    run_a, run_b = (r["id"] for r in search["runs"])
+    add_generation(store.session_factory, run_a, 1, 14, seed=1)
+    add_generation(store.session_factory, run_a, 2, 7, seed=2)
+    add_generation(store.session_factory, run_b, 1, 7, seed=3)
+    return search["id"], run_a, run_b
+
+
+def _page(client, auth, search_id, **params):
+    response = client.get(f"{API}/searches/{search_id}/candidates", params=params, headers=auth)
+    assert response.status_code == 200, response.text
+    return response.json()
+
+
+def test_default_page_is_everything_by_id(api_client, auth, seeded):
+    search_id, run_a, _ = seeded
+    page = _page(api_client, auth, search_id)
+    assert (page["total"], page["limit"], page["offset"]) == (28, 50, 0)
+    ids = [c["id"] for c in page["items"]]
+    assert ids == sorted(ids) and len(ids) == 28
+    item = page["items"][0]
+    assert set(item) == ITEM_FIELDS
+    assert item["run"] == run_a and item["generation"] == 1 and item["status"] == "succeeded"
+    assert set(item["val_accuracy"]) == {"background", "grasp", "dont_grasp", "mean"}
+    assert len(item["hash"]) == 16 and item["canonical"].startswith("i")
+    running = next(c for c in page["items"] if c["status"] == "running")
+    assert running["progress"] == {"epoch": 1, "loss": 0.5}
+    rejected = next(c for c in page["items"] if c["status"] == "rejected")
+    assert rejected["slot"] is None and rejected["val_accuracy"] is None and rejected["rejection_reason"]
+
+
+def test_pagination_covers_every_candidate_once(api_client, auth, seeded):
+    search_id = seeded[0]
+    seen = []
+    for offset in range(0, 30, 8):
+        page = _page(api_client, auth, search_id, limit=8, offset=offset, sort="-flops")
+        assert page["total"] == 28 and page["offset"] == offset
+        seen += [c["id"] for c in page["items"]]
+    assert len(seen) == 28 == len(set(seen))
+    assert _page(api_client, auth, search_id, offset=100)["items"] == []
+
+
+def test_filters(api_client, auth, seeded):
+    search_id, run_a, run_b = seeded
+    assert _page(api_client, auth, search_id, run=run_b)["total"] == 7
+    assert _page(api_client, auth, search_id, run=run_a, generation=2)["total"] == 7
+    assert _page(api_client, auth, search_id, generation=1)["total"] == 21
+    succeeded = _page(api_client, auth, search_id, status="succeeded")
+    assert succeeded["total"] == 8 and {c["status"] for c in succeeded["items"]} == {"succeeded"}
+    both = _page(api_client, auth, search_id, status=["rejected", "cached"], run=run_a)
+    assert both["total"] == 6
+    assert _page(api_client, auth, search_id, run=999)["total"] == 0
+
+
+def _key(item, field):
+    if field.startswith("val_accuracy."):
+        acc = item["val_accuracy"]
+        return None if acc is None else acc[field.split(".")[1]]
+    return item[field]
+
+
+@pytest.mark.parametrize("field", list(SORT_COLUMNS))
+@pytest.mark.parametrize("descending", [False, True])
+def test_sort_by_every_key_nulls_last_ties_by_id(api_client, auth, seeded, field, descending):
+    search_id = seeded[0]
+    items = _page(api_client, auth, search_id, sort=("-" if descending else "") + field, limit=500)["items"]
+    assert len(items) == 28
+    values = [_key(c, field) for c in items]
+    present = [v for v in values if v is not None]
+    assert values[: len(present)] == present, "missing values sort last"
+    assert present == sorted(present, reverse=descending)
+    for a, b in itertools.pairwise(items):
+        if _key(a, field) == _key(b, field) and field != "id":
+            assert a["id"] < b["id"]
+
+
+@pytest.mark.parametrize(
+    ("params", "field"),
+    [({"sort": "bogus"}, "sort"), ({"sort": "--flops"}, "sort"), ({"status": "cancelled"}, "status"),
+     ({"limit": 501}, "limit"), ({"limit": 0}, "limit"), ({"offset": -1}, "offset"),
+     ({"run": "x"}, "run"), ({"generation": -1}, "generation")],
+)
+def test_bad_query_is_422_naming_the_parameter(api_client, auth, seeded, params, field):
+    response = api_client.get(f"{API}/searches/{seeded[0]}/candidates", params=params, headers=auth)
+    assert response.status_code == 422
+    detail = response.json()["detail"]
+    assert any(e["loc"][:2] == ["query", field] for e in detail), detail
+
+
+def test_unknown_search_is_404(api_client, auth):
+    response = api_client.get(f"{API}/searches/12345/candidates", headers=auth)
+    assert response.status_code == 404
+    assert response.json() == {"detail": "search 12345 not found"}

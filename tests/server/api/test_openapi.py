@@ -1,0 +1,41 @@
+"""The OpenAPI document: every route, every response field described, units named."""
+
+from __future__ import annotations
+
+from tests.server.api.helpers import API
+
+ROUTES = {
+    ("post", "/searches"), ("get", "/searches"), ("get", "/searches/{search_id}"),
+    ("post", "/searches/{search_id}/cancel"), ("get", "/searches/{search_id}/candidates"),
+    ("get", "/searches/{search_id}/runs/{run_id}/model.onnx"),
+    ("get", "/searches/{search_id}/runs/{run_id}/overlay.png"),
+    ("get", "/searches/{search_id}/runs/{run_id}/metrics.json"),
+    ("get", "/searches/{search_id}/runs/{run_id}/weights.pt"),
+    ("get", "/datasets"), ("get", "/health"),
+}
+
+
+def test_every_route_is_documented(api_client):
+    doc = api_client.get("/openapi.json").json()
+    found = {(method, path.removeprefix(API)) for path, ops in doc["paths"].items() for method in ops}
+    assert found == ROUTES
+    for path, ops in doc["paths"].items():
+        for method, op in ops.items():
+            assert op.get("description") or op.get("summary"), (method, path)
+            if path != f"{API}/health":
+                assert "401" in op["responses"], (method, path)
+
+
+def test_fields_carry_descriptions_with_units(api_client):
+    schemas = api_client.get("/openapi.json").json()["components"]["schemas"]
+    candidate = schemas["CandidateOut"]["properties"]
+    assert candidate["flops"]["description"] == "Flops (2 × MAC of every convolution)"
+    assert "seconds" in candidate["predicted_latency_s"]["description"]
+    assert "seconds" in candidate["train_seconds"]["description"]
+    assert "bytes" in candidate["flash_bytes"]["description"]
+    assert "bytes" in candidate["peak_ram_bytes"]["description"]
+    assert "seconds" in schemas["RunOut"]["properties"]["predicted_latency_budget_s"]["description"]
+    for name in ("CandidateOut", "RunOut", "SearchOut", "SearchSummary", "SearchRequest", "FinalOut", "ValAccuracy",
+                 "Progress", "Artifacts", "Recipe", "DatasetOut", "HealthOut"):
+        for field, spec in schemas[name]["properties"].items():
+            assert spec.get("description"), f"{name}.{field} has no description"

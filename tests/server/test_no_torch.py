@@ -1,0 +1,25 @@
+"""The API server process never imports torch nor the worker package."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+PROGRAM = """
+import json, sys
+from server.main import create_app
+from server.settings import Settings
+import server.cli, server.orchestrator
+app = create_app(Settings(data_dir=sys.argv[1], database_url=sys.argv[2], redis_url=sys.argv[3]))
+app.openapi()
+print(json.dumps(sorted(m for m in sys.modules if m.split(".")[0] in ("torch", "worker", "torchvision"))))
+"""
+
+
+def test_creating_the_app_imports_no_torch(settings):
+    out = subprocess.run(
+        [sys.executable, "-c", PROGRAM, str(settings.data_dir), settings.resolved_database_url, str(settings.redis_url)],
+        capture_output=True, text=True, check=True,
+    )
+    assert json.loads(out.stdout.splitlines()[-1]) == []
