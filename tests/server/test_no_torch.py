@@ -18,8 +18,6 @@ print(json.dumps(sorted(m for m in sys.modules if m.split(".")[0] in ("torch", "
 
 
 def test_creating_the_app_imports_no_torch(settings):
-    out = subprocess.run(
-        [sys.executable, "-c", PROGRAM, str(settings.data_dir), settings.resolved_database_url, str(settings.redis_url)],
-        capture_output=True, text=True, check=True,
-    )
+    args = [str(settings.data_dir), settings.resolved_database_url, str(settings.redis_url)]
+    out = subprocess.run([sys.executable, "-c", PROGRAM, *args], capture_output=True, text=True, check=True)
     assert json.loads(out.stdout.splitlines()[-1]) == []

@@ -47,7 +47,8 @@ def test_affnas_serve_in_a_subprocess(settings, tmp_path):
                          check=True).stdout.splitlines()[-1]
     port = free_port()
     log = (tmp_path / "serve.log").open("w")
-    server = subprocess.Popen([str(AFFNAS), "serve", "--port", str(port)], env=env, stdout=log, stderr=subprocess.STDOUT)
+    command = [str(AFFNAS), "serve", "--port", str(port)]
+    server = subprocess.Popen(command, env=env, stdout=log, stderr=subprocess.STDOUT)
     try:
         base = f"http://127.0.0.1:{port}{API}"
         wait_for(f"{base}/health")
