@@ -19,7 +19,7 @@ import onnx as onnx_lib
 import psycopg
 import pytest
 
-from tests.e2e.conftest import SMALL_SEARCH, Stack
+from tests.e2e.stack import SMALL_SEARCH, Stack
 
 pytestmark = pytest.mark.slow
 

@@ -1,0 +1,208 @@
+"""A real affnas stack for end-to-end tests and benchmarks: PostgreSQL, Redis, the API, workers.
+
+Each test gets its own PostgreSQL database (unique name, dropped afterwards), its own
+Redis database number (flushed before and after), its own data directory with a small
+synthetic dataset, the API (`affnas serve`, with its reconciler) and workers
+(`affnas worker`) as separate processes, and a team key.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import socket
+import subprocess
+import sys
+import time
+import uuid
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import httpx
+import psycopg
+import redis
+
+from server.catalog import register_dataset
+
+PG_ADMIN = "postgresql://postgres@127.0.0.1:5432/postgres"
+REDIS_HOST = "127.0.0.1"
+SMALL_DATASET = "synth-e2e"
+SMALL_DATASET_IMAGES = 160
+
+# A search small enough to finish in well under a minute on two workers.
+SMALL_SEARCH: dict[str, Any] = {
+    "dataset": SMALL_DATASET,
+    "flops_multipliers": [0.25, 1.0],
+    "generations": 2,
+    "children": 3,
+    "epochs": 1,
+    "seed": 7,
+    "final_epochs": 2,
+}
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _claim_redis_db() -> int:
+    """An empty Redis database number (1-15), chosen at random to avoid concurrent runs."""
+    numbers = list(range(1, 16))
+    random.shuffle(numbers)
+    for n in numbers:
+        client = redis.Redis(host=REDIS_HOST, db=n)
+        if client.set("affnas-e2e-claim", "1", nx=True, ex=3600) and client.dbsize() == 1:
+            return n
+    raise RuntimeError("no empty Redis database number (1-15) on 127.0.0.1:6379")
+
+
+@dataclass
+class Stack:
+    env: dict[str, str]
+    base_url: str
+    data_dir: Path
+    redis_db: int
+    database_url: str
+    key: str = ""
+    procs: dict[str, subprocess.Popen[bytes]] = field(default_factory=dict)
+
+    def affnas(self, *args: str, check: bool = True) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([sys.executable, "-m", "affnas", *args], env=self.env, capture_output=True, text=True,
+                              check=check, timeout=120)
+
+    def start(self, name: str, *args: str, env: dict[str, str] | None = None,
+              argv: list[str] | None = None) -> subprocess.Popen[bytes]:
+        log = open(self.data_dir / f"{name}.log", "ab")  # noqa: SIM115 - closed at teardown
+        cmd = argv or [sys.executable, "-m", "affnas", *args]
+        proc = subprocess.Popen(cmd, env=env or self.env, stdout=log, stderr=subprocess.STDOUT)
+        self.procs[name] = proc
+        return proc
+
+    def start_worker(self, name: str, argv: list[str] | None = None) -> subprocess.Popen[bytes]:
+        return self.start(name, "worker", "--name", name, argv=argv)
+
+    def kill(self, name: str, sig: int = signal.SIGKILL) -> None:
+        proc = self.procs[name]
+        proc.send_signal(sig)
+        proc.wait(timeout=30)
+
+    def log(self, name: str) -> str:
+        return (self.data_dir / f"{name}.log").read_text(errors="replace")
+
+    @property
+    def client(self) -> httpx.Client:
+        return httpx.Client(base_url=f"{self.base_url}/api/v1", headers={"Authorization": f"Bearer {self.key}"},
+                            timeout=30)
+
+    def redis(self) -> redis.Redis:
+        return redis.Redis(host=REDIS_HOST, db=self.redis_db)
+
+    def submit(self, **overrides: Any) -> dict[str, Any]:
+        with self.client as c:
+            response = c.post("/searches", json={**SMALL_SEARCH, **overrides})
+        assert response.status_code == 201, response.text
+        return dict(response.json())
+
+    def search(self, search_id: int) -> dict[str, Any]:
+        with self.client as c:
+            response = c.get(f"/searches/{search_id}")
+        assert response.status_code == 200, response.text
+        return dict(response.json())
+
+    def candidates(self, search_id: int, **params: Any) -> list[dict[str, Any]]:
+        items: list[dict[str, Any]] = []
+        with self.client as c:
+            while True:
+                page = c.get(f"/searches/{search_id}/candidates",
+                             params={"limit": 500, "offset": len(items), **params}).json()
+                items += page["items"]
+                if len(items) >= page["total"]:
+                    return items
+
+    def wait(self, search_id: int, timeout_s: float = 240.0, until: tuple[str, ...] = ("succeeded", "failed",
+                                                                                    "cancelled")) -> dict[str, Any]:
+        """Poll until the search ends and every final training has ended too."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            for name, proc in self.procs.items():
+                if name == "api" and proc.poll() is not None:
+                    raise AssertionError(f"the API exited with {proc.returncode}:\n{self.log('api')[-3000:]}")
+            search = self.search(search_id)
+            finals_done = all(
+                run["status"] in ("failed", "cancelled")
+                or (run.get("final") or {}).get("status") in ("succeeded", "failed", "cancelled")
+                for run in search["runs"]
+            )
+            if search["status"] in until and (finals_done or search["status"] == "cancelled"):
+                return search
+            if time.monotonic() > deadline:
+                logs = "\n".join(f"--- {n}\n{self.log(n)[-2000:]}" for n in self.procs)
+                raise AssertionError(
+                    f"search {search_id} still {search['status']} after {timeout_s} s:\n{search}\n{logs}"
+                )
+            time.sleep(0.5)
+
+    def stop(self) -> None:
+        for proc in self.procs.values():
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGTERM)
+        for proc in self.procs.values():
+            try:
+                proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+
+@contextmanager
+def open_stack(tmp_path: Path, n_images: int = SMALL_DATASET_IMAGES) -> Iterator[Stack]:
+    """A migrated database, an empty Redis database, the API and a team; no workers yet."""
+    db_name = f"affnas_e2e_{os.getpid()}_{uuid.uuid4().hex[:8]}"
+    with psycopg.connect(PG_ADMIN, autocommit=True) as conn:
+        conn.execute(f'CREATE DATABASE "{db_name}"')
+    redis_db = _claim_redis_db()
+    redis.Redis(host=REDIS_HOST, db=redis_db).flushdb()
+    database_url = f"postgresql+psycopg://postgres@127.0.0.1:5432/{db_name}"
+    data_dir = tmp_path / "data"
+    data_dir.mkdir()
+    port = _free_port()
+    env = {
+        **os.environ,
+        "AFFNAS_DATA_DIR": str(data_dir),
+        "AFFNAS_DATABASE_URL": database_url,
+        "AFFNAS_REDIS_URL": f"redis://{REDIS_HOST}:6379/{redis_db}",
+        "AFFNAS_HEARTBEAT_S": "1",
+        "AFFNAS_STALE_AFTER_S": "6",
+        "AFFNAS_RECONCILE_INTERVAL_S": "1",
+        "PYTHONUNBUFFERED": "1",
+    }
+    register_dataset(SMALL_DATASET, "synthetic", None, data_dir / "datasets",
+                     options={"n_images": n_images, "seed": 3})
+    s = Stack(env=env, base_url=f"http://127.0.0.1:{port}", data_dir=data_dir, redis_db=redis_db,
+              database_url=database_url)
+    try:
+        s.affnas("db", "upgrade")
+        s.key = s.affnas("team", "create", "e2e").stdout.strip().splitlines()[-1]
+        s.start("api", "serve", "--host", "127.0.0.1", "--port", str(port))
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                if httpx.get(f"{s.base_url}/api/v1/health", timeout=2).status_code == 200:
+                    break
+            except httpx.HTTPError:
+                pass
+            if time.monotonic() > deadline or s.procs["api"].poll() is not None:
+                raise AssertionError(f"the API did not start:\n{s.log('api')[-3000:]}")
+            time.sleep(0.2)
+        yield s
+    finally:
+        s.stop()
+        redis.Redis(host=REDIS_HOST, db=redis_db).flushdb()
+        with psycopg.connect(PG_ADMIN, autocommit=True) as conn:
+            conn.execute(f'DROP DATABASE IF EXISTS "{db_name}" WITH (FORCE)')
