@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -20,13 +21,17 @@ def export_onnx(model: nn.Module, input_size: int, sample: torch.Tensor, path: P
     The export is run on ``sample`` with onnxruntime and compared with PyTorch; a max
     absolute difference above :data:`MAX_ABS_DIFF` raises ``RuntimeError``.
     """
-    net = copy.deepcopy(model).to(memory_format=torch.contiguous_format).eval()
+    net = copy.deepcopy(model).eval()
+    for tensor in [*net.parameters(), *net.buffers()]:
+        tensor.data = tensor.data.contiguous()
     dummy = torch.zeros(1, 3, input_size, input_size)
     tmp = path.with_suffix(".onnx.tmp")
-    torch.onnx.export(
-        net, (dummy,), str(tmp), input_names=["input"], output_names=["logits"], opset_version=OPSET,
-        dynamic_axes={"input": {0: "batch"}, "logits": {0: "batch"}}, dynamo=False,
-    )
+    with warnings.catch_warnings():  # the TorchScript exporter's constant-folding notes are not actionable
+        warnings.simplefilter("ignore")
+        torch.onnx.export(
+            net, (dummy,), str(tmp), input_names=["input"], output_names=["logits"], opset_version=OPSET,
+            dynamic_axes={"input": {0: "batch"}, "logits": {0: "batch"}}, dynamo=False,
+        )
     x = sample.contiguous().to(torch.float32)
     with torch.inference_mode():
         expected = net(x).numpy()

@@ -61,7 +61,7 @@ def _clean(value: Any) -> Any:
     return value
 
 
-def test_metrics(targets: np.ndarray, preds: np.ndarray) -> dict[str, Any]:
+def score_predictions(targets: np.ndarray, preds: np.ndarray) -> dict[str, Any]:
     """Every test-split score of one model's predictions (``N x m x m`` class ids)."""
     confusion = confusion_matrix(targets, preds)
     return {
@@ -117,7 +117,7 @@ def final_train(
     onnx_check = export_onnx(model, genome.input_size, test.batch(torch.arange(min(len(test), 16)))[0], onnx_path)
     save_overlay(np.asarray(splits.test.images), targets, preds, overlay_path)
     metrics = _clean({
-        **test_metrics(targets, preds),
+        **score_predictions(targets, preds),
         "epochs_run": state.epochs_run,
         "best_epoch": state.best_epoch,
         "best_val_loss": state.best_loss,

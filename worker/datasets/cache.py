@@ -5,7 +5,8 @@ One directory per (dataset name, spec fingerprint, input size) under ``cache_dir
     <cache_dir>/<name>-<fingerprint>-s<input_size>/
         images.npy  masks.npy  groups.npy  meta.json
 
-The fingerprint hashes the dataset kind, path, options, :data:`CACHE_VERSION` and the
+The fingerprint hashes the dataset kind, path, options, :data:`CACHE_VERSION` (and the
+synthetic generator's version), and the
 modification times of the dataset's top two directory levels (adding or removing
 files changes them; editing a file in place does not: delete the cache directory then).
 
@@ -30,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from server.catalog import DatasetSpec
+from worker.datasets import synthetic
 from worker.datasets.pool import Pool
 
 CACHE_VERSION = 1
@@ -46,6 +48,7 @@ def spec_fingerprint(spec: DatasetSpec) -> str:
         "path": str(spec.path.resolve()) if spec.path else None,
         "options": spec.options,
         "stamp": _dir_stamp(spec.path) if spec.path else None,
+        "generator": synthetic.GENERATOR_VERSION if spec.kind == "synthetic" else None,
     }
     text = json.dumps(payload, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]

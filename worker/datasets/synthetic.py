@@ -23,6 +23,8 @@ import numpy as np
 
 from worker.datasets.base import DONT_GRASP, GRASP, DatasetError, Item, RawObject
 
+GENERATOR_VERSION = 3
+"""Part of the cache fingerprint: bump it whenever the generated images change."""
 DEFAULT_N_IMAGES = 3000
 DEFAULT_CANVAS = 96
 TOOL_KINDS: tuple[str, ...] = ("knife", "spoon", "hammer", "turner", "mug")
@@ -109,7 +111,7 @@ def _tool_shape(
         return _mug(rng, u, v, length)
     u = u + length / 2  # the handle starts at u = 0, the tool ends at u = length
     handle_len = rng.uniform(0.35, 0.6) * length
-    handle_half = rng.uniform(0.035, 0.07) * canvas
+    handle_half = rng.uniform(0.04, 0.08) * canvas
     taper = rng.uniform(0.7, 1.15)
     t = np.clip(u / handle_len, 0, 1)
     half = handle_half * (taper + (1 - taper) * t)
@@ -119,25 +121,24 @@ def _tool_shape(
     w = u - handle_len
     inside = (w > 0) & (w <= part_len)
     if kind == "knife":
-        width = rng.uniform(0.09, 0.18) * canvas
+        width = rng.uniform(3.2, 5.0) * handle_half
         side = 1.0 if rng.random() < 0.5 else -1.0
         s = np.clip(w / part_len, 0, 1)
         vv = v * side
         part = inside & (vv <= handle_half * 0.8) & (vv >= handle_half * 0.8 - width * (1 - s**2))
     elif kind == "spoon":
-        neck = rng.uniform(0.2, 0.5) * part_len
-        ra, rb = (part_len - neck) / 2, rng.uniform(0.08, 0.16) * canvas
+        neck = rng.uniform(0.0, 0.15) * part_len
+        ra, rb = (part_len - neck) / 2, rng.uniform(1.8, 3.0) * handle_half
         bowl = ((w - neck - ra) / ra) ** 2 + (v / rb) ** 2 <= 1
-        part = (inside & (w <= neck + ra) & (np.abs(v) <= handle_half * 0.6)) | bowl
+        part = (inside & (w <= neck + ra) & (np.abs(v) <= handle_half * 0.7)) | bowl
     elif kind == "hammer":
-        head_len = rng.uniform(0.25, 0.5) * part_len
-        head_half = rng.uniform(0.15, 0.28) * canvas
+        head_len = rng.uniform(0.25, 0.5) * part_len  # the head sits right at the end of the handle
+        head_half = rng.uniform(2.0, 4.0) * handle_half
         offset = rng.uniform(-0.4, 0.4) * head_half
-        shaft = inside & (w <= part_len - head_len) & (np.abs(v) <= handle_half * 0.75)
-        part = shaft | (inside & (w > part_len - head_len) & (np.abs(v - offset) <= head_half))
-    else:  # turner: a thin neck and a wide flat plate with rounded corners
-        neck = rng.uniform(0.2, 0.45) * part_len
-        plate_half = rng.uniform(0.1, 0.2) * canvas
+        part = inside & (w <= head_len) & (np.abs(v - offset) <= head_half)
+    else:  # turner: a short neck and a wide flat plate with rounded corners
+        neck = rng.uniform(0.0, 0.15) * part_len
+        plate_half = rng.uniform(1.8, 3.0) * handle_half
         corner = plate_half * 0.4
         plate = inside & (w > neck) & (np.abs(v) <= plate_half)
         far, side = w - (part_len - corner), np.abs(v) - (plate_half - corner)

@@ -12,7 +12,7 @@ def spec(root):
 
 
 def test_loads_umd_layout_into_three_classes(tmp_path):
-    root = write_umd(tmp_path / "umd", instances=tuple(f"knife_{i:02d}" for i in range(1, 6)) + ("mug_01",))
+    root = write_umd(tmp_path / "umd", instances=(*(f"knife_{i:02d}" for i in range(1, 6)), "mug_01"))
     splits = load_splits(spec(root), 32, cache_dir=tmp_path / "cache")
     assert len(splits.train) + len(splits.val) + len(splits.test) == 18
     for part in (splits.train, splits.val, splits.test):

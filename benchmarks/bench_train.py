@@ -1,0 +1,179 @@
+"""The worker's training step (``affnas bench-train``) against a bare PyTorch loop, alternating.
+
+Both sides train the same network (channels_last) on the same batch size with the same
+number of threads, each round in a fresh process, for ``--seconds`` each, alternating
+``--rounds`` times. The bare loop is the textbook one: Adam, ``zero_grad``, forward,
+cross-entropy, backward, step on one pre-built random batch. Then the data pipeline's
+share of a real epoch (the worker's ``TensorData.batch`` gathers on the synthetic
+dataset at the genome's input size) is measured in-process.
+
+    .venv/bin/python benchmarks/bench_train.py [--genome G.json] [--batch 64] [--threads 1]
+                                               [--rounds 5] [--seconds 4]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+AFFNAS = Path(sys.executable).with_name("affnas")
+CONTRACT_GENOME = {
+    "input_size": 46,
+    "head_filters": 10,
+    "blocks": [
+        {"expand_filters": 10, "kernel_size": 2, "stride": 2, "activation": "hard_swish", "filters": 20},
+        {"expand_filters": 34, "kernel_size": 4, "stride": 1, "activation": "hard_swish", "filters": 24},
+        {"expand_filters": 26, "kernel_size": 6, "stride": 2, "activation": "relu6", "filters": 40},
+    ],
+}
+
+
+def bare_loop(genome_path: str, seconds: float, threads: int, batch: int) -> float:
+    """images/s of a bare PyTorch training loop (runs in its own process)."""
+    import torch
+    import torch.nn.functional as F
+
+    from search_space.build import build_model
+    from search_space.genome import Genome
+
+    torch.set_num_threads(threads)
+    torch.manual_seed(0)
+    genome = Genome.from_dict(json.loads(Path(genome_path).read_text()))
+    model = build_model(genome, channels_last=True)
+    opt = torch.optim.Adam(model.parameters(), lr=1e-3)
+    s, m = genome.input_size, -(-genome.input_size // 2)
+    x = torch.rand(batch, 3, s, s).contiguous(memory_format=torch.channels_last)
+    y = torch.randint(0, 3, (batch, m, m))
+    model.train()
+
+    def step() -> None:
+        opt.zero_grad()
+        F.cross_entropy(model(x), y).backward()
+        opt.step()
+
+    for _ in range(3):
+        step()
+    steps, start = 0, time.perf_counter()
+    while True:
+        step()
+        steps += 1
+        elapsed = time.perf_counter() - start
+        if elapsed >= seconds:
+            return steps * batch / elapsed
+
+
+def _run_worker_bench(genome_path: str, seconds: float, threads: int, batch: int) -> float:
+    cmd = [str(AFFNAS), "bench-train", genome_path, "--seconds", str(seconds), "--threads", str(threads),
+           "--batch", str(batch)]
+    out = subprocess.run(cmd, check=True, capture_output=True, text=True, cwd=ROOT).stdout
+    return float(json.loads(out)["images_per_s"])
+
+
+def _run_bare(genome_path: str, seconds: float, threads: int, batch: int) -> float:
+    cmd = [sys.executable, __file__, "--bare-once", "--genome", genome_path, "--seconds", str(seconds),
+           "--threads", str(threads), "--batch", str(batch)]
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    return float(subprocess.run(cmd, check=True, capture_output=True, text=True, env=env, cwd=ROOT).stdout)
+
+
+def data_pipeline_share(genome_path: str, threads: int, batch: int, epochs: int = 2) -> dict[str, float]:
+    """Share of a real training epoch spent gathering batches (synthetic dataset, default size)."""
+    import torch
+
+    from search_space.build import build_model
+    from search_space.genome import Genome
+    from server.catalog import DatasetSpec
+    from worker.datasets import load_splits
+    from worker.training import TensorData, make_optimizer, make_train_step, train_epoch
+
+    torch.set_num_threads(threads)
+    genome = Genome.from_dict(json.loads(Path(genome_path).read_text()))
+    with tempfile.TemporaryDirectory() as cache:
+        t0 = time.perf_counter()
+        splits = load_splits(DatasetSpec("synthetic", "synthetic"), genome.input_size, cache_dir=Path(cache))
+        decode_seconds = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        load_splits(DatasetSpec("synthetic", "synthetic"), genome.input_size, cache_dir=Path(cache))
+        cached_load_seconds = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        train = TensorData(splits.train)
+        tensor_seconds = time.perf_counter() - t0
+    model = build_model(genome)
+    step = make_train_step(model, make_optimizer(model, 1e-3))
+    gen = torch.Generator().manual_seed(0)
+    epoch_seconds = []
+    for _ in range(epochs):
+        t0 = time.perf_counter()
+        train_epoch(step, train, batch, gen)
+        epoch_seconds.append(time.perf_counter() - t0)
+    n_batches = len(train) // batch
+    gather = []
+    for _ in range(epochs):
+        t0 = time.perf_counter()
+        order = torch.randperm(len(train), generator=gen)
+        for b in range(n_batches):
+            train.batch(order[b * batch : (b + 1) * batch])
+        gather.append(time.perf_counter() - t0)
+    epoch = statistics.median(epoch_seconds)
+    return {
+        "n_train": len(train),
+        "epoch_seconds": epoch,
+        "gather_seconds_per_epoch": statistics.median(gather),
+        "data_share_of_epoch": statistics.median(gather) / epoch,
+        "decode_seconds_cold_cache": decode_seconds,
+        "load_seconds_warm_cache": cached_load_seconds,
+        "tensor_build_seconds": tensor_seconds,
+        "tensor_build_share_of_10_epochs": tensor_seconds / (10 * epoch + tensor_seconds),
+    }
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--genome", default=None, help="genome JSON (default: the CONTRACT §1 example)")
+    p.add_argument("--batch", type=int, default=64)
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--rounds", type=int, default=5)
+    p.add_argument("--seconds", type=float, default=4.0)
+    p.add_argument("--bare-once", action="store_true", help=argparse.SUPPRESS)
+    args = p.parse_args()
+    if args.bare_once:
+        print(bare_loop(args.genome, args.seconds, args.threads, args.batch))
+        return 0
+    with tempfile.TemporaryDirectory() as tmp:
+        genome_path = args.genome or str(Path(tmp) / "genome.json")
+        if args.genome is None:
+            Path(genome_path).write_text(json.dumps(CONTRACT_GENOME))
+        worker, bare = [], []
+        for r in range(args.rounds):
+            worker.append(_run_worker_bench(genome_path, args.seconds, args.threads, args.batch))
+            bare.append(_run_bare(genome_path, args.seconds, args.threads, args.batch))
+            print(f"round {r + 1}: affnas bench-train {worker[-1]:.1f} img/s, bare loop {bare[-1]:.1f} img/s",
+                  file=sys.stderr)
+        pipeline = data_pipeline_share(genome_path, args.threads, args.batch)
+        genome = json.loads(Path(genome_path).read_text())
+    report = {
+        "genome": genome,
+        "batch": args.batch,
+        "threads": args.threads,
+        "rounds": args.rounds,
+        "seconds_per_side_per_round": args.seconds,
+        "worker_images_per_s": statistics.median(worker),
+        "bare_images_per_s": statistics.median(bare),
+        "ratio_worker_over_bare": statistics.median(worker) / statistics.median(bare),
+        "per_round": {"worker": worker, "bare": bare},
+        "data_pipeline": pipeline,
+    }
+    print(json.dumps(report, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,49 @@
+import json
+
+import numpy as np
+import onnx
+import pytest
+from PIL import Image
+
+from search_space.genome import Genome
+from server.catalog import DatasetSpec
+from tests.worker.fixtures import TINY_GENOME
+from worker.final import final_train, score_predictions
+from worker.training import Recipe
+
+TINY = DatasetSpec("syn-tiny", "synthetic", options={"n_images": 60})
+
+
+def test_final_train_writes_every_artifact(tmp_path):
+    seen = []
+    out = final_train(Genome.from_dict(TINY_GENOME), TINY, Recipe(batch_size=16), tmp_path / "run",
+                      cache_dir=tmp_path / "cache", max_epochs=2, progress=lambda e, loss: seen.append(e))
+    assert [e for e in seen] == [1, 2]
+    for p in (out.weights_path, out.onnx_path, out.metrics_path, out.overlay_path):
+        assert p.is_file() and p.parent == tmp_path / "run"
+    assert not list((tmp_path / "run").glob("*.tmp"))
+    metrics = json.loads(out.metrics_path.read_text())
+    assert metrics == out.metrics
+    assert set(metrics["test_accuracy"]) == {"background", "grasp", "dont_grasp", "mean"}
+    assert set(metrics["test_weighted_f"]) == {"background", "grasp", "dont_grasp", "mean"}
+    assert metrics["epochs_run"] == 2 and metrics["n_test"] > 0 and metrics["onnx"]["max_abs_diff"] <= 1e-4
+    for key in ("barycenter_x", "barycenter_y", "width", "height", "orientation_degrees"):
+        assert {"mean", "standard_error", "count"} <= set(metrics["grasp_descriptors"][key])
+    model = onnx.load(str(out.onnx_path))
+    (inp,) = model.graph.input
+    assert inp.name == "input"
+    dims = [d.dim_value for d in inp.type.tensor_type.shape.dim]
+    assert dims[1:] == [3, 32, 32]
+    with Image.open(out.overlay_path) as img:
+        assert img.size[0] == 4 * 128 and img.size[1] % 128 == 0
+
+
+def test_perfect_predictions_score_one():
+    t = np.zeros((3, 16, 16), np.uint8)
+    t[:, 4:12, 2:8] = 1
+    t[:, 4:12, 8:14] = 2
+    m = score_predictions(t, t.copy())
+    assert m["test_accuracy"]["mean"] == 1.0 and m["test_miou"] == 1.0
+    assert m["test_weighted_f"]["grasp"] == pytest.approx(1.0)
+    assert m["grasp_descriptors"]["barycenter_x"]["mean"] == 0.0
+    assert m["grasp_descriptors"]["width"]["mean"] == 0.0
