@@ -6,6 +6,9 @@ process never imports torch: Flops and latency come from :mod:`search_space`.
 
 from __future__ import annotations
 
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
 from fastapi import FastAPI
 
 from server.api import api_router
@@ -34,12 +37,37 @@ def default_orchestrator(settings: Settings) -> Orchestrator:
     return orchestrator
 
 
-def create_app(settings: Settings | None = None, orchestrator: Orchestrator | None = None) -> FastAPI:
-    """The API app on ``settings`` (default: from the environment) and ``orchestrator`` (default: the real one)."""
+@asynccontextmanager
+async def _lifespan(app: FastAPI) -> AsyncIterator[None]:
+    """Runs the reconciler in the background while the API serves (when the app was built with one)."""
+    thread = app.state.reconciler
+    if thread is not None:
+        thread.start()
+    try:
+        yield
+    finally:
+        if thread is not None:
+            thread.stop()
+
+
+def create_app(
+    settings: Settings | None = None, orchestrator: Orchestrator | None = None, reconcile: bool | None = None
+) -> FastAPI:
+    """The API app on ``settings`` (default: from the environment) and ``orchestrator`` (default: the real one).
+
+    ``reconcile`` (default: when the real orchestrator is used) runs the reconciler in a
+    background thread of the API process, which re-enqueues work whose job vanished.
+    """
     settings = settings or get_settings()
-    app = FastAPI(title="affnas", version="0.1.0", description=DESCRIPTION)
+    app = FastAPI(title="affnas", version="0.1.0", description=DESCRIPTION, lifespan=_lifespan)
     app.state.settings = settings
     app.state.store = Store(session_factory_for(settings))
+    real = orchestrator is None
     app.state.orchestrator = orchestrator if orchestrator is not None else default_orchestrator(settings)
+    app.state.reconciler = None
+    if reconcile if reconcile is not None else real:
+        from server.reconciler import reconciler_for
+
+        app.state.reconciler = reconciler_for(settings, app.state.orchestrator)
     app.include_router(api_router())
     return app

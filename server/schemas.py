@@ -26,6 +26,8 @@ DEFAULT_LR = 0.001
 DEFAULT_PATIENCE = 3
 DEFAULT_PENALTY: Penalty = "accuracy"
 VAL_FRACTION = 0.15
+DEFAULT_FINAL_EPOCHS = 100
+MAX_FINAL_EPOCHS = 1000
 """Share of the training images held out for validation (fixed for every search)."""
 
 FLOPS_TEXT = "Flops (2 × MAC of every convolution)"
@@ -73,6 +75,11 @@ class SearchRequest(BaseModel):
         default=DEFAULT_PENALTY,
         description="What selection minimises: accuracy = 1 − mean per-class validation accuracy, or val_loss",
     )
+    final_epochs: int = Field(
+        default=DEFAULT_FINAL_EPOCHS, ge=1, le=MAX_FINAL_EPOCHS, strict=True,
+        description="Upper bound on the epochs of each run's final training of its best network "
+        "(early stopping on validation loss; the seed paper uses 100)",
+    )
 
     @field_validator("flops_multipliers")
     @classmethod
@@ -109,6 +116,7 @@ class SearchRequest(BaseModel):
         return {
             "epochs": self.epochs, "batch_size": self.batch_size, "lr": self.lr, "patience": self.patience,
             "penalty": self.penalty, "seed": self.seed, "val_fraction": VAL_FRACTION,
+            "final_epochs": self.final_epochs,
         }
 
 
@@ -209,6 +217,7 @@ class Recipe(_Out):
     penalty: Penalty = Field(description="What selection minimises: accuracy or val_loss")
     seed: int = Field(description="Seed of mutation and training")
     val_fraction: float = Field(description="Share of training images held out for validation")
+    final_epochs: int = Field(default=DEFAULT_FINAL_EPOCHS, description="Upper bound on final-training epochs")
 
 
 class SearchSummary(_Out):
