@@ -1,7 +1,8 @@
 """Request dependencies shared by the routers, as ``Annotated`` aliases.
 
 The app keeps its settings, store and orchestrator on ``app.state`` (see
-:func:`server.main.create_app`); these dependencies hand them to routes.
+:func:`server.main.create_app`); these dependencies hand them to routes (``async`` so that
+FastAPI does not hop to a worker thread for an attribute lookup).
 """
 
 from __future__ import annotations
@@ -20,17 +21,17 @@ __all__ = ["CurrentTeam", "Orchestrator", "OrchestratorDep", "SettingsDep", "Sto
 _bearer = HTTPBearer(auto_error=False, description="A team API key: `Authorization: Bearer affnas_...`")
 
 
-def get_app_settings(request: Request) -> Settings:
+async def get_app_settings(request: Request) -> Settings:
     settings: Settings = request.app.state.settings
     return settings
 
 
-def get_store(request: Request) -> Store:
+async def get_store(request: Request) -> Store:
     store: Store = request.app.state.store
     return store
 
 
-def get_orchestrator(request: Request) -> Orchestrator:
+async def get_orchestrator(request: Request) -> Orchestrator:
     orchestrator: Orchestrator = request.app.state.orchestrator
     return orchestrator
 

@@ -1,6 +1,6 @@
 """Shared fixtures: real PostgreSQL, SQLite and Redis stores, settings, and an API client.
 
-- PostgreSQL: one database per test session, named ``affnas_test_<pid>_<random>``, migrated
+- PostgreSQL: one database per test session, named ``affnas_test_<pid>_main_<random>``, migrated
   with the project's Alembic scripts and dropped at the end; every test that asks for it
   gets it emptied first (``TRUNCATE``), so tests see a fresh, migrated database.
 - SQLite: a migrated template file per session, copied into each test's ``tmp_path``.
@@ -18,7 +18,7 @@ import os
 import secrets
 import shutil
 import uuid
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -50,22 +50,40 @@ def _pg_admin_execute(sql: str) -> None:
 
 
 @pytest.fixture(scope="session")
-def pg_session_url() -> Iterator[str]:
-    """URL of this session's migrated PostgreSQL database (shared by every test; see ``pg_url``)."""
+def pg_database_factory() -> Iterator[Callable[[str], str]]:
+    """``make(tag)`` creates an empty PostgreSQL database ``affnas_test_<pid>_<tag>_<random>``; its URL.
+
+    Every database made is dropped at the end of the session (together: each DROP DATABASE
+    forces a checkpoint, and the later ones are cheap).
+    """
     from sqlalchemy.engine import make_url
 
-    from server.db.migrate import upgrade
     from server.db.session import dispose_engines
 
-    name = f"affnas_test_{os.getpid()}_{secrets.token_hex(4)}"
-    _pg_admin_execute(f'CREATE DATABASE "{name}"')
-    url = make_url(PG_ADMIN_URL).set(database=name).render_as_string(hide_password=False)
+    created: list[str] = []
+
+    def make(tag: str) -> str:
+        name = f"affnas_test_{os.getpid()}_{tag}_{secrets.token_hex(4)}"
+        _pg_admin_execute(f'CREATE DATABASE "{name}"')
+        created.append(name)
+        return make_url(PG_ADMIN_URL).set(database=name).render_as_string(hide_password=False)
+
     try:
-        upgrade(url)
-        yield url
+        yield make
     finally:
         dispose_engines()
-        _pg_admin_execute(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
+        for name in created:
+            _pg_admin_execute(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
+
+
+@pytest.fixture(scope="session")
+def pg_session_url(pg_database_factory: Callable[[str], str]) -> str:
+    """URL of this session's migrated PostgreSQL database (shared by every test; see ``pg_url``)."""
+    from server.db.migrate import upgrade
+
+    url = pg_database_factory("main")
+    upgrade(url)
+    return url
 
 
 def truncate_all(url: str) -> None:

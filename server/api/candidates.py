@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Query
+from fastapi import APIRouter, Query, Response
 
 from server.api.errors import AUTH_RESPONSES, NOT_FOUND_RESPONSE, invalid, not_found
 from server.db.repository import SORT_COLUMNS, CandidateQuery
@@ -31,7 +31,7 @@ def list_candidates(
     sort: Annotated[str, Query(description=SORT_HELP)] = "id",
     limit: Annotated[int, Query(ge=1, le=MAX_LIMIT, description="Page size")] = 50,
     offset: Annotated[int, Query(ge=0, description="Candidates to skip")] = 0,
-) -> Page[CandidateOut]:
+) -> Response:
     """The search's candidates, filterable by run, status and generation, sortable, paginated."""
     if sort.removeprefix("-") not in SORT_COLUMNS:
         raise invalid(("query", "sort"), f"unknown sort key {sort!r}; one of: {', '.join(SORT_COLUMNS)}", sort)
@@ -40,4 +40,5 @@ def list_candidates(
     page = store.list_candidates(team.id, search_id, query)
     if page is None:
         raise not_found(f"search {search_id} not found")
-    return page
+    # The page is already a validated model: serialise it once, straight to JSON.
+    return Response(page.model_dump_json(), media_type="application/json")

@@ -255,11 +255,16 @@ class Store:
                 return None
             where = _candidate_filters(search_id, query)
             total = session.scalar(select(func.count()).select_from(Candidate).where(*where)) or 0
-            rows = session.scalars(
-                select(Candidate).where(*where).order_by(*_candidate_order(query.sort))
-                .limit(query.limit).offset(query.offset)
+            # Order and page the narrow ids first, then join the page's wide rows (genome JSON)
+            # to them: sorting whole rows would spill the sort to disk on a large search.
+            order = _candidate_order(query.sort)
+            page_ids = (
+                select(Candidate.id).where(*where).order_by(*order).limit(query.limit).offset(query.offset)
+            ).subquery()
+            rows = session.execute(
+                select(*Candidate.__table__.columns).join(page_ids, page_ids.c.id == Candidate.id).order_by(*order)
             ).all()
-            items = [snapshots.candidate_out(c) for c in rows]
+            items = [snapshots.candidate_out(row) for row in rows]
             return Page[CandidateOut](items=items, total=total, limit=query.limit, offset=query.offset)
 
     def final_files(self, team_id: int, search_id: int, run_id: int) -> FinalFiles | None:

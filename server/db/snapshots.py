@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+from typing import Any
+
+from sqlalchemy import Row
+
 from server.db.models import Candidate, DeviceProfileRow, FinalModel, Run, Search
 from server.schemas import (
     Artifacts,
@@ -23,8 +27,10 @@ ARTIFACT_FILES: dict[str, str] = {
 }
 """Artifact kind → file name in its URL (``/searches/{id}/runs/{run_id}/<file>``)."""
 
+CandidateLike = Candidate | Row[Any]
 
-def val_accuracy(row: Candidate) -> ValAccuracy | None:
+
+def val_accuracy(row: CandidateLike) -> ValAccuracy | None:
     parts = (row.val_acc_background, row.val_acc_grasp, row.val_acc_dont_grasp, row.val_acc_mean)
     if any(p is None for p in parts):
         return None
@@ -36,7 +42,8 @@ def progress(epoch: int | None, loss: float | None) -> Progress | None:
     return None if epoch is None else Progress(epoch=epoch, loss=loss)
 
 
-def candidate_out(row: Candidate) -> CandidateOut:
+def candidate_out(row: CandidateLike) -> CandidateOut:
+    """The API view of a candidate row (an ORM object or a Core row of the candidates table)."""
     return CandidateOut(
         id=row.id, run=row.run_id, generation=row.generation, slot=row.slot, genome=row.genome,
         canonical=row.canonical, hash=row.hash, status=row.status,  # type: ignore[arg-type]

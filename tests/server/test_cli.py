@@ -4,37 +4,19 @@ from __future__ import annotations
 
 import json
 import os
-import secrets
 import subprocess
 import sys
 from pathlib import Path
 
-import pytest
 from fastapi.testclient import TestClient
-from sqlalchemy.engine import make_url
 
 from server.main import create_app
-from tests.conftest import PG_ADMIN_URL, _pg_admin_execute
 
 AFFNAS = Path(sys.executable).parent / "affnas"
 
 
 def affnas(env: dict[str, str], *args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run([str(AFFNAS), *args], env={**os.environ, **env}, capture_output=True, text=True)
-
-
-@pytest.fixture
-def fresh_pg_url():
-    """An empty PostgreSQL database of its own (no tables)."""
-    name = f"affnas_test_cli_{secrets.token_hex(4)}"
-    _pg_admin_execute(f'CREATE DATABASE "{name}"')
-    try:
-        yield make_url(PG_ADMIN_URL).set(database=name).render_as_string(hide_password=False)
-    finally:
-        from server.db.session import dispose_engines
-
-        dispose_engines()
-        _pg_admin_execute(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
 
 
 def test_db_upgrade_on_the_default_sqlite_file(tmp_path):
@@ -47,8 +29,8 @@ def test_db_upgrade_on_the_default_sqlite_file(tmp_path):
     assert current.stdout.strip() == "current: 0001; head: 0001"
 
 
-def test_db_upgrade_downgrade_on_postgresql(fresh_pg_url):
-    env = {"AFFNAS_DATABASE_URL": fresh_pg_url}
+def test_db_upgrade_downgrade_on_postgresql(pg_database_factory):
+    env = {"AFFNAS_DATABASE_URL": pg_database_factory("cli")}
     assert affnas(env, "db", "current").stdout.startswith("current: base")
     assert affnas(env, "db", "upgrade").returncode == 0
     assert affnas(env, "db", "current").stdout.startswith("current: 0001")

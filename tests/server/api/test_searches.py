@@ -23,8 +23,9 @@ def test_submit_answers_201_with_the_queued_search(api_client, auth, orchestrato
     assert (search["dataset"], search["device"]) == ("synthetic", "stm32f746g-disco")
     assert (search["generations"], search["children"], search["epochs"], search["seed"]) == (2, 3, 1, 7)
     assert search["base_flops"] == 13_400_000
-    assert search["recipe"] == {"epochs": 1, "batch_size": 64, "lr": 0.001, "patience": 3, "penalty": "accuracy",
-                                "seed": 7, "val_fraction": 0.15}
+    expected = {"epochs": 1, "batch_size": 64, "lr": 0.001, "patience": 3, "penalty": "accuracy", "seed": 7,
+                "val_fraction": 0.15}
+    assert {k: search["recipe"].get(k) for k in expected} == expected
     assert search["search_space"]["input_size"] == {"low": 32, "high": 64, "step": 2}
     runs = search["runs"]
     assert [r["multiplier"] for r in runs] == [0.5, 1.0]

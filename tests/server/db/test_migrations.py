@@ -2,32 +2,22 @@
 
 from __future__ import annotations
 
-import secrets
-
 import pytest
 from alembic.autogenerate import compare_metadata
 from alembic.runtime.migration import MigrationContext
 from sqlalchemy import inspect
-from sqlalchemy.engine import make_url
 
 from server.db.migrate import current_revision, downgrade, head_revision, upgrade
 from server.db.models import Base
 from server.db.session import make_engine
-from tests.conftest import PG_ADMIN_URL, _pg_admin_execute
 
 
 @pytest.fixture(params=["postgresql", "sqlite"])
-def empty_url(request, tmp_path):
+def empty_url(request, tmp_path, pg_database_factory):
     """An empty database (no tables at all)."""
     if request.param == "sqlite":
-        yield f"sqlite:///{tmp_path / 'empty.sqlite3'}"
-        return
-    name = f"affnas_test_mig_{secrets.token_hex(4)}"
-    _pg_admin_execute(f'CREATE DATABASE "{name}"')
-    try:
-        yield make_url(PG_ADMIN_URL).set(database=name).render_as_string(hide_password=False)
-    finally:
-        _pg_admin_execute(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
+        return f"sqlite:///{tmp_path / 'empty.sqlite3'}"
+    return pg_database_factory("migrations")
 
 
 def _diff(url):

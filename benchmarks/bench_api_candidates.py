@@ -1,0 +1,211 @@
+"""Latency of ``GET /api/v1/searches/{id}/candidates?limit=100`` with 10,000 candidates in PostgreSQL.
+
+What it does:
+1. creates a fresh PostgreSQL database (``affnas_bench_<pid>_<random>``) and migrates it;
+2. creates a team and a search with 4 runs, and bulk-inserts 10,000 candidates
+   (4 runs × 25 generations × 100 children, real genomes and costs, mixed statuses);
+3. starts ``affnas serve`` (uvicorn) in a subprocess on a free port;
+4. sends ``--requests`` sequential requests over one keep-alive HTTP connection, cycling
+   through sorts, offsets and filters, each asking for a page of 100, and times each one
+   client-side (request sent → body read and parsed);
+5. prints p50/p95/p99 and drops the database.
+
+Run: ``.venv/bin/python benchmarks/bench_api_candidates.py`` (PostgreSQL on 127.0.0.1:5432,
+Redis on 127.0.0.1:6379; ``--pg-admin-url`` / ``--redis-url`` to change).
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import os
+import random
+import secrets
+import socket
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import httpx  # noqa: E402
+from sqlalchemy import create_engine, insert, text  # noqa: E402
+from sqlalchemy.engine import make_url  # noqa: E402
+
+from search_space.cost import genome_cost  # noqa: E402
+from search_space.devices import STM32F746G_DISCO  # noqa: E402
+from search_space.space import random_genome  # noqa: E402
+from server.catalog import BUILTIN  # noqa: E402
+from server.db.migrate import upgrade  # noqa: E402
+from server.db.models import Candidate, Generation  # noqa: E402
+from server.db.repository import Store  # noqa: E402
+from server.db.session import dispose_engines, sessionmaker_for  # noqa: E402
+from server.schemas import SearchRequest  # noqa: E402
+
+RUNS = (0.5, 1.0, 2.0, 4.0)
+GENERATIONS_PER_RUN = 25
+CHILDREN = 100
+STATUSES = ("succeeded", "succeeded", "succeeded", "rejected", "cached", "failed")
+SORTS = ("id", "-flops", "penalty", "-val_accuracy.mean", "train_seconds", "-created_at", "params", "val_loss")
+OFFSETS = (0, 100, 2500, 5000, 9900)
+PAGE = 100
+
+
+def _admin(url: str, sql: str) -> None:
+    engine = create_engine(url, isolation_level="AUTOCOMMIT")
+    with engine.connect() as connection:
+        connection.execute(text(sql))
+    engine.dispose()
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port: int = s.getsockname()[1]
+        return port
+
+
+def _candidate_rows(search_id: int, run_id: int, generation_id: int, index: int, rng: random.Random,
+                    genomes: list[Any]) -> list[dict[str, Any]]:
+    rows = []
+    for slot in range(CHILDREN):
+        genome, cost = rng.choice(genomes)
+        status = rng.choice(STATUSES)
+        trained = status in ("succeeded", "cached")
+        accs = [rng.random() for _ in range(3)]
+        rows.append({
+            "search_id": search_id, "run_id": run_id, "generation_id": generation_id, "generation": index,
+            "slot": None if status == "rejected" else slot, "genome": genome.to_dict(), "canonical": genome.canonical(),
+            "hash": genome.hash(), "mutation": "kernel_size of block 1", "status": status, "flops": cost.flops,
+            "params": cost.params, "predicted_latency_s": STM32F746G_DISCO.predicted_latency_s(cost.flops),
+            "flash_bytes": cost.flash_bytes, "peak_ram_bytes": cost.peak_ram_bytes,
+            "fits_device": STM32F746G_DISCO.fits(cost),
+            "rejection_reason": "over the Flops threshold" if status == "rejected" else None,
+            "val_acc_background": accs[0] if trained else None, "val_acc_grasp": accs[1] if trained else None,
+            "val_acc_dont_grasp": accs[2] if trained else None,
+            "val_acc_mean": sum(accs) / 3 if trained else None, "val_loss": rng.uniform(0.1, 2) if trained else None,
+            "penalty": 1 - sum(accs) / 3 if trained else None, "epochs_run": 5 if trained else None,
+            "train_seconds": rng.uniform(10, 300) if trained else None, "worker": "bench-worker",
+            "error": "diverged" if status == "failed" else None,
+        })
+    return rows
+
+
+def seed_database(url: str, seed: int) -> tuple[int, list[int], str, float]:
+    """Team, search, 10,000 candidates; (search id, run ids, API key, insert seconds)."""
+    store = Store(sessionmaker_for(url))
+    team, key = store.create_team("bench")
+    request = SearchRequest(dataset="synthetic", flops_multipliers=list(RUNS), generations=GENERATIONS_PER_RUN,
+                            children=CHILDREN, epochs=5)
+    search_id = store.create_search(team.id, request, BUILTIN["synthetic"], STM32F746G_DISCO,
+                                    request.resolved_space())
+    rng = random.Random(seed)
+    genomes = [(g, genome_cost(g)) for g in (random_genome(rng) for _ in range(2000))]
+    started = time.perf_counter()
+    with store.session_factory.begin() as session:
+        run_ids = list(session.scalars(text("SELECT id FROM runs WHERE search_id = :s ORDER BY id"), {"s": search_id}))
+        for run_id, index in itertools.product(run_ids, range(1, GENERATIONS_PER_RUN + 1)):
+            generation = Generation(run_id=run_id, index=index, status="closed", attempts=CHILDREN)
+            session.add(generation)
+            session.flush()
+            session.execute(insert(Candidate), _candidate_rows(search_id, run_id, generation.id, index, rng, genomes))
+    with store.session_factory.begin() as session:  # fresh statistics, as autovacuum would gather
+        session.execute(text("ANALYZE"))
+    return search_id, run_ids, key, time.perf_counter() - started
+
+
+def request_plan(run_ids: list[int], n: int) -> list[dict[str, Any]]:
+    filters: list[dict[str, Any]] = [{}, {"run": run_ids[1]}, {"status": "succeeded"}, {"generation": 10},
+                                     {"run": run_ids[2], "status": ["succeeded", "cached"]}]
+    combos = list(itertools.product(SORTS, OFFSETS, filters))
+    random.Random(1).shuffle(combos)
+    return [{"limit": PAGE, "offset": o, "sort": s, **f} for s, o, f in itertools.islice(itertools.cycle(combos), n)]
+
+
+def measure(base: str, key: str, search_id: int, plan: list[dict[str, Any]]) -> tuple[list[float], int]:
+    """Per-request wall times (ms), in plan order, and the number of items returned."""
+    url = f"/api/v1/searches/{search_id}/candidates"
+    timings: list[float] = []
+    items = 0
+    with httpx.Client(base_url=base, headers={"Authorization": f"Bearer {key}"}, timeout=30) as client:
+        for params in plan[:20]:  # warm-up: connection pools, statement caches
+            client.get(url, params=params).raise_for_status()
+        for params in plan:
+            started = time.perf_counter()
+            response = client.get(url, params=params)
+            body = response.json()
+            timings.append((time.perf_counter() - started) * 1000)
+            response.raise_for_status()
+            items += len(body["items"])
+    return timings, items
+
+
+def percentile(values: list[float], q: float) -> float:
+    ordered = sorted(values)
+    return ordered[min(len(ordered) - 1, round(q / 100 * (len(ordered) - 1)))]
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
+    parser.add_argument("--pg-admin-url", default="postgresql+psycopg://postgres@127.0.0.1:5432/postgres")
+    parser.add_argument("--redis-url", default="redis://127.0.0.1:6379/15")
+    parser.add_argument("--requests", type=int, default=400)
+    args = parser.parse_args()
+
+    name = f"affnas_bench_{os.getpid()}_{secrets.token_hex(4)}"
+    _admin(args.pg_admin_url, f'CREATE DATABASE "{name}"')
+    url = make_url(args.pg_admin_url).set(database=name).render_as_string(hide_password=False)
+    server = None
+    try:
+        upgrade(url)
+        search_id, run_ids, key, insert_s = seed_database(url, seed=0)
+        port = _free_port()
+        env = {**os.environ, "AFFNAS_DATABASE_URL": url, "AFFNAS_REDIS_URL": args.redis_url,
+               "AFFNAS_DATA_DIR": str(ROOT / ".affnas" / "bench")}
+        server = subprocess.Popen([str(Path(sys.executable).parent / "affnas"), "serve", "--port", str(port)],
+                                  env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        base = f"http://127.0.0.1:{port}"
+        deadline = time.monotonic() + 30
+        while True:
+            try:
+                httpx.get(f"{base}/api/v1/health", timeout=1)
+                break
+            except httpx.TransportError:
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.1)
+        plan = request_plan(run_ids, args.requests)
+        timings, items = measure(base, key, search_id, plan)
+    finally:
+        if server is not None:
+            server.terminate()
+            server.wait(timeout=20)
+        dispose_engines()
+        _admin(args.pg_admin_url, f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
+
+    result = {
+        "candidates": len(RUNS) * GENERATIONS_PER_RUN * CHILDREN, "bulk_insert_s": round(insert_s, 2),
+        "requests": len(timings), "page_size": PAGE, "items_returned": items,
+        "p50_ms": round(percentile(timings, 50), 2), "p95_ms": round(percentile(timings, 95), 2),
+        "p99_ms": round(percentile(timings, 99), 2), "mean_ms": round(statistics.fmean(timings), 2),
+        "max_ms": round(max(timings), 2),
+    }
+    print(f"GET /api/v1/searches/{{id}}/candidates, limit={PAGE}, {result['candidates']} candidates in PostgreSQL; "
+          f"{len(timings)} sequential requests over one keep-alive connection to `affnas serve` (uvicorn, 1 process) "
+          f"cycling sorts {', '.join(SORTS)}, offsets {', '.join(map(str, OFFSETS))} and run/status/generation filters; "
+          "client-side wall time per request (send → JSON parsed).")
+    print(json.dumps(result))
+    by_sort: dict[str, list[float]] = {}
+    for params, ms in zip(plan, timings, strict=True):
+        by_sort.setdefault(params["sort"], []).append(ms)
+    print("p95 ms by sort: " + json.dumps({k: round(percentile(v, 95), 1) for k, v in by_sort.items()}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
