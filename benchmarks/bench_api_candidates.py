@@ -145,6 +145,12 @@ def measure(base: str, key: str, search_id: int, plan: list[dict[str, Any]]) -> 
     return timings, items
 
 
+def process_cpu_s(pid: int) -> float:
+    """User + system CPU seconds of process ``pid`` so far (Linux /proc)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def percentile(values: list[float], q: float) -> float:
     ordered = sorted(values)
     return ordered[min(len(ordered) - 1, round(q / 100 * (len(ordered) - 1)))]
@@ -180,7 +186,9 @@ def main() -> int:
                     raise
                 time.sleep(0.1)
         plan = request_plan(run_ids, args.requests)
+        cpu_before = process_cpu_s(server.pid)
         timings, items = measure(base, key, search_id, plan)
+        server_cpu_ms = (process_cpu_s(server.pid) - cpu_before) * 1000 / (len(plan) + 20)
     finally:
         if server is not None:
             server.terminate()
@@ -193,7 +201,8 @@ def main() -> int:
         "requests": len(timings), "page_size": PAGE, "items_returned": items,
         "p50_ms": round(percentile(timings, 50), 2), "p95_ms": round(percentile(timings, 95), 2),
         "p99_ms": round(percentile(timings, 99), 2), "mean_ms": round(statistics.fmean(timings), 2),
-        "max_ms": round(max(timings), 2),
+        "max_ms": round(max(timings), 2), "api_process_cpu_ms_per_request": round(server_cpu_ms, 2),
+        "load_average_1min": os.getloadavg()[0], "cpus": os.cpu_count(),
     }
     print(f"GET /api/v1/searches/{{id}}/candidates, limit={PAGE}, {result['candidates']} candidates in PostgreSQL; "
           f"{len(timings)} sequential requests over one keep-alive connection to `affnas serve` (uvicorn, 1 process) "

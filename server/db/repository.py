@@ -254,7 +254,6 @@ class Store:
             if owned is None:
                 return None
             where = _candidate_filters(search_id, query)
-            total = session.scalar(select(func.count()).select_from(Candidate).where(*where)) or 0
             # Order and page the narrow ids first, then join the page's wide rows (genome JSON)
             # to them: sorting whole rows would spill the sort to disk on a large search.
             order = _candidate_order(query.sort)
@@ -265,6 +264,10 @@ class Store:
                 select(*Candidate.__table__.columns).join(page_ids, page_ids.c.id == Candidate.id).order_by(*order)
             ).all()
             items = [snapshots.candidate_out(row) for row in rows]
+            if 0 < len(items) < query.limit or (not items and query.offset == 0):
+                total = query.offset + len(items)  # a partial page is the last one: no need to count
+            else:
+                total = session.scalar(select(func.count()).select_from(Candidate).where(*where)) or 0
             return Page[CandidateOut](items=items, total=total, limit=query.limit, offset=query.offset)
 
     def final_files(self, team_id: int, search_id: int, run_id: int) -> FinalFiles | None:

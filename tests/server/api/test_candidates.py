@@ -60,7 +60,11 @@ def test_pagination_covers_every_candidate_once(api_client, auth, seeded):
         assert page["total"] == 28 and page["offset"] == offset
         seen += [c["id"] for c in page["items"]]
     assert len(seen) == 28 == len(set(seen))
-    assert _page(api_client, auth, search_id, offset=100)["items"] == []
+    beyond = _page(api_client, auth, search_id, offset=100)
+    assert beyond["items"] == [] and beyond["total"] == 28
+    assert _page(api_client, auth, search_id, limit=28)["total"] == 28
+    assert _page(api_client, auth, search_id, limit=27, offset=1)["total"] == 28
+    assert _page(api_client, auth, search_id, status="queued", offset=0)["total"] == 4
 
 
 def test_filters(api_client, auth, seeded):
