@@ -206,8 +206,8 @@ def main() -> int:
     }
     print(f"GET /api/v1/searches/{{id}}/candidates, limit={PAGE}, {result['candidates']} candidates in PostgreSQL; "
           f"{len(timings)} sequential requests over one keep-alive connection to `affnas serve` (uvicorn, 1 process) "
-          f"cycling sorts {', '.join(SORTS)}, offsets {', '.join(map(str, OFFSETS))} and run/status/generation filters; "
-          "client-side wall time per request (send → JSON parsed).")
+          f"cycling sorts {', '.join(SORTS)}, offsets {', '.join(map(str, OFFSETS))} "
+          "and run/status/generation filters; client-side wall time per request (send → JSON parsed).")
     print(json.dumps(result))
     by_sort: dict[str, list[float]] = {}
     for params, ms in zip(plan, timings, strict=True):
