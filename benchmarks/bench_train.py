@@ -2,7 +2,9 @@
 
 Both sides train the same network (channels_last) on the same batch size with the same
 number of threads, each round in a fresh process, for ``--seconds`` each, alternating
-``--rounds`` times. The bare loop is the textbook one: Adam, ``zero_grad``, forward,
+``--rounds`` times (the order flips every round). Throughput is reported per wall-clock
+second and per second of the process's own CPU time; on a shared host the latter is the
+fair comparison (other processes steal wall time, not CPU time). The bare loop is the textbook one: Adam, ``zero_grad``, forward,
 cross-entropy, backward, step on one pre-built random batch. Then the data pipeline's
 share of a real epoch (the worker's ``TensorData.batch`` gathers on the synthetic
 dataset at the genome's input size) is measured in-process.
@@ -36,8 +38,8 @@ CONTRACT_GENOME = {
 }
 
 
-def bare_loop(genome_path: str, seconds: float, threads: int, batch: int) -> float:
-    """images/s of a bare PyTorch training loop (runs in its own process)."""
+def bare_loop(genome_path: str, seconds: float, threads: int, batch: int) -> dict[str, float]:
+    """Wall and CPU-time images/s of a bare PyTorch training loop (runs in its own process)."""
     import torch
     import torch.nn.functional as F
 
@@ -61,27 +63,30 @@ def bare_loop(genome_path: str, seconds: float, threads: int, batch: int) -> flo
 
     for _ in range(3):
         step()
-    steps, start = 0, time.perf_counter()
+    steps, start, cpu_start = 0, time.perf_counter(), time.process_time()
     while True:
         step()
         steps += 1
         elapsed = time.perf_counter() - start
         if elapsed >= seconds:
-            return steps * batch / elapsed
+            cpu = time.process_time() - cpu_start
+            return {"images_per_s": steps * batch / elapsed, "images_per_cpu_s": steps * batch / cpu}
 
 
-def _run_worker_bench(genome_path: str, seconds: float, threads: int, batch: int) -> float:
+def _run_worker_bench(genome_path: str, seconds: float, threads: int, batch: int) -> dict[str, float]:
     cmd = [str(AFFNAS), "bench-train", genome_path, "--seconds", str(seconds), "--threads", str(threads),
            "--batch", str(batch)]
     out = subprocess.run(cmd, check=True, capture_output=True, text=True, cwd=ROOT).stdout
-    return float(json.loads(out)["images_per_s"])
+    result = json.loads(out)
+    return {"images_per_s": float(result["images_per_s"]), "images_per_cpu_s": float(result["images_per_cpu_s"])}
 
 
-def _run_bare(genome_path: str, seconds: float, threads: int, batch: int) -> float:
+def _run_bare(genome_path: str, seconds: float, threads: int, batch: int) -> dict[str, float]:
     cmd = [sys.executable, __file__, "--bare-once", "--genome", genome_path, "--seconds", str(seconds),
            "--threads", str(threads), "--batch", str(batch)]
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    return float(subprocess.run(cmd, check=True, capture_output=True, text=True, env=env, cwd=ROOT).stdout)
+    out = subprocess.run(cmd, check=True, capture_output=True, text=True, env=env, cwd=ROOT).stdout
+    return dict(json.loads(out))
 
 
 def data_pipeline_share(genome_path: str, threads: int, batch: int, epochs: int = 2) -> dict[str, float]:
@@ -145,29 +150,44 @@ def main() -> int:
     p.add_argument("--bare-once", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args()
     if args.bare_once:
-        print(bare_loop(args.genome, args.seconds, args.threads, args.batch))
+        print(json.dumps(bare_loop(args.genome, args.seconds, args.threads, args.batch)))
         return 0
     with tempfile.TemporaryDirectory() as tmp:
         genome_path = args.genome or str(Path(tmp) / "genome.json")
         if args.genome is None:
             Path(genome_path).write_text(json.dumps(CONTRACT_GENOME))
-        worker, bare = [], []
+        worker: list[dict[str, float]] = []
+        bare: list[dict[str, float]] = []
         for r in range(args.rounds):
-            worker.append(_run_worker_bench(genome_path, args.seconds, args.threads, args.batch))
-            bare.append(_run_bare(genome_path, args.seconds, args.threads, args.batch))
-            print(f"round {r + 1}: affnas bench-train {worker[-1]:.1f} img/s, bare loop {bare[-1]:.1f} img/s",
-                  file=sys.stderr)
+            first, second = (_run_worker_bench, _run_bare) if r % 2 == 0 else (_run_bare, _run_worker_bench)
+            results = {f: f(genome_path, args.seconds, args.threads, args.batch) for f in (first, second)}
+            worker.append(results[_run_worker_bench])
+            bare.append(results[_run_bare])
+            print(f"round {r + 1}: affnas bench-train {worker[-1]['images_per_s']:.1f} img/s "
+                  f"({worker[-1]['images_per_cpu_s']:.1f} per CPU s), bare loop {bare[-1]['images_per_s']:.1f} "
+                  f"img/s ({bare[-1]['images_per_cpu_s']:.1f} per CPU s)", file=sys.stderr)
         pipeline = data_pipeline_share(genome_path, args.threads, args.batch)
         genome = json.loads(Path(genome_path).read_text())
+
+    def median(rows: list[dict[str, float]], key: str) -> float:
+        return statistics.median(row[key] for row in rows)
+
+    ratios = {key: [w[key] / b[key] for w, b in zip(worker, bare, strict=True)]
+              for key in ("images_per_s", "images_per_cpu_s")}
     report = {
         "genome": genome,
         "batch": args.batch,
         "threads": args.threads,
         "rounds": args.rounds,
         "seconds_per_side_per_round": args.seconds,
-        "worker_images_per_s": statistics.median(worker),
-        "bare_images_per_s": statistics.median(bare),
-        "ratio_worker_over_bare": statistics.median(worker) / statistics.median(bare),
+        "order": "alternating: odd rounds worker first, even rounds bare first; each side in a fresh process",
+        "load_average_1min": os.getloadavg()[0],
+        "worker_images_per_s": median(worker, "images_per_s"),
+        "bare_images_per_s": median(bare, "images_per_s"),
+        "worker_images_per_cpu_s": median(worker, "images_per_cpu_s"),
+        "bare_images_per_cpu_s": median(bare, "images_per_cpu_s"),
+        "ratio_median_of_rounds_wall": statistics.median(ratios["images_per_s"]),
+        "ratio_median_of_rounds_cpu": statistics.median(ratios["images_per_cpu_s"]),
         "per_round": {"worker": worker, "bare": bare},
         "data_pipeline": pipeline,
     }

@@ -18,8 +18,12 @@ WARMUP_STEPS = 3
 @dataclass(frozen=True)
 class BenchResult:
     images_per_s: float
+    """Wall-clock throughput."""
+    images_per_cpu_s: float
+    """Throughput per second of this process's CPU time (robust to other load on the host)."""
     steps: int
     seconds: float
+    cpu_seconds: float
     batch: int
     threads: int
     input_size: int
@@ -41,14 +45,15 @@ def bench_train(genome: Genome, *, seconds: float, threads: int, batch: int, see
     model.train()
     for _ in range(WARMUP_STEPS):
         step(x, y)
-    steps, start = 0, time.perf_counter()
+    steps, start, cpu_start = 0, time.perf_counter(), time.process_time()
     while True:
         step(x, y)
         steps += 1
         elapsed = time.perf_counter() - start
         if elapsed >= seconds:
             break
+    cpu = time.process_time() - cpu_start
     return BenchResult(
-        images_per_s=steps * batch / elapsed, steps=steps, seconds=elapsed, batch=batch, threads=threads,
-        input_size=s, genome_hash=genome.hash(),
+        images_per_s=steps * batch / elapsed, images_per_cpu_s=steps * batch / cpu, steps=steps, seconds=elapsed,
+        cpu_seconds=cpu, batch=batch, threads=threads, input_size=s, genome_hash=genome.hash(),
     )

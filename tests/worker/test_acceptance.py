@@ -35,5 +35,6 @@ def test_trained_genome_beats_the_majority_class_on_grasp(tmp_path):
     assert baseline["grasp"] == 0.0
 
     result = evaluate(genome, spec, recipe, cache_dir=tmp_path)
+    print(f"baseline {baseline}; trained {result.to_dict()}")
     assert result.val_accuracy["grasp"] >= baseline["grasp"] + 0.25
     assert result.val_accuracy["mean"] >= baseline["mean"] + 0.25
