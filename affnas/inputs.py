@@ -22,6 +22,8 @@ def load_genome_file(path: str | Path) -> Genome:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise CommandError(f"{p}: not valid JSON ({exc.msg} at line {exc.lineno}, column {exc.colno})") from None
+    except RecursionError:
+        raise CommandError(f"{p}: not a genome (JSON nested too deeply)") from None
     try:
         return Genome.from_dict(data)
     except GenomeError as exc:

@@ -33,5 +33,6 @@ class AffordanceNet(nn.Module):
 def build_model(genome: Genome, channels_last: bool = True) -> AffordanceNet:
     model = AffordanceNet(resolve(genome))
     if channels_last:
-        model = model.to(memory_format=torch.channels_last)
+        # nn.Module.to accepts memory_format at run time; its type stubs do not list it.
+        model = model.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
     return model

@@ -10,6 +10,7 @@ A team can calibrate its own board with :func:`fit_profile` from measured
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -41,11 +42,20 @@ class DeviceProfile:
 
     def flops_for_latency(self, latency_s: float) -> int:
         """The largest Flops whose predicted latency is within ``latency_s`` (eq. 4 inverted)."""
+        if not math.isfinite(latency_s):
+            raise ValueError(f"latency_s: must be a finite number of seconds (got {latency_s!r})")
         if latency_s <= self.intercept_s:
             raise ValueError(
                 f"latency_s: {latency_s!r} s is not above the board's fixed cost of {self.intercept_s} s"
             )
-        return int((latency_s - self.intercept_s) / self.seconds_per_mflop * 1e6)
+        flops = int((latency_s - self.intercept_s) / self.seconds_per_mflop * 1e6)
+        # The division can land one off either way in floating point; settle on the exact
+        # largest value that predicted_latency_s keeps within the budget.
+        while flops > 0 and self.predicted_latency_s(flops) > latency_s:
+            flops -= 1
+        while self.predicted_latency_s(flops + 1) <= latency_s:
+            flops += 1
+        return flops
 
     def fits(self, cost: Cost) -> bool:
         """Whether weights fit in flash and peak activations in SRAM (no external memory)."""
@@ -76,7 +86,7 @@ def flops_threshold(multiplier: float, base_flops: int = BASE_FLOPS) -> int:
         raise ValueError(f"multiplier: must be between {MIN_MULTIPLIER} and {MAX_MULTIPLIER} (got {multiplier!r})")
     if base_flops <= 0:
         raise ValueError(f"base_flops: must be positive (got {base_flops!r})")
-    return int(round(base_flops * multiplier))
+    return round(base_flops * multiplier)
 
 
 @dataclass(frozen=True, slots=True)
@@ -110,6 +120,11 @@ def fit_profile(
     ss_res = sum(r * r for r in residuals)
     ss_tot = sum((y - mean_y) ** 2 for y in ys)
     r_squared = 1.0 - ss_res / ss_tot if ss_tot > 0 else 1.0
+    if not slope > 0:
+        raise ValueError(
+            f"measurements: the fitted latency does not grow with flops (slope {slope!r} s/MFlop); "
+            "a Flops threshold cannot be derived from it"
+        )
     profile = DeviceProfile(
         name=name, seconds_per_mflop=slope, intercept_s=intercept, sram_bytes=sram_bytes, flash_bytes=flash_bytes
     )

@@ -80,7 +80,8 @@ class Block:
     def _validate(self, where: str) -> None:
         _check_int(f"{where}.expand_filters", self.expand_filters, 1, MAX_CHANNELS)
         _check_int(f"{where}.kernel_size", self.kernel_size, 1, MAX_KERNEL_SIZE)
-        if isinstance(self.stride, bool) or self.stride not in STRIDES:
+        # 2.0 == 2 in Python; a float stride would leak into the canonical form as "s2.0".
+        if isinstance(self.stride, bool) or not isinstance(self.stride, int) or self.stride not in STRIDES:
             raise GenomeError(f"{where}.stride", self.stride, "must be 1 or 2")
         if self.activation not in ACTIVATIONS:
             raise GenomeError(f"{where}.activation", self.activation, f"must be one of {', '.join(ACTIVATIONS)}")
@@ -168,6 +169,8 @@ class Genome:
             data = json.loads(text)
         except json.JSONDecodeError as exc:
             raise GenomeError("genome", text[:40], f"is not valid JSON: {exc.msg} at line {exc.lineno}") from None
+        except RecursionError:
+            raise GenomeError("genome", text[:40], "is nested too deeply") from None
         return cls.from_dict(data)
 
     def to_dict(self) -> dict[str, Any]:

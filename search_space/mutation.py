@@ -21,6 +21,7 @@ import dataclasses
 import random
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from search_space.cost import genome_flops
 from search_space.genome import MIN_STRIDE2_BLOCKS, Block, Genome
@@ -120,7 +121,8 @@ def _block_change(parent: Genome, index: int, name: str, choices: list[int] | li
     def apply(rng: random.Random) -> Mutation:
         old = getattr(parent.blocks[index], name)
         new = rng.choice(choices)
-        child = _with_block(parent, index, dataclasses.replace(parent.blocks[index], **{name: new}))
+        changes: dict[str, Any] = {name: new}
+        child = _with_block(parent, index, dataclasses.replace(parent.blocks[index], **changes))
         return Mutation(child, f"blocks[{index}].{name} {old}->{new}")
     return apply
 
@@ -180,7 +182,23 @@ class Offspring:
 
 
 class ChildGenerationError(RuntimeError):
-    """Too many attempts without finding N_c distinct children under the threshold."""
+    """Too many attempts without finding N_c distinct children under the threshold.
+
+    ``children`` and ``rejected`` hold what was found before giving up, so that a caller
+    can still record the rejected genomes.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        children: tuple[Child, ...] = (),
+        rejected: tuple[Rejected, ...] = (),
+        attempts: int = 0,
+    ) -> None:
+        super().__init__(message)
+        self.children = children
+        self.rejected = rejected
+        self.attempts = attempts
 
 
 def spawn_children(
@@ -193,8 +211,9 @@ def spawn_children(
 ) -> Offspring:
     """Eq. 2 with the Flops constraint: N_c distinct children of ``parent`` under the threshold.
 
-    Over-threshold children are recorded in ``rejected`` and resampled. A child equal
-    to one already accepted in this generation is redrawn without being recorded. After
+    Over-threshold children are recorded in ``rejected`` (each distinct genome once) and
+    resampled. A child equal to one already accepted or rejected in this generation is
+    redrawn without being recorded again. After
     ``max_attempts`` draws (default ``50 * n_children``) without enough children,
     :class:`ChildGenerationError` says how many were found.
     """
@@ -209,17 +228,21 @@ def spawn_children(
         if attempts >= limit:
             raise ChildGenerationError(
                 f"found {len(children)} of {n_children} children under {flops_threshold} flops after "
-                f"{attempts} mutations of {parent.canonical()} ({len(rejected)} over the threshold)"
+                f"{attempts} mutations of {parent.canonical()} ({len(rejected)} distinct genomes over the "
+                "threshold)",
+                children=tuple(children),
+                rejected=tuple(rejected),
+                attempts=attempts,
             )
         attempts += 1
         mutation = mutate(parent, space, rng)
-        flops = genome_flops(mutation.child)
-        if flops > flops_threshold:
-            rejected.append(Rejected(mutation.child, flops, mutation.action, REJECTED_OVER_THRESHOLD))
-            continue
         key = mutation.child.canonical()
         if key in seen:
             continue
         seen.add(key)
+        flops = genome_flops(mutation.child)
+        if flops > flops_threshold:
+            rejected.append(Rejected(mutation.child, flops, mutation.action, REJECTED_OVER_THRESHOLD))
+            continue
         children.append(Child(mutation.child, flops, mutation.action))
     return Offspring(children=tuple(children), rejected=tuple(rejected), attempts=attempts)

@@ -14,7 +14,27 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from search_space.genome import ACTIVATIONS, MIN_STRIDE2_BLOCKS, Block, Genome
+from search_space.genome import (
+    ACTIVATIONS,
+    MAX_BLOCKS,
+    MAX_CHANNELS,
+    MAX_INPUT_SIZE,
+    MAX_KERNEL_SIZE,
+    MIN_STRIDE2_BLOCKS,
+    Block,
+    Genome,
+)
+
+# The structural limits of a genome (search_space.genome): a space may narrow them, never
+# widen them, or it could draw genomes that cannot be built.
+_RANGE_LIMITS: dict[str, tuple[int, int]] = {
+    "input_size": (1, MAX_INPUT_SIZE),
+    "num_blocks": (0, MAX_BLOCKS),
+    "kernel_size": (1, MAX_KERNEL_SIZE),
+    "expand_filters": (1, MAX_CHANNELS),
+    "filters": (1, MAX_CHANNELS),
+    "head_filters": (1, MAX_CHANNELS),
+}
 
 
 @dataclass(frozen=True, slots=True)
@@ -51,6 +71,10 @@ class SearchSpace:
     even_input_size: bool = True
 
     def __post_init__(self) -> None:
+        for name, (low, high) in _RANGE_LIMITS.items():
+            r: IntRange = getattr(self, name)
+            if r.low < low or r.high > high:
+                raise ValueError(f"{name}: [{r.low}, {r.high}] must lie within [{low}, {high}]")
         if self.num_blocks.high < MIN_STRIDE2_BLOCKS:
             raise ValueError(f"num_blocks: high must be at least {MIN_STRIDE2_BLOCKS}")
         if 2 not in self.strides:
@@ -86,7 +110,10 @@ class SearchSpace:
                 for part, number in merged.items():
                     if isinstance(number, bool) or not isinstance(number, int):
                         raise ValueError(f"search_space.{key}.{part}: must be an integer (got {number!r})")
-                changes[key] = IntRange(**merged)
+                try:
+                    changes[key] = IntRange(**merged)
+                except ValueError as exc:
+                    raise ValueError(f"search_space.{key}: {str(exc).removeprefix('range: ')}") from None
             elif isinstance(current, tuple):
                 if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple)):
                     raise ValueError(f"search_space.{key}: must be a list")
@@ -118,14 +145,17 @@ def space_violations(genome: Genome, space: SearchSpace = DEFAULT_SPACE) -> list
     problems: list[str] = []
     if genome.input_size not in space.input_size or (space.even_input_size and genome.input_size % 2):
         even = " and even" if space.even_input_size else ""
-        problems.append(f"input_size: {genome.input_size} is not in [{space.input_size.low}, {space.input_size.high}]{even}")
+        r = space.input_size
+        problems.append(f"input_size: {genome.input_size} is not in [{r.low}, {r.high}]{even}")
     if genome.head_filters not in space.head_filters:
-        problems.append(f"head_filters: {genome.head_filters} is not in [{space.head_filters.low}, {space.head_filters.high}]")
+        r = space.head_filters
+        problems.append(f"head_filters: {genome.head_filters} is not in [{r.low}, {r.high}]")
     if len(genome.blocks) not in space.num_blocks:
-        problems.append(f"blocks: {len(genome.blocks)} blocks is not in [{space.num_blocks.low}, {space.num_blocks.high}]")
+        r = space.num_blocks
+        problems.append(f"blocks: {len(genome.blocks)} blocks is not in [{r.low}, {r.high}]")
     for i, b in enumerate(genome.blocks):
         for name in ("kernel_size", "expand_filters", "filters"):
-            r: IntRange = getattr(space, name)
+            r = getattr(space, name)
             value = getattr(b, name)
             if value not in r:
                 problems.append(f"blocks[{i}].{name}: {value} is not in [{r.low}, {r.high}]")
