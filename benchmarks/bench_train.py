@@ -4,8 +4,9 @@ Both sides train the same network (channels_last) on the same batch size with th
 number of threads, each round in a fresh process, for ``--seconds`` each, alternating
 ``--rounds`` times (the order flips every round). Throughput is reported per wall-clock
 second and per second of the process's own CPU time; on a shared host the latter is the
-fair comparison (other processes steal wall time, not CPU time). The bare loop is the textbook one: Adam, ``zero_grad``, forward,
-cross-entropy, backward, step on one pre-built random batch. Then the data pipeline's
+fair comparison (other processes steal wall time, not CPU time). The bare loop is the
+textbook one: Adam, ``zero_grad``, forward, cross-entropy, backward, step on one
+pre-built random batch. Then the data pipeline's
 share of a real epoch (the worker's ``TensorData.batch`` gathers on the synthetic
 dataset at the genome's input size) is measured in-process.
 

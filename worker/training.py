@@ -119,14 +119,20 @@ def normalize_images(images: torch.Tensor) -> torch.Tensor:
     return images.to(torch.float32).mul_(1 / 127.5).sub_(1.0)
 
 
+def _writable(array: np.ndarray) -> np.ndarray:
+    """A C-contiguous array torch may wrap: read-only memory maps (the test split) are copied."""
+    array = np.ascontiguousarray(array)
+    return array if array.flags.writeable else np.array(array)
+
+
 class TensorData:
     """One split as tensors: NHWC images (float when it fits in :data:`MAX_FLOAT_BYTES`) and int64 masks."""
 
     def __init__(self, split: SplitArrays) -> None:
-        images = torch.from_numpy(np.ascontiguousarray(split.images))
+        images = torch.from_numpy(_writable(split.images))
         self.float_images = images.numel() * 4 <= MAX_FLOAT_BYTES
         self.images = normalize_images(images) if self.float_images else images
-        self.masks = torch.from_numpy(np.ascontiguousarray(split.masks)).to(torch.int64)
+        self.masks = torch.from_numpy(_writable(split.masks)).to(torch.int64)
 
     def __len__(self) -> int:
         return int(self.images.shape[0])
