@@ -86,19 +86,19 @@ def _key(item, field):
     return item[field]
 
 
-@pytest.mark.parametrize("field", list(SORT_COLUMNS))
-@pytest.mark.parametrize("descending", [False, True])
-def test_sort_by_every_key_nulls_last_ties_by_id(api_client, auth, seeded, field, descending):
+def test_sort_by_every_key_nulls_last_ties_by_id(api_client, auth, seeded):
     search_id = seeded[0]
-    items = _page(api_client, auth, search_id, sort=("-" if descending else "") + field, limit=500)["items"]
-    assert len(items) == 28
-    values = [_key(c, field) for c in items]
-    present = [v for v in values if v is not None]
-    assert values[: len(present)] == present, "missing values sort last"
-    assert present == sorted(present, reverse=descending)
-    for a, b in itertools.pairwise(items):
-        if _key(a, field) == _key(b, field) and field != "id":
-            assert a["id"] < b["id"]
+    for field, descending in itertools.product(SORT_COLUMNS, (False, True)):
+        sort = ("-" if descending else "") + field
+        items = _page(api_client, auth, search_id, sort=sort, limit=500)["items"]
+        assert len(items) == 28
+        values = [_key(c, field) for c in items]
+        present = [v for v in values if v is not None]
+        assert values[: len(present)] == present, f"{sort}: missing values sort last"
+        assert present == sorted(present, reverse=descending), sort
+        for a, b in itertools.pairwise(items):
+            if _key(a, field) == _key(b, field) and field != "id":
+                assert a["id"] < b["id"], f"{sort}: ties are broken by id"
 
 
 @pytest.mark.parametrize(
