@@ -85,3 +85,13 @@ def test_describe_does_not_import_torch(tmp_path):
     )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
+
+
+def test_worker_command_is_registered():
+    from affnas.cli import build_parser
+    from worker.cli import run_worker
+
+    args = build_parser().parse_args(["worker", "--burst", "--threads", "2", "--name", "w7"])
+    assert args.handler is run_worker and args.burst and args.threads == 2 and args.name == "w7"
+    args = build_parser().parse_args(["worker"])
+    assert not args.burst and args.threads is None and args.name is None
