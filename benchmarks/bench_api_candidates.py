@@ -127,11 +127,11 @@ def request_plan(run_ids: list[int], n: int) -> list[dict[str, Any]]:
     return [{"limit": PAGE, "offset": o, "sort": s, **f} for s, o, f in itertools.islice(itertools.cycle(combos), n)]
 
 
-def measure(base: str, key: str, search_id: int, plan: list[dict[str, Any]]) -> tuple[list[float], int]:
-    """Per-request wall times (ms), in plan order, and the number of items returned."""
+def measure(base: str, key: str, search_id: int, plan: list[dict[str, Any]]) -> tuple[list[float], list[int]]:
+    """Per-request wall times (ms) and item counts, in plan order."""
     url = f"/api/v1/searches/{search_id}/candidates"
     timings: list[float] = []
-    items = 0
+    items: list[int] = []
     with httpx.Client(base_url=base, headers={"Authorization": f"Bearer {key}"}, timeout=30) as client:
         for params in plan[:20]:  # warm-up: connection pools, statement caches
             client.get(url, params=params).raise_for_status()
@@ -141,7 +141,7 @@ def measure(base: str, key: str, search_id: int, plan: list[dict[str, Any]]) -> 
             body = response.json()
             timings.append((time.perf_counter() - started) * 1000)
             response.raise_for_status()
-            items += len(body["items"])
+            items.append(len(body["items"]))
     return timings, items
 
 
@@ -198,7 +198,7 @@ def main() -> int:
 
     result = {
         "candidates": len(RUNS) * GENERATIONS_PER_RUN * CHILDREN, "bulk_insert_s": round(insert_s, 2),
-        "requests": len(timings), "page_size": PAGE, "items_returned": items,
+        "requests": len(timings), "page_size": PAGE, "items_returned": sum(items),
         "p50_ms": round(percentile(timings, 50), 2), "p95_ms": round(percentile(timings, 95), 2),
         "p99_ms": round(percentile(timings, 99), 2), "mean_ms": round(statistics.fmean(timings), 2),
         "max_ms": round(max(timings), 2), "api_process_cpu_ms_per_request": round(server_cpu_ms, 2),
@@ -209,6 +209,9 @@ def main() -> int:
           f"cycling sorts {', '.join(SORTS)}, offsets {', '.join(map(str, OFFSETS))} "
           "and run/status/generation filters; client-side wall time per request (send → JSON parsed).")
     print(json.dumps(result))
+    full = [ms for ms, n in zip(timings, items, strict=True) if n == PAGE]
+    print(f"full pages of {PAGE}: {len(full)} requests, p50 {percentile(full, 50):.2f} ms, "
+          f"p95 {percentile(full, 95):.2f} ms, p99 {percentile(full, 99):.2f} ms")
     by_sort: dict[str, list[float]] = {}
     for params, ms in zip(plan, timings, strict=True):
         by_sort.setdefault(params["sort"], []).append(ms)
