@@ -26,9 +26,9 @@ DEFAULT_LR = 0.001
 DEFAULT_PATIENCE = 3
 DEFAULT_PENALTY: Penalty = "accuracy"
 VAL_FRACTION = 0.15
+"""Share of the training images held out for validation (fixed for every search)."""
 DEFAULT_FINAL_EPOCHS = 100
 MAX_FINAL_EPOCHS = 1000
-"""Share of the training images held out for validation (fixed for every search)."""
 
 FLOPS_TEXT = "Flops (2 × MAC of every convolution)"
 T = TypeVar("T")
