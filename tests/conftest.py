@@ -2,10 +2,14 @@
 
 - PostgreSQL: one database per test session, named ``affnas_test_<pid>_main_<random>``, migrated
   with the project's Alembic scripts and dropped at the end; every test that asks for it
-  gets it emptied first (``TRUNCATE``), so tests see a fresh, migrated database.
+  gets it emptied first (``TRUNCATE``), so tests see a fresh, migrated database. A test must
+  not leave a transaction open past its end (the next TRUNCATE waits up to 15 s for it).
+  ``pg_database_factory`` makes extra empty databases, dropped at the end of the session.
 - SQLite: a migrated template file per session, copied into each test's ``tmp_path``.
-- Redis: a database number of the server on 127.0.0.1:6379 claimed for the session (so
-  concurrent test runs do not share one), flushed before and after each test.
+- Redis: a database number (1..15) of the server on 127.0.0.1:6379 claimed for the session
+  (so concurrent test runs do not share one), flushed before and after each test.
+- ``settings``, ``store``, ``api_client``: built on ``db_url``, so tests using them run on both
+  backends. ``orchestrator`` is a recording stand-in; override it to run the real one.
 
 The server on 127.0.0.1:5432 (trust auth, user ``postgres``) and Redis on 6379 must be
 running (``scripts/services`` starts them). ``AFFNAS_TEST_PG_ADMIN_URL`` and
