@@ -31,7 +31,7 @@ from sqlalchemy.orm import Session
 from search_space.cost import genome_cost
 from search_space.devices import DeviceProfile
 from search_space.genome import Genome
-from search_space.mutation import ChildGenerationError, spawn_children
+from search_space.mutation import ChildGenerationError, Rejected, spawn_children
 from search_space.space import SearchSpace, minimal_parent
 from server.db.models import Candidate, Dataset, DeviceProfileRow, FinalModel, Generation, Run, Search
 from server.queueing import candidate_job_id, final_job_id
@@ -67,8 +67,8 @@ def run_rng(seed: int, multiplier: float, generation: int) -> random.Random:
     return random.Random(f"affnas/{seed}/{multiplier!r}/{generation}")
 
 
-def cache_key(genome_hash: str, dataset: str, recipe: dict[str, Any]) -> str:
-    """Same genome, dataset, recipe (seed included) → same training result."""
+def cache_key(genome_hash: str, dataset: dict[str, Any], recipe: dict[str, Any]) -> str:
+    """Same genome, dataset (name, kind, path, options), recipe (seed included) → same training result."""
     payload = json.dumps({"genome": genome_hash, "dataset": dataset, "recipe": recipe}, sort_keys=True)
     return hashlib.sha256(payload.encode()).hexdigest()
 
@@ -141,29 +141,32 @@ def _spawn_generation(
     space = SearchSpace.from_overrides(search.search_space)
     device = device_of(session.get_one(DeviceProfileRow, search.device_id))
     rng = run_rng(search.seed, run.multiplier, index)
+    now = utcnow()
     try:
         offspring = spawn_children(parent, space, search.children, run.flops_threshold, rng)
     except ChildGenerationError as exc:
+        # Record what was tried, in a generation that closes at once, then say why the run stops.
+        generation = Generation(run_id=run.id, index=index, parent_candidate_id=parent_id, status="closed",
+                                attempts=exc.attempts, created_at=now, closed_at=now)
+        session.add(generation)
+        session.flush()
+        _add_rejected(session, search, run, generation, exc.rejected, device, now)
         _fail_run(session, search, run, f"generation {index}: {exc}")
         return None
-    now = utcnow()
     generation = Generation(
         run_id=run.id, index=index, parent_candidate_id=parent_id, status="open", attempts=offspring.attempts,
         created_at=now,
     )
     session.add(generation)
     session.flush()
+    _add_rejected(session, search, run, generation, offspring.rejected, device, now)
     recipe = training_recipe(search)
-    dataset_name = session.get_one(Dataset, search.dataset_id).name
+    dataset_row = session.get_one(Dataset, search.dataset_id)
+    dataset = {"name": dataset_row.name, "kind": dataset_row.kind, "path": dataset_row.path,
+               "options": dataset_row.options}
     queued: list[Candidate] = []
-    for rejected in offspring.rejected:
-        session.add(
-            _candidate_row(search, run, generation, None, rejected.genome, rejected.action, device, now,
-                           status="rejected",
-                           rejection_reason=f"{rejected.reason}: {rejected.flops} > {run.flops_threshold} flops")
-        )
     for slot, child in enumerate(offspring.children):
-        key = cache_key(child.genome.hash(), dataset_name, recipe)
+        key = cache_key(child.genome.hash(), dataset, recipe)
         row = _candidate_row(search, run, generation, slot, child.genome, child.action, device, now,
                              status="queued", cache_key=key)
         source = session.scalars(
@@ -184,6 +187,18 @@ def _spawn_generation(
     for row in queued:
         row.job_id = candidate_job_id(row.id, row.attempts)
     return generation, [Job("train", row.id, row.job_id) for row in queued if row.job_id]
+
+
+def _add_rejected(
+    session: Session, search: Search, run: Run, generation: Generation, rejected: Sequence[Rejected],
+    device: DeviceProfile, now: datetime,
+) -> None:
+    """Over-threshold children: recorded with their Flops and the reason, never trained."""
+    for r in rejected:
+        session.add(_candidate_row(
+            search, run, generation, None, r.genome, r.action, device, now, status="rejected",
+            rejection_reason=f"{r.reason}: {r.flops} > {run.flops_threshold} flops",
+        ))
 
 
 def _candidate_row(

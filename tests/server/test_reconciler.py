@@ -1,0 +1,122 @@
+"""The reconciler against a real Redis and both databases: vanished jobs come back, dead workers' work is retried."""
+
+from __future__ import annotations
+
+from datetime import timedelta
+
+import pytest
+from redis import Redis
+from sqlalchemy import select
+
+from server import planner
+from server.db.models import Candidate, Search
+from server.db.repository import Store
+from server.orchestrator import Orchestrator, in_transaction
+from server.queueing import JobQueue, get_queue
+from server.reconciler import MAX_ATTEMPTS, Reconciler
+from server.settings import Settings
+from tests.server.test_planner import make_search, result
+
+STALE_S = 30.0
+
+
+@pytest.fixture
+def orchestrator_real(store: Store, settings: Settings) -> Orchestrator:
+    return Orchestrator(store.session_factory, JobQueue(get_queue(settings)))
+
+
+def age(store: Store, seconds: float, **where: object) -> None:
+    """Move rows' clocks back, as if ``seconds`` had passed."""
+    with store.session_factory.begin() as s:
+        for c in s.scalars(select(Candidate).filter_by(**where)):
+            c.created_at -= timedelta(seconds=seconds)
+            if c.heartbeat_at is not None:
+                c.heartbeat_at -= timedelta(seconds=seconds)
+        for search in s.scalars(select(Search)):
+            search.created_at -= timedelta(seconds=seconds)
+
+
+def queued_ids(orchestrator: Orchestrator) -> set[str]:
+    return set(orchestrator.queue.queue.get_job_ids())
+
+
+def test_jobs_lost_with_redis_are_enqueued_again(store: Store, orchestrator_real: Orchestrator,
+                                                 settings: Settings) -> None:
+    sid = make_search(store)
+    orchestrator_real.start_search(sid)
+    with store.session_factory() as s:
+        job_ids = {c.job_id for c in s.scalars(select(Candidate).where(Candidate.status == "queued"))}
+    assert queued_ids(orchestrator_real) == job_ids
+    Redis.from_url(str(settings.redis_url)).flushdb()
+    reconciler = Reconciler(orchestrator_real, STALE_S)
+    assert reconciler.run_once().reenqueued == []  # too young: may still be on its way to Redis
+    age(store, 60)
+    report = reconciler.run_once()
+    assert set(report.reenqueued) == job_ids
+    assert queued_ids(orchestrator_real) == job_ids
+    assert not reconciler.run_once()  # nothing more to do
+
+
+def test_a_search_committed_but_never_started_is_started(store: Store, orchestrator_real: Orchestrator) -> None:
+    sid = make_search(store)  # the API died between its commit and start_search
+    age(store, 60)
+    report = Reconciler(orchestrator_real, STALE_S).run_once()
+    assert report.started == [sid]
+    assert len(queued_ids(orchestrator_real)) == 6
+
+
+def test_a_dead_workers_child_is_retried_under_a_new_job_then_given_up(
+    store: Store, orchestrator_real: Orchestrator
+) -> None:
+    sid = make_search(store, flops_multipliers=[1.0])
+    orchestrator_real.start_search(sid)
+    factory = store.session_factory
+    with factory() as s:
+        victim = s.scalars(select(Candidate).where(Candidate.slot == 0)).one()
+    reconciler = Reconciler(orchestrator_real, STALE_S)
+    job_id = victim.job_id
+    for attempt in range(1, MAX_ATTEMPTS):
+        with factory.begin() as s:
+            assert planner.claim_candidate(s, victim.id, job_id, f"dead-{attempt}") is not None
+        assert not reconciler.run_once().retried  # heartbeat fresh: the worker is alive
+        age(store, STALE_S + 5, id=victim.id)
+        report = reconciler.run_once()
+        assert report.retried == [f"affnas-cand-{victim.id}-a{attempt}"]
+        with factory() as s:
+            row = s.get_one(Candidate, victim.id)
+            assert (row.status, row.attempts, row.worker) == ("queued", attempt, None)
+            assert "stopped sending heartbeats" in (row.error or "")
+        assert row.job_id in queued_ids(orchestrator_real)
+        # the dead worker's job, should it ever come back, can neither claim nor finish the row
+        with factory.begin() as s:
+            assert planner.claim_candidate(s, victim.id, job_id, "zombie") is None
+            assert planner.finish_candidate(s, victim.id, job_id, result=result(0.0), error=None) == []
+        job_id = row.job_id
+    with factory.begin() as s:
+        assert planner.claim_candidate(s, victim.id, job_id, "dead-last") is not None
+    age(store, STALE_S + 5, id=victim.id)
+    assert reconciler.run_once().gave_up == [job_id]
+    with factory() as s:
+        row = s.get_one(Candidate, victim.id)
+        assert row.status == "failed" and (row.error or "").startswith("gave up:")
+    # the other children finish; the generation closes without the given-up child
+    with factory() as s:
+        others = s.scalars(select(Candidate).where(Candidate.search_id == sid, Candidate.slot > 0)).all()
+    nxt: list[planner.Job] = []
+    for c in others:
+        with factory.begin() as s:
+            planner.claim_candidate(s, c.id, c.job_id, "w")
+        nxt += in_transaction(factory, lambda s, c=c: planner.finish_candidate(s, c.id, c.job_id,
+                                                                               result=result(0.4), error=None))
+    assert len(nxt) == 3
+
+
+def test_cancelled_search_work_is_not_resurrected(store: Store, orchestrator_real: Orchestrator,
+                                                  settings: Settings) -> None:
+    sid = make_search(store)
+    orchestrator_real.start_search(sid)
+    orchestrator_real.cancel_search(sid)
+    assert queued_ids(orchestrator_real) == set()
+    age(store, 60)
+    assert not Reconciler(orchestrator_real, STALE_S).run_once()
+    assert queued_ids(orchestrator_real) == set()
