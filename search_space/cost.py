@@ -102,7 +102,46 @@ def activation_schedule(net: ResolvedNetwork) -> list[dict[str, int]]:
 
 
 def count_peak_ram_bytes(net: ResolvedNetwork) -> int:
-    return FLOAT32_BYTES * max(sum(step.values()) for step in activation_schedule(net))
+    """``FLOAT32_BYTES`` x the largest step of :func:`activation_schedule`, without building it.
+
+    The same walk in plain arithmetic (the schedule's dicts cost most of the counting time):
+    ``kept`` is the low tap once produced; the input of the block right after the low tap *is*
+    the low tap, so it is counted once.
+    """
+    peak = 0
+    kept = 0
+    x = INPUT_CHANNELS * net.input_size**2
+    x_is_low = False
+    for b in net.blocks:
+        expanded = b.expand_filters * b.in_size**2
+        dw = b.expand_filters * b.out_size**2
+        out = b.out_channels * b.out_size**2
+        shortcut = x if b.residual and not x_is_low else 0
+        peak = max(
+            peak,
+            (0 if x_is_low else kept) + x + expanded,
+            kept + shortcut + expanded + dw,
+            kept + shortcut + dw + out,
+        )
+        if b.index == net.low_tap:
+            kept, x_is_low = out, True
+        else:
+            x_is_low = False
+        x = out
+    hf = net.head_filters
+    cbr = hf * net.high.out_size**2
+    pooled = net.high.out_channels
+    up = hf * net.low.out_size**2
+    logits = NUM_CLASSES * net.low.out_size**2
+    peak = max(
+        peak,
+        kept + x + cbr + pooled,  # pooling the high features, the cbr output alive (covers the cbr step)
+        kept + cbr + pooled + hf,
+        kept + cbr + up,
+        kept + up + logits,
+        kept + 2 * logits,
+    )
+    return FLOAT32_BYTES * peak
 
 
 def genome_cost(genome: Genome) -> Cost:

@@ -36,23 +36,40 @@ def counted_flops(model: nn.Module, x: torch.Tensor) -> tuple[int, dict[str, int
     return counter.get_total_flops(), per_op, y
 
 
-@settings(max_examples=200, deadline=None)
-@given(genomes())
-def test_built_network_matches_the_analytic_counters(g: Genome) -> None:
+def check_counts(g: Genome, device: str) -> None:
+    """FlopCounterMode on the built network (batch 1, channels_last input, inference mode) and its
+    trainable parameters equal the analytic counts; the logits have the mask size `describe` reports.
+
+    On the ``meta`` device the network runs on shapes alone: FlopCounterMode counts from the same
+    operator calls with the same shapes, at half the cost of computing them.
+    """
     torch.manual_seed(0)
     cost = genome_cost(g)
     model = build_model(g)
     assert trainable_params(model) == cost.params
-
-    # batch 1, channels_last input, inference mode
-    model.eval()
-    total, per_op, y = counted_flops(model, image(1, g.input_size))
+    model = model.eval().to(device)
+    x = image(1, g.input_size).to(device)
+    assert x.is_contiguous(memory_format=torch.channels_last)
+    total, per_op, y = counted_flops(model, x)
     assert total == cost.flops
     assert set(per_op) == {"aten.convolution"}, per_op  # only convolutions carry flops
     mask = describe_genome(g)["mask_size"]
     assert mask == cost.mask_size
     assert tuple(y.shape) == (1, NUM_CLASSES, mask, mask)
-    assert torch.isfinite(y).all()
+    if device != "meta":
+        assert torch.isfinite(y).all()
+
+
+@settings(max_examples=200, deadline=None)
+@given(genomes())
+def test_built_network_matches_the_analytic_counters(g: Genome) -> None:
+    check_counts(g, "meta")
+
+
+@settings(max_examples=20, deadline=None)
+@given(genomes())
+def test_built_network_matches_the_analytic_counters_on_real_tensors(g: Genome) -> None:
+    check_counts(g, "cpu")
 
 
 def check_training_step(g: Genome) -> None:
@@ -74,7 +91,7 @@ def check_training_step(g: Genome) -> None:
     assert any(not torch.equal(a, p) for a, p in zip(before, model.parameters(), strict=True))
 
 
-@settings(max_examples=10, deadline=None)
+@settings(max_examples=6, deadline=None)
 @given(genomes())
 def test_forward_and_backward_run(g: Genome) -> None:
     check_training_step(g)
@@ -83,8 +100,10 @@ def test_forward_and_backward_run(g: Genome) -> None:
 @pytest.mark.slow
 @settings(max_examples=200, deadline=None)
 @given(genomes())
-def test_forward_and_backward_run_on_200_genomes(g: Genome) -> None:
-    # the same check on the full sample (about 0.5 s a genome on CPU, BatchNorm backward dominates)
+def test_real_tensors_forward_and_backward_on_200_genomes(g: Genome) -> None:
+    # the full sample on real tensors: counts, then a training step (about 0.8 s a genome on CPU,
+    # most of it in FlopCounterMode's decomposition of BatchNorm and in BatchNorm's backward)
+    check_counts(g, "cpu")
     check_training_step(g)
 
 

@@ -220,3 +220,11 @@ def test_flops_grow_with_every_width_and_the_input() -> None:
     # activation changes cost nothing in flops or params
     relu = base.replace(blocks=(base.blocks[0], Block(32, 2, 1, "relu6", 8), base.blocks[2]))
     assert genome_cost(relu) == genome_cost(base)
+
+
+@settings(max_examples=300, deadline=None)
+@given(genomes(SearchSpace(even_input_size=False, input_size=IntRange(1, 80), num_blocks=IntRange(2, 8))))
+def test_peak_ram_arithmetic_equals_the_schedule(g: Genome) -> None:
+    # count_peak_ram_bytes walks the schedule in plain arithmetic; both must agree everywhere
+    net = resolve(g)
+    assert count_peak_ram_bytes(net) == FLOAT32_BYTES * max(sum(s.values()) for s in activation_schedule(net))
