@@ -27,11 +27,11 @@ from affnas.errors import CommandError
 DEMO_SEARCH: dict[str, Any] = {
     "dataset": "synthetic",
     "flops_multipliers": [0.25, 1.0],
-    "generations": 3,
+    "generations": 4,
     "children": 4,
-    "epochs": 3,
+    "epochs": 5,
     "seed": 0,
-    "final_epochs": 15,
+    "final_epochs": 30,
 }
 """A search small enough for a few minutes on two cores, large enough to show the loop."""
 
@@ -40,10 +40,16 @@ def add_parser(sub: Any) -> None:
     p: argparse.ArgumentParser = sub.add_parser("demo", help="run a small search end to end on embedded defaults")
     p.add_argument("--workers", type=int, default=2, help="worker processes to start (default: %(default)s)")
     p.add_argument("--port", type=int, default=0, help="API port (default: 8000, or a free one if taken)")
-    p.add_argument("--generations", type=int, default=DEMO_SEARCH["generations"])
-    p.add_argument("--children", type=int, default=DEMO_SEARCH["children"])
-    p.add_argument("--epochs", type=int, default=DEMO_SEARCH["epochs"])
-    p.add_argument("--multipliers", type=float, nargs="+", default=DEMO_SEARCH["flops_multipliers"])
+    p.add_argument("--generations", type=int, default=DEMO_SEARCH["generations"],
+                   help="generations per run (default: %(default)s)")
+    p.add_argument("--children", type=int, default=DEMO_SEARCH["children"],
+                   help="children per generation (default: %(default)s)")
+    p.add_argument("--epochs", type=int, default=DEMO_SEARCH["epochs"],
+                   help="training epochs per child (default: %(default)s)")
+    p.add_argument("--final-epochs", type=int, default=DEMO_SEARCH["final_epochs"],
+                   help="upper bound on each run's final training (default: %(default)s)")
+    p.add_argument("--multipliers", type=float, nargs="+", default=DEMO_SEARCH["flops_multipliers"],
+                   help="Flops threshold multipliers, one run each (default: %(default)s)")
     p.add_argument("--serve", action="store_true", help="keep the API and workers running after the search")
     p.add_argument("--timeout", type=float, default=900.0, help="give up after this many seconds")
     p.set_defaults(handler=run)
@@ -125,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
         _wait_healthy(base, procs)
         print(f"  API       {base}/api/v1 (OpenAPI: {base}/docs), {args.workers} workers, logs in {logs_dir}")
         body = {**DEMO_SEARCH, "generations": args.generations, "children": args.children, "epochs": args.epochs,
-                "flops_multipliers": args.multipliers}
+                "final_epochs": args.final_epochs, "flops_multipliers": args.multipliers}
         client = httpx.Client(base_url=f"{base}/api/v1", headers={"Authorization": f"Bearer {key}"}, timeout=30)
         response = client.post("/searches", json=body)
         if response.status_code != 201:
