@@ -59,6 +59,8 @@ def test_hash_is_16_hex_digits_of_sha256_of_the_canonical_form() -> None:
     expected = hashlib.sha256(g.canonical().encode("ascii")).hexdigest()[:16]
     assert g.hash() == expected == genome_hash(g.canonical())
     assert len(g.hash()) == 16 and int(g.hash(), 16) >= 0
+    # pinned: stored candidates and the dedup cache key rely on this value never changing
+    assert g.hash() == "868d91bf11beeeb7"
 
 
 def test_field_order_in_json_does_not_change_canonical_or_hash() -> None:

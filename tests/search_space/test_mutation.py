@@ -501,3 +501,20 @@ def test_child_generation_error_still_builds_from_a_message() -> None:
     assert str(err) == "nothing found"
     assert (err.children, err.rejected, err.attempts) == ((), (), 0)
     assert isinstance(err, RuntimeError)
+
+
+def test_a_genome_rejected_again_is_recorded_once() -> None:
+    # head_filters 8 -> 6 or 10 only; the threshold admits 6, so every draw of 10 is a rejection
+    space, parent, _ = ONLY_ACTION["head_filters"]
+    smaller, larger = parent.replace(head_filters=6), parent.replace(head_filters=10)
+    threshold = genome_flops(smaller)
+    assert genome_flops(larger) > threshold
+    with pytest.raises(ChildGenerationError) as info:
+        spawn_children(parent, space, 2, threshold, random.Random(0), max_attempts=40)
+    err = info.value
+    assert err.attempts == 40
+    assert [c.genome for c in err.children] == [smaller]
+    assert [(r.genome, r.flops, r.reason) for r in err.rejected] == [
+        (larger, genome_flops(larger), "flops_over_threshold")
+    ]
+    assert [r.action for r in err.rejected] == ["head_filters 8->10"]
