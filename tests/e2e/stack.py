@@ -170,7 +170,7 @@ def open_stack(tmp_path: Path, n_images: int = SMALL_DATASET_IMAGES) -> Iterator
     redis.Redis(host=REDIS_HOST, db=redis_db).flushdb()
     database_url = f"postgresql+psycopg://postgres@127.0.0.1:5432/{db_name}"
     data_dir = tmp_path / "data"
-    data_dir.mkdir()
+    data_dir.mkdir(parents=True)
     port = _free_port()
     env = {
         **os.environ,
