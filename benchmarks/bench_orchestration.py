@@ -42,25 +42,34 @@ def _rows(stack: Stack, sql: str) -> list[tuple[Any, ...]]:
 def overhead(tmp: Path, generations: int, epochs: int) -> dict[str, Any]:
     with open_stack(tmp / "overhead", n_images=320) as stack:
         stack.start_worker("bench-w1")
-        warm = stack.wait(stack.submit(flops_multipliers=[1.0], generations=1, children=1, epochs=1, seed=99,
-                                       final_epochs=1)["id"])
-        assert warm["status"] == "succeeded", warm
+        warmup = stack.wait(stack.submit(flops_multipliers=[1.0], generations=1, children=1, epochs=1, seed=99,
+                                         final_epochs=1)["id"])
+        assert warmup["status"] == "succeeded", warmup
         search = stack.wait(stack.submit(flops_multipliers=[1.0], generations=generations, children=1,
                                          epochs=epochs, seed=1, final_epochs=1)["id"], timeout_s=1800)
         assert search["status"] == "succeeded", search
-        rows = _rows(stack, f"""SELECT extract(epoch FROM finished_at - created_at), train_seconds,
-                                       extract(epoch FROM started_at - created_at)
-                                FROM candidates WHERE search_id = {search['id']} AND status = 'succeeded'
-                                ORDER BY id""")
-    overheads_ms = [(float(total) - float(train)) * 1000 for total, train, _ in rows]
-    waits_ms = [float(wait) * 1000 for _, _, wait in rows]
+        rows = _rows(stack, """SELECT extract(epoch FROM finished_at - created_at), train_seconds,
+                                       extract(epoch FROM started_at - created_at), (genome->>'input_size')::int
+                                FROM candidates WHERE status = 'succeeded' ORDER BY id""")
+    # A child whose input size no earlier child (the warm-up's included) used also waits for the host's
+    # one-off preprocessing of the dataset at that size; it is reported apart.
+    seen: set[int] = {rows[0][3]}
+    known: list[tuple[Any, Any, Any]] = []
+    new: list[tuple[Any, Any, Any]] = []
+    for total, train, wait, size in rows[1:]:
+        (known if size in seen else new).append((total, train, wait))
+        seen.add(size)
+    overheads_ms = [(float(total) - float(train)) * 1000 for total, train, _ in known]
     return {
-        "children": len(rows),
+        "children": len(known) + len(new),
+        "children_on_a_cached_input_size": len(known),
         "epochs_per_child": epochs,
         "overhead_ms_median": statistics.median(overheads_ms),
-        "overhead_ms_p90": statistics.quantiles(overheads_ms, n=10)[-1] if len(rows) >= 10 else max(overheads_ms),
-        "enqueue_to_start_ms_median": statistics.median(waits_ms),
-        "train_seconds_median": statistics.median(float(t) for _, t, _ in rows),
+        "overhead_ms_p90": statistics.quantiles(overheads_ms, n=10)[-1] if len(known) >= 10 else max(overheads_ms),
+        "first_at_new_input_size_ms_median": statistics.median(
+            (float(t) - float(tr)) * 1000 for t, tr, _ in new) if new else None,
+        "enqueue_to_start_ms_median": statistics.median(float(w) * 1000 for _, _, w in known),
+        "train_seconds_median": statistics.median(float(tr) for _, tr, _ in known),
     }
 
 
@@ -98,10 +107,14 @@ def main() -> int:
         over = overhead(Path(tmp), args.generations, args.epochs)
         util = utilisation(Path(tmp), args.utilisation_generations, args.epochs)
     print(f"machine: {platform.platform()}, Python {platform.python_version()}, {platform.processor() or '?'}")
-    print(f"overhead: {over['children']} children, one at a time on one worker, {over['epochs_per_child']} epochs each")
+    print(f"overhead: {over['children']} children, one at a time on one worker, {over['epochs_per_child']} epochs "
+          f"each; {over['children_on_a_cached_input_size']} at an input size already preprocessed")
     print(f"  median orchestration overhead {over['overhead_ms_median']:.1f} ms (p90 {over['overhead_ms_p90']:.1f} ms; "
           f"goal ≤ 50 ms), enqueue→start median {over['enqueue_to_start_ms_median']:.1f} ms, "
           f"training median {over['train_seconds_median']:.2f} s")
+    if over["first_at_new_input_size_ms_median"] is not None:
+        print(f"  first child at a new input size (includes preprocessing the dataset at that size): median "
+              f"{over['first_at_new_input_size_ms_median']:.0f} ms")
     print(f"utilisation: 2 workers, {util['jobs']} jobs, busy {util['busy_seconds']:.1f} s over "
           f"{util['wall_seconds']:.1f} s wall → {100 * util['utilisation']:.1f} % (goal ≥ 90 %)")
     print(json.dumps({"overhead": over, "utilisation": util}))

@@ -11,8 +11,10 @@ the logits at mask size, backward and an Adam step. No DataLoader, no worker pro
 from __future__ import annotations
 
 import copy
+import json
 import math
 import time
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -248,6 +250,31 @@ def penalty_of(recipe: Recipe, val_accuracy: dict[str, float], val_loss: float) 
     return val_loss if recipe.penalty == "val_loss" else 1.0 - val_accuracy["mean"]
 
 
+PREPARED_CACHE_SIZE = 2
+"""(dataset, input size, split) combinations a worker process keeps as ready tensors between children."""
+_prepared: OrderedDict[str, tuple[int, TensorData, TensorData]] = OrderedDict()
+
+
+def prepared_splits(
+    spec: DatasetSpec, input_size: int, cache_dir: Path, seed: int, val_fraction: float
+) -> tuple[int, TensorData, TensorData]:
+    """(skipped, train, val) tensors, reused across the children a worker process trains.
+
+    A worker trains child after child on the same dataset and, mostly, the same input
+    size; the tensors are read-only, so the last :data:`PREPARED_CACHE_SIZE` are kept.
+    """
+    key = json.dumps([spec.to_dict(), input_size, str(cache_dir), seed, val_fraction], sort_keys=True)
+    if key in _prepared:
+        _prepared.move_to_end(key)
+        return _prepared[key]
+    splits = load_splits(spec, input_size, cache_dir=cache_dir, seed=seed, val_fraction=val_fraction)
+    entry = (splits.skipped, TensorData(splits.train), TensorData(splits.val))
+    _prepared[key] = entry
+    while len(_prepared) > PREPARED_CACHE_SIZE:
+        _prepared.popitem(last=False)
+    return entry
+
+
 def evaluate(
     genome: Genome,
     spec: DatasetSpec,
@@ -268,9 +295,7 @@ def evaluate(
     """
     torch.set_num_threads(threads)
     start = time.perf_counter()
-    splits = load_splits(spec, genome.input_size, cache_dir=cache_dir, seed=recipe.seed,
-                         val_fraction=recipe.val_fraction)
-    train, val = TensorData(splits.train), TensorData(splits.val)
+    skipped, train, val = prepared_splits(spec, genome.input_size, cache_dir, recipe.seed, recipe.val_fraction)
     data_seconds = time.perf_counter() - start
     torch.manual_seed(recipe.seed)
     model = build_model(genome, channels_last=True)
@@ -290,7 +315,7 @@ def evaluate(
         train_seconds=train_seconds,
         best_epoch=state.best_epoch,
         data_seconds=data_seconds,
-        skipped=splits.skipped,
+        skipped=skipped,
         n_train=len(train),
         n_val=len(val),
     )
