@@ -13,6 +13,10 @@ from collections.abc import Sequence
 
 from affnas.errors import CommandError
 
+DESCRIPTION = (
+    "Hardware-aware neural architecture search for tiny affordance-segmentation networks on microcontrollers."
+)
+
 # command module → it defines add_parser(subparsers), which sets `handler`.
 COMMAND_MODULES: tuple[str, ...] = (
     "affnas.describe",
@@ -23,7 +27,7 @@ COMMAND_MODULES: tuple[str, ...] = (
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="affnas", description=__doc__.splitlines()[0] if __doc__ else None)
+    parser = argparse.ArgumentParser(prog="affnas", description=DESCRIPTION)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMAND_MODULES:
         try:

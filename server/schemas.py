@@ -65,7 +65,10 @@ class SearchRequest(BaseModel):
         default=None,
         description='Overrides of the default search space, e.g. {"input_size": {"low": 40, "high": 48}}'
     )
-    batch_size: int = Field(default=DEFAULT_BATCH_SIZE, ge=1, le=1024, strict=True, description="Images per batch")
+    batch_size: int = Field(
+        default=DEFAULT_BATCH_SIZE, ge=2, le=1024, strict=True,
+        description="Images per batch (at least 2: batch normalisation needs two values per channel)",
+    )
     lr: float = Field(default=DEFAULT_LR, gt=0, le=10, description="Adam learning rate")
     patience: int = Field(
         default=DEFAULT_PATIENCE, ge=1, le=MAX_EPOCHS, strict=True,

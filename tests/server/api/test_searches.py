@@ -104,6 +104,8 @@ BAD_BODIES: list[tuple[dict, tuple]] = [
     ({"search_space": {"depth": 3}}, ("body", "search_space")),
     ({"search_space": {"activations": ["gelu"]}}, ("body", "search_space")),
     ({"batch_size": 0}, ("body", "batch_size")),
+    ({"batch_size": 1}, ("body", "batch_size")),
+    ({"final_epochs": 0}, ("body", "final_epochs")),
     ({"lr": 0}, ("body", "lr")),
     ({"patience": 0}, ("body", "patience")),
     ({"penalty": "miou"}, ("body", "penalty")),
