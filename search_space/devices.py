@@ -1,6 +1,6 @@
 """Device profiles: the empirical Flops → latency model of a board and its memories.
 
-The default profile is the seed paper's STM32F746G-DISCO (eq. 4)::
+The default profile is the paper's STM32F746G-DISCO (eq. 4)::
 
     latency_s = flops / 1e6 * 0.054 + 0.2648
 

@@ -1,4 +1,4 @@
-"""The mutation operator R_m (seed paper §III.B, eq. 1–2) and child generation.
+"""The mutation operator R_m (the paper, §III.B, eq. 1–2) and child generation.
 
 :func:`mutate` is a pure function of (parent, space, rng): it performs exactly one
 action, chosen uniformly among the actions that are possible from the parent:

@@ -5,7 +5,7 @@ caller commits, and returns the :class:`Job` records to enqueue *after* that com
 (SQL is the truth; a job enqueued for a row that never committed would be an orphan,
 and a row committed without its job is found by the reconciler).
 
-The search itself (seed paper eq. 1–3) is pure: :func:`search_space.spawn_children`
+The search itself (the paper, eq. 1–3) is pure: :func:`search_space.spawn_children`
 proposes a generation, :func:`select_best` picks A_b; this module only records them.
 
 Candidate states: ``queued → running → succeeded | failed``; ``rejected`` and

@@ -50,7 +50,7 @@ class SearchRequest(BaseModel):
         min_length=1,
         max_length=MAX_MULTIPLIERS,
         description=f"Multipliers of base_flops, one run each, each in [{MIN_MULTIPLIER}, {MAX_MULTIPLIER}], "
-        "no duplicates (default: the seed paper's seven)",
+        "no duplicates (default: the paper's seven)",
     )
     generations: int = Field(ge=1, le=MAX_GENERATIONS, strict=True, description="Generations per run")
     children: int = Field(ge=1, le=MAX_CHILDREN, strict=True, description="Children (λ) per generation")
@@ -81,7 +81,7 @@ class SearchRequest(BaseModel):
     final_epochs: int = Field(
         default=DEFAULT_FINAL_EPOCHS, ge=1, le=MAX_FINAL_EPOCHS, strict=True,
         description="Upper bound on the epochs of each run's final training of its best network "
-        "(early stopping on validation loss; the seed paper uses 100)",
+        "(early stopping on validation loss; the paper uses 100)",
     )
 
     @field_validator("flops_multipliers")

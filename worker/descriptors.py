@@ -1,4 +1,4 @@
-"""Grasp descriptors of the seed paper (§IV.C), from class-id masks; errors between prediction and truth.
+"""Grasp descriptors of the paper (§IV.C), from class-id masks; errors between prediction and truth.
 
 All lengths are shares of the mask side ``m`` (the image side at the network's output
 resolution); angles are in degrees. For one image:

@@ -1,12 +1,12 @@
 """Segmentation metrics and grasp descriptors on class-id masks (numpy and scipy, no torch).
 
-- Per-class pixel accuracy (the seed paper's Table I): correct pixels of a class over
+- Per-class pixel accuracy (the paper's Table I): correct pixels of a class over
   that class's ground-truth pixels, pooled over a split; ``mean`` averages the classes.
 - IoU per class pooled over a split; mIoU is their mean.
 - The weighted F-measure F^w_beta of Margolin, Zelnik-Manor and Tal (CVPR 2014), per class
   on that class's binary map, with beta^2 = 1 (as seeds 001 and 003 report it); averaged
   over the images whose ground truth holds the class.
-- Grasp descriptors (seed paper §IV.C): barycenter of the grasp pixels, the object's
+- Grasp descriptors (the paper, §IV.C): barycenter of the grasp pixels, the object's
   width and height (extent of its non-background pixels), and the orientation of the
   grasp mask's principal component, compared between prediction and ground truth.
 

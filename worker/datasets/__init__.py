@@ -1,4 +1,4 @@
-"""Datasets as the seed paper's three-class problem, preprocessed once and cached.
+"""Datasets as the paper's three-class problem, preprocessed once and cached.
 
 :func:`load_splits` is the one entry point: it resolves a catalog spec to its reader
 (``synthetic``, ``umd``, ``iit_aff``, ``folder``), decodes and crops every object once

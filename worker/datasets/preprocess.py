@@ -1,4 +1,4 @@
-"""The seed paper's preprocessing: object crop, zero padding to a square, resize.
+"""The paper's preprocessing: object crop, zero padding to a square, resize.
 
 An object's crop is its bounding box (from the mask's foreground, or a given box);
 the crop is padded with zeros to a centred square (image and mask alike: padding is
