@@ -27,16 +27,12 @@ from affnas.errors import CommandError
 DEMO_SEARCH: dict[str, Any] = {
     "dataset": "synthetic",
     "flops_multipliers": [0.25, 1.0],
-    "generations": 5,
+    "generations": 8,
     "children": 4,
-    "epochs": 5,
+    "epochs": 8,
     "batch_size": 32,
     "seed": 0,
     "final_epochs": 30,
-    # Narrower than the default space at the small end, so that the search's minimal starting
-    # network (two blocks at the lowest widths) can already learn something in five epochs.
-    "search_space": {"input_size": {"low": 40}, "filters": {"low": 16}, "expand_filters": {"low": 32},
-                     "head_filters": {"low": 8}},
 }
 """A search small enough for a few minutes on two cores, large enough to show the loop."""
 

@@ -70,6 +70,18 @@ def wait_for_running(stack: Stack, search_id: int, worker: str | None = None, ti
     pytest.fail(f"no candidate of search {search_id} started running on {worker or 'any worker'}")
 
 
+def wait_for_progress(stack: Stack, search_id: int, candidate_id: int, timeout_s: float = 120) -> dict[str, Any]:
+    """Until the running candidate reports a finished epoch (its progress in the API)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        [c] = [c for c in stack.candidates(search_id) if c["id"] == candidate_id]
+        if c["status"] == "running" and c["progress"] is not None:
+            return dict(c["progress"])
+        assert c["status"] in ("queued", "running"), c
+        time.sleep(0.1)
+    pytest.fail(f"candidate {candidate_id} reported no progress")
+
+
 def test_two_threshold_search_completes_with_two_workers(stack: Stack) -> None:
     stack.start_worker("w1")
     stack.start_worker("w2")
@@ -94,8 +106,11 @@ def test_two_threshold_search_completes_with_two_workers(stack: Stack) -> None:
 
 def test_killed_worker_child_is_retried_and_nothing_is_lost(stack: Stack) -> None:
     stack.start_worker("doomed")
-    submitted = stack.submit(flops_multipliers=[1.0], epochs=3)
+    # long enough per child (no early stop) that the kill lands mid-training
+    submitted = stack.submit(flops_multipliers=[1.0], epochs=40, patience=40)
     victim = wait_for_running(stack, submitted["id"], worker="doomed")
+    progress = wait_for_progress(stack, submitted["id"], victim["id"])
+    assert progress["epoch"] >= 1 and progress["loss"] > 0
     stack.kill("doomed", signal.SIGKILL)
     stack.start_worker("w2")
     stack.start_worker("w3")
