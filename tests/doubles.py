@@ -1,4 +1,4 @@
-"""Small stand-ins for the API's collaborators (the lead's end-to-end tests use the real ones)."""
+"""Small stand-ins for the API's collaborators (the end-to-end tests in tests/e2e use the real ones)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Issue 3 acceptance: a small genome trained on ``synthetic`` beats the majority-class baseline on grasp."""
+"""Acceptance of the worker: a small genome trained on ``synthetic`` beats the majority-class baseline on grasp."""
 
 import numpy as np
 import pytest
