@@ -40,7 +40,7 @@ def add_parser(sub: Any) -> None:
     new_key = team_sub.add_parser("new-key", help="issue another API key to a team")
     new_key.add_argument("name")
     new_key.set_defaults(handler=run_team_new_key)
-    revoke = team_sub.add_parser("revoke-key", help="revoke a key, named by its id, its 8-character prefix or itself")
+    revoke = team_sub.add_parser("revoke-key", help="revoke a key, named by its id, its prefix or itself")
     revoke.add_argument("key", metavar="KEY_ID_OR_PREFIX")
     revoke.set_defaults(handler=run_team_revoke_key)
     team_sub.add_parser("list", help="teams and their keys (prefixes only)").set_defaults(handler=run_team_list)
