@@ -138,8 +138,10 @@ def test_redis_flushed_mid_search_loses_nothing(stack: Stack) -> None:
 
 def test_cancel_withdraws_queued_work_and_stops_running_children(stack: Stack) -> None:
     stack.start_worker("w1")
-    submitted = stack.submit(generations=30, epochs=20)
-    wait_for_running(stack, submitted["id"])
+    # children that train far longer than the test waits (no early stop), so the cancel lands mid-training
+    submitted = stack.submit(generations=30, epochs=500, patience=500)
+    running = wait_for_running(stack, submitted["id"])
+    wait_for_progress(stack, submitted["id"], running["id"])
     with stack.client as c:
         response = c.post(f"/searches/{submitted['id']}/cancel")
     assert response.status_code == 200, response.text
