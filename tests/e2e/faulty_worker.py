@@ -5,6 +5,7 @@ that calls 2, 5, 8, ... raise ``RuntimeError("injected failure")``, then runs th
 """
 
 import sys
+from typing import Any
 
 import worker.training as training
 
@@ -12,14 +13,14 @@ _real_evaluate = training.evaluate
 _calls = [0]
 
 
-def _flaky_evaluate(*args, **kwargs):  # type: ignore[no-untyped-def]
+def _flaky_evaluate(*args: Any, **kwargs: Any) -> Any:
     _calls[0] += 1
     if _calls[0] % 3 == 2:
         raise RuntimeError("injected failure")
     return _real_evaluate(*args, **kwargs)
 
 
-training.evaluate = _flaky_evaluate  # type: ignore[assignment]
+training.evaluate = _flaky_evaluate
 
 if __name__ == "__main__":
     from affnas.cli import main

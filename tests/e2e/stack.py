@@ -87,6 +87,16 @@ class Stack:
     def start_worker(self, name: str, argv: list[str] | None = None) -> subprocess.Popen[bytes]:
         return self.start(name, "worker", "--name", name, argv=argv)
 
+    def wait_workers(self, names: set[str], timeout_s: float = 60.0) -> None:
+        """Until every named worker has registered with RQ (it is then listening on the queue)."""
+        from rq import Worker
+
+        deadline = time.monotonic() + timeout_s
+        while {w.name for w in Worker.all(connection=self.redis())} < names:
+            if time.monotonic() > deadline:
+                raise AssertionError(f"workers {sorted(names)} did not register within {timeout_s} s")
+            time.sleep(0.2)
+
     def kill(self, name: str, sig: int = signal.SIGKILL) -> None:
         proc = self.procs[name]
         proc.send_signal(sig)

@@ -85,6 +85,7 @@ def wait_for_progress(stack: Stack, search_id: int, candidate_id: int, timeout_s
 def test_two_threshold_search_completes_with_two_workers(stack: Stack) -> None:
     stack.start_worker("w1")
     stack.start_worker("w2")
+    stack.wait_workers({"w1", "w2"})
     submitted = stack.submit()
     assert submitted["status"] == "queued"
     search = stack.wait(submitted["id"])
