@@ -252,15 +252,20 @@ def claim_candidate(session: Session, candidate_id: int, job_id: str | None, wor
     if not claimed:
         return None
     candidate = session.get_one(Candidate, candidate_id, populate_existing=True)
-    search = session.get_one(Search, candidate.search_id)
-    if search.status == "queued":
-        search.status = "running"
-        search.started_at = now
-    run = session.get_one(Run, candidate.run_id)
+    _mark_started(session, candidate.run_id, now)
+    return candidate
+
+
+def _mark_started(session: Session, run_id: int, now: datetime) -> None:
+    """The run and its search become ``running`` when a worker claims their first job."""
+    run = session.get_one(Run, run_id)
     if run.status == "queued":
         run.status = "running"
         run.started_at = now
-    return candidate
+    search = session.get_one(Search, run.search_id)
+    if search.status == "queued":
+        search.status = "running"
+        search.started_at = now
 
 
 def finish_candidate(
@@ -404,6 +409,7 @@ def _start_final(session: Session, search: Search, run: Run) -> list[Job]:
 
 
 def claim_final(session: Session, run_id: int, job_id: str | None, worker: str) -> FinalModel | None:
+    """queued → running for exactly one final-training job; ``None`` when another job owns it."""
     now = utcnow()
     conditions = [FinalModel.run_id == run_id, FinalModel.status == "queued"]
     if job_id is not None:
@@ -414,6 +420,7 @@ def claim_final(session: Session, run_id: int, job_id: str | None, worker: str) 
     )
     if not claimed:
         return None
+    _mark_started(session, run_id, now)
     return session.scalars(select(FinalModel).where(FinalModel.run_id == run_id).execution_options(
         populate_existing=True)).one()
 

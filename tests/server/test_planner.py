@@ -233,6 +233,10 @@ def test_identical_children_reuse_a_finished_result(store: Store, factory: sessi
         for c in cached:
             assert c.cached_from_id in sources and sources[c.cached_from_id].hash == c.hash
             assert c.penalty == pytest.approx(0.25) and c.job_id is None
+    with factory.begin() as s:
+        assert planner.claim_final(s, jobs[0].target_id, jobs[0].job_id, "w") is not None
+    with factory() as s:  # a search of cached children starts running with its final training
+        assert s.get_one(Search, second).status == "running"
     other_seed = make_search(store, flops_multipliers=[1.0], generations=1, seed=6)
     assert {j.kind for j in in_transaction(factory, lambda s: planner.start_search(s, other_seed))} == {"train"}
 
