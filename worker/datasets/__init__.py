@@ -2,8 +2,9 @@
 
 :func:`load_splits` is the one entry point: it resolves a catalog spec to its reader
 (``synthetic``, ``umd``, ``iit_aff``, ``folder``), decodes and crops every object once
-per (dataset, input size) into the shared on-disk cache, and returns train / validation
-/ test arrays. Class ids: 0 background, 1 grasp, 2 dont_grasp.
+per dataset into the shared on-disk cache (the source pool), resizes that once per
+input size, and returns train / validation / test arrays. Class ids: 0 background,
+1 grasp, 2 dont_grasp.
 """
 
 from __future__ import annotations
@@ -15,8 +16,8 @@ import numpy as np
 from server.catalog import DatasetSpec
 from worker.datasets import folder, iit, synthetic, umd
 from worker.datasets.base import DatasetError, Item, SplitArrays, Splits, UnreadableFileError
-from worker.datasets.cache import cache_key, load_or_build
-from worker.datasets.pool import Pool, build_pool
+from worker.datasets.cache import cache_key, load_or_build, source_cache_key
+from worker.datasets.pool import Pool, build_source_pool, resize_pool
 from worker.datasets.preprocess import mask_size_for
 from worker.datasets.splits import DEFAULT_TEST_FRACTION, check_fraction, train_val_indices
 
@@ -42,7 +43,8 @@ def load_splits(
     """Train / validation / test crops of ``spec`` at ``input_size`` (masks at ``ceil(input_size / 2)``).
 
     The first call on a host decodes the dataset into ``cache_dir`` (under a lock; other
-    callers wait, then share it); later calls memory-map the cached arrays. The test split
+    callers wait, then share it), and the first call at each input size resizes that
+    decoded source; later calls memory-map the cached arrays. The test split
     is fixed by the dataset (options ``test_fraction``, ``test_seed``); validation is held out
     of training by ``seed`` and ``val_fraction``. Raises :class:`DatasetError` naming the file
     or directory on a missing path, a wrong layout, labels outside the known ids, too many
@@ -56,12 +58,18 @@ def load_splits(
     if isinstance(test_seed, bool) or not isinstance(test_seed, int):
         raise DatasetError(f"dataset {spec.name} option test_seed: expected an integer (got {test_seed!r})")
     where = f"dataset {spec.name} ({spec.kind}{', ' + str(spec.path) if spec.path else ''})"
-    key = cache_key(spec, input_size)
+    decoded = False
+
+    def build_source() -> Pool:
+        return build_source_pool(list_items(spec), test_fraction, test_seed, where)
 
     def build() -> Pool:
-        return build_pool(list_items(spec), input_size, test_fraction, test_seed, where)
+        nonlocal decoded
+        source, decoded = load_or_build(cache_dir, source_cache_key(spec), build_source)
+        return resize_pool(source, input_size)
 
-    pool, built = load_or_build(cache_dir, key, build)
+    key = cache_key(spec, input_size)
+    pool, _ = load_or_build(cache_dir, key, build, decodes=False)
     n_test = pool.n_test
     train_idx, val_idx = train_val_indices(pool.groups[n_test:], pool.group_names, seed, val_fraction, where)
     train_idx += n_test
@@ -76,5 +84,5 @@ def load_splits(
         mask_size=mask_size_for(input_size),
         empty_masks=pool.empty_masks,
         skipped_examples=pool.skipped_examples,
-        decoded=built,
+        decoded=decoded,
     )

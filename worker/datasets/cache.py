@@ -1,8 +1,10 @@
 """The on-disk cache of decoded pools, shared by every worker of a host.
 
-One directory per (dataset name, spec fingerprint, input size) under ``cache_dir``::
+One directory per (dataset name, spec fingerprint) for the source pool, and one per
+(dataset name, spec fingerprint, input size) for the pools derived from it, under ``cache_dir``::
 
-    <cache_dir>/<name>-<fingerprint>-s<input_size>/
+    <cache_dir>/<name>-<fingerprint>-source/       (decoded from the files, once)
+    <cache_dir>/<name>-<fingerprint>-s<input_size>/ (resized from the source pool)
         images.npy  masks.npy  groups.npy  meta.json
 
 The fingerprint hashes the dataset kind, path, options, :data:`CACHE_VERSION` (and the
@@ -34,11 +36,11 @@ from server.catalog import DatasetSpec
 from worker.datasets import synthetic
 from worker.datasets.pool import Pool
 
-CACHE_VERSION = 1
+CACHE_VERSION = 2
 ARRAYS: tuple[str, ...] = ("images", "masks", "groups")
 
 builds_in_process = 0
-"""How many pools this process has built (decoded) — tests read it to prove reuse."""
+"""How many source pools this process has decoded from a dataset's files — tests read it to prove reuse."""
 
 
 def spec_fingerprint(spec: DatasetSpec) -> str:
@@ -70,8 +72,15 @@ def cache_key(spec: DatasetSpec, input_size: int) -> str:
     return f"{spec.name}-{spec_fingerprint(spec)}-s{input_size}"
 
 
-def load_or_build(cache_dir: Path, key: str, build: Callable[[], Pool]) -> tuple[Pool, bool]:
-    """The cached pool under ``key``, building it under the lock if absent; returns (pool, built_here)."""
+def source_cache_key(spec: DatasetSpec) -> str:
+    return f"{spec.name}-{spec_fingerprint(spec)}-source"
+
+
+def load_or_build(cache_dir: Path, key: str, build: Callable[[], Pool], decodes: bool = True) -> tuple[Pool, bool]:
+    """The cached pool under ``key``, building it under the lock if absent; returns (pool, built_here).
+
+    ``decodes``: building it reads the dataset's files (counted in :data:`builds_in_process`).
+    """
     final = cache_dir / key
     if final.is_dir():
         return read_pool(final), False
@@ -82,8 +91,9 @@ def load_or_build(cache_dir: Path, key: str, build: Callable[[], Pool]) -> tuple
             if final.is_dir():  # another process built it while we waited
                 return read_pool(final), False
             pool = build()
-            global builds_in_process
-            builds_in_process += 1
+            if decodes:
+                global builds_in_process
+                builds_in_process += 1
             _write_pool(cache_dir, final, pool)
         finally:
             fcntl.flock(lock, fcntl.LOCK_UN)

@@ -1,24 +1,30 @@
-"""Decoding a dataset once into its *pool*: every object crop at one input size.
+"""Decoding a dataset once into its *source pool*, and the pool of each input size from it.
 
-The pool holds the test crops first, then the training crops (validation is held out
-of the latter later, per recipe seed). Unreadable files are skipped and counted; when
-more than :data:`MAX_SKIPPED_SHARE` of the items are unreadable the dataset is refused.
+A pool holds the test crops first, then the training crops (validation is held out of
+the latter later, per recipe seed). The source pool is every object crop, padded to a
+square, at :data:`SOURCE_SIZE` pixels with its mask at the same size: the dataset's
+files are decoded once for it. The pool of an input size S is the source pool resized
+(images bilinearly to S, masks with nearest neighbour to ``ceil(S / 2)``), without
+touching the files again. Unreadable files are skipped and counted; when more than
+:data:`MAX_SKIPPED_SHARE` of the items are unreadable the dataset is refused.
 """
 
 from __future__ import annotations
 
 import logging
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from worker.datasets.base import DatasetError, Item, UnreadableFileError
-from worker.datasets.preprocess import crop_object, mask_size_for
+from worker.datasets.preprocess import crop_object, mask_size_for, resize_image, resize_mask
 from worker.datasets.splits import held_out_groups
 
 log = logging.getLogger(__name__)
 
+SOURCE_SIZE = 128
+"""Side of the source pool's crops: twice the largest input size of the default search space."""
 MAX_SKIPPED_SHARE = 0.05
 """Above this share of unreadable items the dataset is refused rather than silently shrunk."""
 
@@ -38,15 +44,39 @@ class Pool:
     skipped_examples: tuple[str, ...]
 
 
-def build_pool(items: Sequence[Item], input_size: int, test_fraction: float, test_seed: int, where: str) -> Pool:
-    """Decode and crop every item; raises :class:`DatasetError` on bad labels, too many failures, empty splits."""
+def build_source_pool(items: Sequence[Item], test_fraction: float, test_seed: int, where: str) -> Pool:
+    """Decode and crop every item at :data:`SOURCE_SIZE` (masks too).
+
+    Raises :class:`DatasetError` on bad labels, too many failures, empty splits.
+    """
+    return build_pool(items, SOURCE_SIZE, test_fraction, test_seed, where, mask_size=SOURCE_SIZE)
+
+
+def resize_pool(source: Pool, input_size: int) -> Pool:
+    """The pool at ``input_size`` from a source pool: same crops, order, groups and counts."""
+    m = mask_size_for(input_size)
+    n = len(source.images)
+    images = np.empty((n, input_size, input_size, 3), dtype=np.uint8)
+    masks = np.empty((n, m, m), dtype=np.uint8)
+    for i in range(n):
+        images[i] = resize_image(np.asarray(source.images[i]), input_size)
+        masks[i] = resize_mask(np.asarray(source.masks[i]), m)
+    return replace(source, images=images, masks=masks, groups=np.asarray(source.groups))
+
+
+def build_pool(
+    items: Sequence[Item], input_size: int, test_fraction: float, test_seed: int, where: str,
+    mask_size: int | None = None,
+) -> Pool:
+    """Decode and crop every item at ``input_size``; raises :class:`DatasetError` on bad labels,
+    too many failures, empty splits."""
     if len({it.group for it in items}) < 3:
         raise DatasetError(
             f"{where}: {len(items)} image(s) in {len({it.group for it in items})} group(s); at least 3 groups "
             "are needed for train, validation and test splits"
         )
     test_groups = held_out_groups([it.group for it in items], test_fraction, test_seed, "test")
-    m = mask_size_for(input_size)
+    m = mask_size if mask_size is not None else mask_size_for(input_size)
     crops: dict[bool, list[tuple[np.ndarray, np.ndarray, str]]] = {True: [], False: []}
     failures: list[str] = []
     empty = 0
@@ -57,7 +87,7 @@ def build_pool(items: Sequence[Item], input_size: int, test_fraction: float, tes
             failures.append(str(exc))
             continue
         for obj in objects:
-            crop = crop_object(obj.image, obj.mask, input_size, obj.box)
+            crop = crop_object(obj.image, obj.mask, input_size, obj.box, mask_size=m)
             if crop is None:
                 empty += 1
                 continue

@@ -85,9 +85,13 @@ def resize_mask(mask: np.ndarray, size: int) -> np.ndarray:
 
 
 def crop_object(
-    image: np.ndarray, mask: np.ndarray, input_size: int, box: tuple[int, int, int, int] | None = None
+    image: np.ndarray, mask: np.ndarray, input_size: int, box: tuple[int, int, int, int] | None = None,
+    mask_size: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray] | None:
-    """One object → (``SxSx3`` image, ``mxm`` mask) with ``m = ceil(S / 2)``; ``None`` when there is no object."""
+    """One object → (``SxSx3`` image, ``mxm`` mask); ``m = ceil(S / 2)`` unless ``mask_size`` is given.
+
+    ``None`` when there is no object.
+    """
     h, w = mask.shape
     box = foreground_box(mask) if box is None else clip_box(box, h, w)
     if box is None:
@@ -95,4 +99,5 @@ def crop_object(
     x1, y1, x2, y2 = box
     crop_image = pad_to_square(image[y1 : y2 + 1, x1 : x2 + 1])
     crop_mask = pad_to_square(mask[y1 : y2 + 1, x1 : x2 + 1])
-    return resize_image(crop_image, input_size), resize_mask(crop_mask, mask_size_for(input_size))
+    m = mask_size if mask_size is not None else mask_size_for(input_size)
+    return resize_image(crop_image, input_size), resize_mask(crop_mask, m)

@@ -14,7 +14,7 @@ def test_second_load_reuses_the_cache_without_decoding(tmp_path):
     before = cache.builds_in_process
     first = load_splits(spec, 32, cache_dir=tmp_path / "cache")
     assert first.decoded and cache.builds_in_process == before + 1
-    (directory,) = [p for p in (tmp_path / "cache").iterdir() if p.is_dir()]
+    (directory,) = [p for p in (tmp_path / "cache").iterdir() if p.is_dir() and p.name.endswith("-s32")]
     mtimes = {p.name: p.stat().st_mtime_ns for p in directory.iterdir()}
     second = load_splits(spec, 32, cache_dir=tmp_path / "cache", seed=3)
     assert not second.decoded and cache.builds_in_process == before + 1
@@ -23,13 +23,19 @@ def test_second_load_reuses_the_cache_without_decoding(tmp_path):
     assert np.array_equal(first.test.masks, second.test.masks)
 
 
-def test_cache_is_per_input_size_and_spec(tmp_path):
+def test_cache_is_per_input_size_and_spec_and_decodes_once_per_spec(tmp_path):
     root = write_umd(tmp_path / "umd")
-    load_splits(DatasetSpec("umd-mini", "umd", root), 32, cache_dir=tmp_path / "cache")
-    load_splits(DatasetSpec("umd-mini", "umd", root), 40, cache_dir=tmp_path / "cache")
-    load_splits(DatasetSpec("umd-mini", "umd", root, {"test_fraction": 0.3}), 32, cache_dir=tmp_path / "cache")
+    before = cache.builds_in_process
+    s32 = load_splits(DatasetSpec("umd-mini", "umd", root), 32, cache_dir=tmp_path / "cache")
+    s40 = load_splits(DatasetSpec("umd-mini", "umd", root), 40, cache_dir=tmp_path / "cache")
+    other = load_splits(DatasetSpec("umd-mini", "umd", root, {"test_fraction": 0.3}), 32, cache_dir=tmp_path / "cache")
+    assert (s32.decoded, s40.decoded, other.decoded) == (True, False, True)
+    assert cache.builds_in_process == before + 2
+    assert s40.train.images.shape[1:] == (40, 40, 3) and s40.train.masks.shape[1:] == (20, 20)
+    assert len(s40.train) == len(s32.train) and len(s40.test) == len(s32.test)
     dirs = sorted(p.name for p in (tmp_path / "cache").iterdir() if p.is_dir())
-    assert len(dirs) == 3 and not [p for p in (tmp_path / "cache").iterdir() if ".tmp-" in p.name]
+    assert len([d for d in dirs if d.endswith("-source")]) == 2 and len([d for d in dirs if "-s" in d[-4:]]) == 3
+    assert not [p for p in (tmp_path / "cache").iterdir() if ".tmp-" in p.name]
 
 
 def test_adding_files_invalidates_the_cache(tmp_path):
@@ -53,4 +59,4 @@ def test_two_processes_share_one_build(tmp_path):
         results = pool.starmap(_load_in_child, [(str(root), str(tmp_path / "cache"))] * 2)
     assert sorted(decoded for decoded, _ in results) == [False, True]
     assert results[0][1] == results[1][1]
-    assert len([p for p in (tmp_path / "cache").iterdir() if p.is_dir()]) == 1
+    assert len([p for p in (tmp_path / "cache").iterdir() if p.is_dir()]) == 2  # the source and one size
