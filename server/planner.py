@@ -240,24 +240,28 @@ def result_fields(result: dict[str, Any]) -> dict[str, Any]:
 # -- claiming and finishing a child ---------------------------------------------------------
 def claim_candidate(session: Session, candidate_id: int, job_id: str | None, worker: str) -> Candidate | None:
     """queued → running for exactly one job; ``None`` when another job owns it or it is done."""
-    now = utcnow()
-    conditions = [Candidate.id == candidate_id, Candidate.status == "queued"]
-    if job_id is not None:
-        conditions.append(Candidate.job_id == job_id)
-    claimed = updated(
-        session, update(Candidate).where(*conditions)
-        .values(status="running", worker=worker, started_at=now, heartbeat_at=now, progress_epoch=None,
-                progress_loss=None)
-    )
-    if not claimed:
+    if not _claim(session, Candidate, Candidate.id == candidate_id, job_id, worker,
+                  progress_epoch=None, progress_loss=None):
         return None
     candidate = session.get_one(Candidate, candidate_id, populate_existing=True)
-    _mark_started(session, candidate.run_id, now)
+    _mark_started(session, candidate.run_id)
     return candidate
 
 
-def _mark_started(session: Session, run_id: int, now: datetime) -> None:
+def _claim(session: Session, model: type[Candidate] | type[FinalModel], which: Any, job_id: str | None,
+           worker: str, **values: Any) -> bool:
+    """queued → running for the row ``which`` selects, if it still names ``job_id``; whether we won."""
+    now = utcnow()
+    conditions = [which, model.status == "queued"]
+    if job_id is not None:
+        conditions.append(model.job_id == job_id)
+    return bool(updated(session, update(model).where(*conditions).values(
+        status="running", worker=worker, started_at=now, heartbeat_at=now, **values)))
+
+
+def _mark_started(session: Session, run_id: int) -> None:
     """The run and its search become ``running`` when a worker claims their first job."""
+    now = utcnow()
     run = session.get_one(Run, run_id)
     if run.status == "queued":
         run.status = "running"
@@ -410,17 +414,9 @@ def _start_final(session: Session, search: Search, run: Run) -> list[Job]:
 
 def claim_final(session: Session, run_id: int, job_id: str | None, worker: str) -> FinalModel | None:
     """queued → running for exactly one final-training job; ``None`` when another job owns it."""
-    now = utcnow()
-    conditions = [FinalModel.run_id == run_id, FinalModel.status == "queued"]
-    if job_id is not None:
-        conditions.append(FinalModel.job_id == job_id)
-    claimed = updated(
-        session, update(FinalModel).where(*conditions)
-        .values(status="running", worker=worker, started_at=now, heartbeat_at=now)
-    )
-    if not claimed:
+    if not _claim(session, FinalModel, FinalModel.run_id == run_id, job_id, worker):
         return None
-    _mark_started(session, run_id, now)
+    _mark_started(session, run_id)
     return session.scalars(select(FinalModel).where(FinalModel.run_id == run_id).execution_options(
         populate_existing=True)).one()
 

@@ -90,25 +90,20 @@ class JobQueue:
         return cls(get_queue(settings))
 
     def enqueue_candidate(self, candidate_id: int, job_id: str) -> None:
-        self.queue.enqueue_call(
-            TRAIN_JOB,
-            args=(candidate_id,),
-            job_id=job_id,
-            timeout=CHILD_JOB_TIMEOUT_S,
-            result_ttl=RESULT_TTL_S,
-            failure_ttl=FAILURE_TTL_S,
-            description=f"train candidate {candidate_id}",
-        )
+        self._enqueue(TRAIN_JOB, candidate_id, job_id, CHILD_JOB_TIMEOUT_S, f"train candidate {candidate_id}")
 
     def enqueue_final(self, run_id: int, job_id: str) -> None:
+        self._enqueue(FINAL_JOB, run_id, job_id, FINAL_JOB_TIMEOUT_S, f"final training of run {run_id}")
+
+    def _enqueue(self, function: str, target_id: int, job_id: str, timeout_s: int, description: str) -> None:
         self.queue.enqueue_call(
-            FINAL_JOB,
-            args=(run_id,),
+            function,
+            args=(target_id,),
             job_id=job_id,
-            timeout=FINAL_JOB_TIMEOUT_S,
+            timeout=timeout_s,
             result_ttl=RESULT_TTL_S,
             failure_ttl=FAILURE_TTL_S,
-            description=f"final training of run {run_id}",
+            description=description,
         )
 
     def withdraw(self, job_ids: list[str]) -> int:
