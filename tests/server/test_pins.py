@@ -126,3 +126,18 @@ def test_the_api_answers_the_same_bytes(api_client, auth, store):
     unauthorized = api_client.get(f"{API}/searches")
     answers["GET no key"] = [unauthorized.status_code, unauthorized.json()]
     check_golden("api_answers.json", answers)
+
+
+def test_the_dedup_cache_key_is_unchanged():
+    from server.schemas import SearchRequest
+
+    request = SearchRequest(dataset="synthetic", generations=1, children=1, epochs=3, seed=5, lr=1)
+
+    class _Search:
+        recipe = request.recipe()
+        epochs = 3
+        seed = 5
+
+    dataset = {"name": "synthetic", "kind": "synthetic", "path": None, "options": {}}
+    key = planner.cache_key("0123456789abcdef", dataset, planner.training_recipe(_Search()))  # type: ignore[arg-type]
+    assert key == "89a346048218b2e382d4846bae01bab6a32cebf0bb30fa0bac8c7906995500b9"
