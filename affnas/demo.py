@@ -102,9 +102,9 @@ class Processes:
 
 
 def run(args: argparse.Namespace) -> int:
-    from server.db.migrate import upgrade
-    from server.queueing import redis_url
-    from server.settings import Settings
+    from core.db.migrate import upgrade
+    from core.queueing import redis_url
+    from core.settings import Settings
 
     settings = Settings()
     data_dir = settings.resolved_data_dir

@@ -37,15 +37,15 @@ import httpx  # noqa: E402
 from sqlalchemy import create_engine, insert, text  # noqa: E402
 from sqlalchemy.engine import make_url  # noqa: E402
 
+from core.catalog import BUILTIN  # noqa: E402
+from core.db.migrate import upgrade  # noqa: E402
+from core.db.models import Candidate, Generation  # noqa: E402
+from core.db.session import dispose_engines, sessionmaker_for  # noqa: E402
 from search_space.cost import genome_cost  # noqa: E402
 from search_space.devices import STM32F746G_DISCO  # noqa: E402
 from search_space.space import random_genome  # noqa: E402
-from server.catalog import BUILTIN  # noqa: E402
-from server.db.migrate import upgrade  # noqa: E402
-from server.db.models import Candidate, Generation  # noqa: E402
-from server.db.repository import Store  # noqa: E402
-from server.db.session import dispose_engines, sessionmaker_for  # noqa: E402
 from server.schemas import SearchRequest  # noqa: E402
+from server.store import Store  # noqa: E402
 
 RUNS = (0.5, 1.0, 2.0, 4.0)
 GENERATIONS_PER_RUN = 25

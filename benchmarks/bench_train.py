@@ -94,9 +94,9 @@ def data_pipeline_share(genome_path: str, threads: int, batch: int, epochs: int 
     """Share of a real training epoch spent gathering batches (synthetic dataset, default size)."""
     import torch
 
+    from core.catalog import DatasetSpec
     from search_space.build import build_model
     from search_space.genome import Genome
-    from server.catalog import DatasetSpec
     from worker.datasets import load_splits
     from worker.training import TensorData, make_optimizer, make_train_step, train_epoch
 

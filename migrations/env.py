@@ -1,6 +1,6 @@
-"""Alembic environment: migrates the database of ``server.settings`` (or the URL handed in).
+"""Alembic environment: migrates the database of ``core.settings`` (or the URL handed in).
 
-`server.db.migrate` passes the URL in ``config.attributes["database_url"]``; otherwise
+`core.db.migrate` passes the URL in ``config.attributes["database_url"]``; otherwise
 the URL comes from the settings (``AFFNAS_DATABASE_URL`` or the SQLite default).
 SQLite gets batch mode (``render_as_batch``), so the same migrations run on both backends.
 """
@@ -9,9 +9,9 @@ from __future__ import annotations
 
 from alembic import context
 
-from server.db.models import Base
-from server.db.session import make_engine
-from server.settings import get_settings
+from core.db.models import Base
+from core.db.session import make_engine
+from core.settings import get_settings
 
 config = context.config
 target_metadata = Base.metadata

@@ -57,14 +57,14 @@ def add_parser(sub: Any) -> None:
 
 
 def _settings() -> Any:
-    from server.settings import get_settings
+    from core.settings import get_settings
 
     return get_settings()
 
 
 def _store() -> Any:
-    from server.db.repository import Store
-    from server.db.session import session_factory_for
+    from core.db.session import session_factory_for
+    from server.store import Store
 
     return Store(session_factory_for(_settings()))
 
@@ -88,7 +88,7 @@ def run_serve(args: argparse.Namespace) -> int:
 def run_db_upgrade(args: argparse.Namespace) -> int:
     from sqlalchemy.exc import SQLAlchemyError
 
-    from server.db.migrate import current_revision, upgrade
+    from core.db.migrate import current_revision, upgrade
 
     url = _settings().resolved_database_url
     if url.startswith("sqlite:///"):
@@ -105,7 +105,7 @@ def run_db_downgrade(args: argparse.Namespace) -> int:
     from alembic.util import CommandError as AlembicError
     from sqlalchemy.exc import SQLAlchemyError
 
-    from server.db.migrate import current_revision, downgrade
+    from core.db.migrate import current_revision, downgrade
 
     url = _settings().resolved_database_url
     try:
@@ -121,7 +121,7 @@ def run_db_downgrade(args: argparse.Namespace) -> int:
 def run_db_current(args: argparse.Namespace) -> int:
     from sqlalchemy.exc import SQLAlchemyError
 
-    from server.db.migrate import current_revision, head_revision
+    from core.db.migrate import current_revision, head_revision
 
     try:
         current = current_revision(_settings().resolved_database_url)
@@ -183,7 +183,7 @@ def run_team_list(args: argparse.Namespace) -> int:
 
 # -- dataset -------------------------------------------------------------------------------
 def run_dataset_add(args: argparse.Namespace) -> int:
-    from server.catalog import CatalogError, register_dataset
+    from core.catalog import CatalogError, register_dataset
 
     options: dict[str, Any] = {}
     if args.options:
@@ -202,7 +202,7 @@ def run_dataset_add(args: argparse.Namespace) -> int:
 
 
 def run_dataset_list(args: argparse.Namespace) -> int:
-    from server.catalog import CatalogError, list_datasets
+    from core.catalog import CatalogError, list_datasets
 
     try:
         specs = list_datasets(_settings().datasets_dir)

@@ -12,9 +12,9 @@ from typing import Annotated
 from fastapi import Depends, HTTPException, Request, status
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
-from server.db.repository import Store, TeamInfo
+from core.settings import Settings
 from server.hooks import Orchestrator
-from server.settings import Settings
+from server.store import Store, TeamInfo
 
 __all__ = ["CurrentTeam", "Orchestrator", "OrchestratorDep", "SettingsDep", "StoreDep"]
 

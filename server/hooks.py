@@ -1,4 +1,4 @@
-"""What the API needs from the orchestrator (``server.orchestrator`` implements it)."""
+"""What the API needs from the orchestrator (``core.orchestrator`` implements it)."""
 
 from __future__ import annotations
 

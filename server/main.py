@@ -11,30 +11,17 @@ from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
 
+from core.db.session import session_factory_for
+from core.orchestrator import build_orchestrator
+from core.settings import Settings, get_settings
 from server.api import api_router
-from server.db.repository import Store
-from server.db.session import session_factory_for
 from server.hooks import Orchestrator
-from server.settings import Settings, get_settings
+from server.store import Store
 
 DESCRIPTION = (
     "Hardware-aware neural architecture search for tiny affordance-segmentation networks on "
     "microcontrollers. Every call but GET /api/v1/health needs `Authorization: Bearer <team API key>`."
 )
-
-
-def default_orchestrator(settings: Settings) -> Orchestrator:
-    """``server.orchestrator.build_orchestrator(settings)``, imported only now."""
-    try:
-        from server.orchestrator import build_orchestrator
-    except ModuleNotFoundError as exc:
-        if exc.name != "server.orchestrator":
-            raise
-        raise RuntimeError(
-            "server.orchestrator is missing: create_app needs it (or an orchestrator passed in)"
-        ) from exc
-    orchestrator: Orchestrator = build_orchestrator(settings)
-    return orchestrator
 
 
 @asynccontextmanager
@@ -63,10 +50,10 @@ def create_app(
     app.state.settings = settings
     app.state.store = Store(session_factory_for(settings))
     real = orchestrator is None
-    app.state.orchestrator = orchestrator if orchestrator is not None else default_orchestrator(settings)
+    app.state.orchestrator = orchestrator if orchestrator is not None else build_orchestrator(settings)
     app.state.reconciler = None
     if reconcile if reconcile is not None else real:
-        from server.reconciler import reconciler_for
+        from core.reconciler import reconciler_for
 
         app.state.reconciler = reconciler_for(settings, app.state.orchestrator)
     app.include_router(api_router())

@@ -31,8 +31,8 @@ import pytest
 if TYPE_CHECKING:
     from fastapi.testclient import TestClient
 
-    from server.db.repository import Store
-    from server.settings import Settings
+    from core.settings import Settings
+    from server.store import Store
     from tests.doubles import RecordingOrchestrator
 
 PG_ADMIN_URL = os.environ.get("AFFNAS_TEST_PG_ADMIN_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/postgres")
@@ -62,7 +62,7 @@ def pg_database_factory() -> Iterator[Callable[[str], str]]:
     """
     from sqlalchemy.engine import make_url
 
-    from server.db.session import dispose_engines
+    from core.db.session import dispose_engines
 
     created: list[str] = []
 
@@ -83,7 +83,7 @@ def pg_database_factory() -> Iterator[Callable[[str], str]]:
 @pytest.fixture(scope="session")
 def pg_session_url(pg_database_factory: Callable[[str], str]) -> str:
     """URL of this session's migrated PostgreSQL database (shared by every test; see ``pg_url``)."""
-    from server.db.migrate import upgrade
+    from core.db.migrate import upgrade
 
     url = pg_database_factory("main")
     upgrade(url)
@@ -94,8 +94,8 @@ def truncate_all(url: str) -> None:
     """Empty every table of the migrated database at ``url`` (ids restart at 1)."""
     from sqlalchemy import text
 
-    from server.db.models import Base
-    from server.db.session import get_engine
+    from core.db.models import Base
+    from core.db.session import get_engine
 
     tables = ", ".join(f'"{t.name}"' for t in Base.metadata.sorted_tables)
     with get_engine(url).begin() as connection:
@@ -113,7 +113,7 @@ def pg_url(pg_session_url: str) -> str:
 # -- SQLite ----------------------------------------------------------------------------------
 @pytest.fixture(scope="session")
 def _sqlite_template(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from server.db.migrate import upgrade
+    from core.db.migrate import upgrade
 
     path = tmp_path_factory.mktemp("sqlite-template") / "affnas.sqlite3"
     upgrade(f"sqlite:///{path}")
@@ -123,7 +123,7 @@ def _sqlite_template(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture
 def sqlite_url(_sqlite_template: Path, tmp_path: Path) -> Iterator[str]:
     """A migrated, empty SQLite database in a file under this test's ``tmp_path``."""
-    from server.db.session import dispose_engines
+    from core.db.session import dispose_engines
 
     path = tmp_path / "affnas.sqlite3"
     shutil.copyfile(_sqlite_template, path)
@@ -182,7 +182,7 @@ def redis_url(_redis_db: int) -> Iterator[str]:
 @pytest.fixture
 def settings(tmp_path: Path, db_url: str, redis_url: str) -> Settings:
     """``Settings`` on a tmp data dir, this test's database (both backends) and Redis database."""
-    from server.settings import Settings
+    from core.settings import Settings
 
     return Settings(data_dir=tmp_path / "data", database_url=db_url, redis_url=redis_url)
 
@@ -190,8 +190,8 @@ def settings(tmp_path: Path, db_url: str, redis_url: str) -> Settings:
 @pytest.fixture
 def store(settings: Settings) -> Store:
     """The API's repository on ``settings``' database."""
-    from server.db.repository import Store
-    from server.db.session import session_factory_for
+    from core.db.session import session_factory_for
+    from server.store import Store
 
     return Store(session_factory_for(settings))
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from server.db.repository import Store
+from server.store import Store
 
 
 @dataclass

@@ -23,7 +23,7 @@ import yaml
 from sqlalchemy.engine import make_url
 
 from affnas.cli import build_parser
-from server.settings import Settings
+from core.settings import Settings
 
 ROOT = Path(__file__).resolve().parents[1]
 COMPOSE_FILE = ROOT / "docker-compose.yml"

@@ -44,7 +44,7 @@ def _positive_float(text: str) -> float:
 
 
 def _default_threads() -> int:
-    from server.settings import get_settings
+    from core.settings import get_settings
 
     return get_settings().torch_threads
 
@@ -86,8 +86,8 @@ def run_bench_train(args: argparse.Namespace) -> int:
 
 def run_evaluate(args: argparse.Namespace) -> int:
     from affnas.inputs import load_genome_file
-    from server.catalog import CatalogError, UnknownDatasetError, get_dataset
-    from server.settings import get_settings
+    from core.catalog import CatalogError, UnknownDatasetError, get_dataset
+    from core.settings import get_settings
 
     genome = load_genome_file(args.genome)
     settings = get_settings()

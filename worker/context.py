@@ -9,8 +9,8 @@ from functools import lru_cache
 
 from sqlalchemy.orm import Session, sessionmaker
 
-from server.orchestrator import Orchestrator, build_orchestrator
-from server.settings import Settings, get_settings
+from core.orchestrator import Orchestrator, build_orchestrator
+from core.settings import Settings, get_settings
 
 
 @dataclass

@@ -25,10 +25,10 @@ from typing import Any
 import numpy as np
 import torch
 
+from core.catalog import DatasetSpec
 from search_space.build import build_model
 from search_space.cost import genome_cost
 from search_space.genome import Genome
-from server.catalog import DatasetSpec
 from worker.datasets import load_splits
 from worker.descriptors import grasp_descriptor_errors
 from worker.export import export_onnx

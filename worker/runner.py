@@ -12,8 +12,8 @@ import logging
 
 from rq import SimpleWorker
 
-from server.queueing import get_queue, get_redis
-from server.settings import get_settings
+from core.queueing import get_queue, get_redis
+from core.settings import get_settings
 
 
 def run_worker(args: argparse.Namespace) -> int:

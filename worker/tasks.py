@@ -19,10 +19,10 @@ from typing import Any
 from sqlalchemy import update
 from sqlalchemy.orm import Session
 
+from core import planner
+from core.catalog import DatasetSpec
+from core.db.models import Candidate, Dataset, FinalModel, Run, Search
 from search_space.genome import Genome
-from server import planner
-from server.catalog import DatasetSpec
-from server.db.models import Candidate, Dataset, FinalModel, Run, Search
 from worker.context import WorkerContext, get_context
 
 log = logging.getLogger(__name__)

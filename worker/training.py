@@ -25,9 +25,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from core.catalog import DatasetSpec
 from search_space.build import build_model
 from search_space.genome import Genome
-from server.catalog import DatasetSpec
 from worker.datasets import SplitArrays, load_splits
 from worker.metrics import confusion_matrix, mean_iou, per_class_accuracy
 

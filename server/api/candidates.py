@@ -7,9 +7,9 @@ from typing import Annotated
 from fastapi import APIRouter, Query, Response
 
 from server.api.errors import AUTH_RESPONSES, NOT_FOUND_RESPONSE, invalid, not_found
-from server.db.repository import SORT_COLUMNS, CandidateQuery
 from server.deps import CurrentTeam, StoreDep
 from server.schemas import CandidateOut, CandidateStatus, Page
+from server.store import SORT_COLUMNS, CandidateQuery
 
 router = APIRouter(prefix="/searches", tags=["candidates"], responses=AUTH_RESPONSES)
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
+from core.catalog import list_datasets
 from server.api.errors import AUTH_RESPONSES
-from server.catalog import list_datasets
 from server.deps import CurrentTeam, SettingsDep
 from server.schemas import DatasetOut
 

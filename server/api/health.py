@@ -7,8 +7,8 @@ from collections.abc import Callable
 from fastapi import APIRouter
 from fastapi.responses import JSONResponse
 
+from core.queueing import get_redis
 from server.deps import SettingsDep, StoreDep
-from server.queueing import get_redis
 from server.schemas import HealthOut
 
 router = APIRouter(tags=["health"])

@@ -6,10 +6,10 @@ from typing import Annotated
 
 from fastapi import APIRouter, Query, status
 
+from core.catalog import CatalogError, UnknownDatasetError, get_dataset
+from core.db.models import FINISHED_STATUSES
 from search_space.devices import get_device
 from server.api.errors import AUTH_RESPONSES, NOT_FOUND_RESPONSE, conflict, invalid, not_found
-from server.catalog import CatalogError, UnknownDatasetError, get_dataset
-from server.db.models import FINISHED_STATUSES
 from server.deps import CurrentTeam, OrchestratorDep, SettingsDep, StoreDep
 from server.schemas import Page, SearchOut, SearchRequest, SearchSummary
 

@@ -26,7 +26,7 @@ import httpx
 import psycopg
 import redis
 
-from server.catalog import register_dataset
+from core.catalog import register_dataset
 
 PG_ADMIN = "postgresql://postgres@127.0.0.1:5432/postgres"
 REDIS_HOST = "127.0.0.1"

@@ -9,10 +9,10 @@ from typing import Any
 from sqlalchemy import insert, select
 from sqlalchemy.orm import Session, sessionmaker
 
+from core.db.models import Candidate, FinalModel, Generation, Run
 from search_space.cost import genome_cost
 from search_space.devices import STM32F746G_DISCO
 from search_space.space import random_genome
-from server.db.models import Candidate, FinalModel, Generation, Run
 
 STATUS_CYCLE = ("succeeded", "succeeded", "failed", "rejected", "cached", "queued", "running")
 

@@ -17,9 +17,9 @@ from typing import Any
 import pytest
 from sqlalchemy import select
 
-from server import planner
-from server.db.models import Candidate, Run
-from server.orchestrator import in_transaction
+from core import planner
+from core.db.models import Candidate, Run
+from core.orchestrator import in_transaction
 from tests.server.api.helpers import API
 
 GOLDEN = Path(__file__).with_name("golden")

@@ -1,4 +1,4 @@
-"""The generation loop's transitions (server.planner) on PostgreSQL and SQLite.
+"""The generation loop's transitions (core.planner) on PostgreSQL and SQLite.
 
 These drive the planner directly, standing in for workers: claim a child, finish it
 with a result or an error. The end-to-end tests (tests/e2e) run the same loop with
@@ -15,15 +15,15 @@ import pytest
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session, sessionmaker
 
+from core import planner
+from core.catalog import BUILTIN
+from core.db.models import Candidate, FinalModel, Generation, Run, Search
+from core.orchestrator import in_transaction
 from search_space.cost import genome_cost
 from search_space.devices import STM32F746G_DISCO
 from search_space.space import SearchSpace, minimal_parent
-from server import planner
-from server.catalog import BUILTIN
-from server.db.models import Candidate, FinalModel, Generation, Run, Search
-from server.db.repository import Store
-from server.orchestrator import in_transaction
 from server.schemas import SearchRequest
+from server.store import Store
 
 
 def make_search(store: Store, **changes: Any) -> int:

@@ -8,13 +8,13 @@ import pytest
 from redis import Redis
 from sqlalchemy import select
 
-from server import planner
-from server.db.models import Candidate, Search
-from server.db.repository import Store
-from server.orchestrator import Orchestrator, in_transaction
-from server.queueing import JobQueue, get_queue
-from server.reconciler import MAX_ATTEMPTS, Reconciler
-from server.settings import Settings
+from core import planner
+from core.db.models import Candidate, Search
+from core.orchestrator import Orchestrator, in_transaction
+from core.queueing import JobQueue, get_queue
+from core.reconciler import MAX_ATTEMPTS, Reconciler
+from core.settings import Settings
+from server.store import Store
 from tests.server.test_planner import make_search, result
 
 STALE_S = 30.0

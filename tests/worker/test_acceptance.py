@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
+from core.catalog import DatasetSpec
 from search_space.genome import Genome
 from search_space.space import in_search_space
-from server.catalog import DatasetSpec
 from worker.datasets import load_splits
 from worker.metrics import confusion_matrix, per_class_accuracy
 from worker.training import Recipe, evaluate

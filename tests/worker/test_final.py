@@ -5,8 +5,8 @@ import onnx
 import pytest
 from PIL import Image
 
+from core.catalog import DatasetSpec
 from search_space.genome import Genome
-from server.catalog import DatasetSpec
 from tests.worker.fixtures import TINY_GENOME
 from worker.final import final_train, score_predictions
 from worker.training import Recipe

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 import torch
 
+from core.catalog import DatasetSpec
 from search_space.build import build_model
 from search_space.genome import Genome
-from server.catalog import DatasetSpec
 from tests.worker.fixtures import TINY_GENOME
 from worker.datasets import SplitArrays
 from worker.training import (

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from server.catalog import DatasetSpec
+from core.catalog import DatasetSpec
 from worker.datasets import folder, iit, synthetic, umd
 from worker.datasets.base import DatasetError, Item, SplitArrays, Splits, UnreadableFileError
 from worker.datasets.cache import cache_key, load_or_build, source_cache_key

@@ -7,7 +7,7 @@ from typing import Any
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session, sessionmaker
 
-from server.db.models import Base
+from core.db.models import Base
 
 API = "/api/v1"
 

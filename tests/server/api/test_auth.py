@@ -60,8 +60,8 @@ def test_health_needs_no_key(api_client):
 def test_only_the_hash_of_a_key_is_stored(store, team_key):
     from sqlalchemy import select
 
-    from server.db.models import ApiKey
-    from server.db.repository import hash_key
+    from core.db.models import ApiKey
+    from server.store import hash_key
 
     with store.session_factory() as session:
         rows = session.execute(select(ApiKey.key_hash, ApiKey.key_prefix)).all()

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from server.catalog import register_dataset
+from core.catalog import register_dataset
 from tests.server.api.helpers import API
 
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
+from core.catalog import register_dataset
 from search_space.devices import PAPER_MULTIPLIERS, STM32F746G_DISCO
-from server.catalog import register_dataset
 from tests.server.api.helpers import API, row_counts, search_body
 from tests.server.factories import add_final, add_generation
 
@@ -58,7 +58,7 @@ def test_every_submitted_parameter_is_kept(api_client, auth, store):
     assert (search["batch_size"], search["lr"], search["patience"], search["penalty"]) == (16, 0.01, 2, "val_loss")
     assert search["recipe"]["batch_size"] == 16 and search["recipe"]["penalty"] == "val_loss"
     assert search["search_space"]["input_size"] == {"low": 40, "high": 48, "step": 2}
-    from server.db.models import Search
+    from core.db.models import Search
 
     with store.session_factory() as session:
         row = session.get_one(Search, search["id"])
@@ -71,7 +71,7 @@ def test_a_registered_dataset_is_accepted_and_snapshotted(api_client, auth, sett
     register_dataset("umd-small", "umd", files, settings.datasets_dir, {"split": "novel"})
     search = _submit(api_client, auth, dataset="umd-small")
     assert search["dataset"] == "umd-small"
-    from server.db.models import Dataset, DeviceProfileRow
+    from core.db.models import Dataset, DeviceProfileRow
 
     with store.session_factory() as session:
         dataset = session.query(Dataset).filter_by(name="umd-small").one()
@@ -196,7 +196,7 @@ def test_get_reports_best_counts_and_final(api_client, auth, store):
 def test_best_prefers_the_orchestrators_choice(api_client, auth, store):
     from sqlalchemy import update
 
-    from server.db.models import Run
+    from core.db.models import Run
 
     search = _submit(api_client, auth)
     run_id = search["runs"][0]["id"]

@@ -8,9 +8,9 @@ import pytest
 from sqlalchemy import select
 from sqlalchemy.exc import IntegrityError
 
+from core.catalog import BUILTIN
+from core.db.models import Candidate, Generation, Run, Team
 from search_space.devices import STM32F746G_DISCO
-from server.catalog import BUILTIN
-from server.db.models import Candidate, Generation, Run, Team
 from server.schemas import SearchRequest
 from tests.server.factories import add_generation, candidate_rows
 

@@ -7,9 +7,9 @@ from alembic.autogenerate import compare_metadata
 from alembic.runtime.migration import MigrationContext
 from sqlalchemy import inspect
 
-from server.db.migrate import current_revision, downgrade, head_revision, upgrade
-from server.db.models import Base
-from server.db.session import make_engine
+from core.db.migrate import current_revision, downgrade, head_revision, upgrade
+from core.db.models import Base
+from core.db.session import make_engine
 
 
 @pytest.fixture(params=["postgresql", "sqlite"])

@@ -7,11 +7,11 @@ import threading
 import pytest
 from sqlalchemy import func, select
 
+from core.catalog import BUILTIN, DatasetSpec
+from core.db.models import Dataset, DeviceProfileRow, Run, Search
 from search_space.devices import STM32F746G_DISCO
-from server.catalog import BUILTIN, DatasetSpec
-from server.db.models import Dataset, DeviceProfileRow, Run, Search
-from server.db.repository import KEY_PREFIX_CHARS, hash_key
 from server.schemas import SearchRequest
+from server.store import KEY_PREFIX_CHARS, hash_key
 
 
 def test_team_names_are_unique(store):

@@ -28,13 +28,13 @@ from typing import Any, Literal, cast
 from sqlalchemy import CursorResult, Update, func, select, update
 from sqlalchemy.orm import Session
 
+from core.db.models import Candidate, Dataset, DeviceProfileRow, FinalModel, Generation, Run, Search
+from core.queueing import candidate_job_id, final_job_id
 from search_space.cost import genome_cost
 from search_space.devices import DeviceProfile
 from search_space.genome import Genome
 from search_space.mutation import ChildGenerationError, Rejected, spawn_children
 from search_space.space import SearchSpace, minimal_parent
-from server.db.models import Candidate, Dataset, DeviceProfileRow, FinalModel, Generation, Run, Search
-from server.queueing import candidate_job_id, final_job_id
 
 SLOT_DONE = ("succeeded", "failed", "cached")
 """Statuses of a slotted child that count towards the generation barrier."""

@@ -29,12 +29,12 @@ from redis.exceptions import RedisError
 from sqlalchemy import exists, func, select, update
 from sqlalchemy.orm import Session
 
-from server import planner
-from server.db.models import Candidate, FinalModel, Generation, Run, Search
-from server.orchestrator import Orchestrator
-from server.planner import Job, utcnow
-from server.queueing import candidate_job_id, final_job_id
-from server.settings import Settings
+from core import planner
+from core.db.models import Candidate, FinalModel, Generation, Run, Search
+from core.orchestrator import Orchestrator
+from core.planner import Job, utcnow
+from core.queueing import candidate_job_id, final_job_id
+from core.settings import Settings
 
 log = logging.getLogger(__name__)
 

@@ -6,7 +6,7 @@ from typing import Any
 
 from sqlalchemy import Row
 
-from server.db.models import Candidate, DeviceProfileRow, FinalModel, Run, Search
+from core.db.models import Candidate, DeviceProfileRow, FinalModel, Run, Search
 from server.schemas import (
     Artifacts,
     CandidateOut,

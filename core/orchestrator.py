@@ -1,4 +1,4 @@
-"""The orchestrator: runs :mod:`server.planner` transitions in transactions, then enqueues.
+"""The orchestrator: runs :mod:`core.planner` transitions in transactions, then enqueues.
 
 It is what the API calls (``start_search``, ``cancel_search``) and what the worker's
 job functions call when a child or a final training ends. Every method commits its
@@ -18,10 +18,10 @@ from redis.exceptions import RedisError
 from sqlalchemy.exc import OperationalError
 from sqlalchemy.orm import Session, sessionmaker
 
-from server import planner
-from server.planner import Job
-from server.queueing import JobQueue
-from server.settings import Settings
+from core import planner
+from core.planner import Job
+from core.queueing import JobQueue
+from core.settings import Settings
 
 log = logging.getLogger(__name__)
 T = TypeVar("T")
@@ -103,6 +103,6 @@ class Orchestrator:
 
 def build_orchestrator(settings: Settings) -> Orchestrator:
     """The orchestrator for the configured database and queue."""
-    from server.db.session import session_factory_for
+    from core.db.session import session_factory_for
 
     return Orchestrator(session_factory_for(settings), JobQueue.from_settings(settings))

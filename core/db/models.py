@@ -32,7 +32,7 @@ from sqlalchemy import (
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
-from server.db.types import UTCDateTime, utcnow
+from core.db.types import UTCDateTime, utcnow
 
 SEARCH_STATUSES: tuple[str, ...] = ("queued", "running", "succeeded", "failed", "cancelled")
 RUN_STATUSES: tuple[str, ...] = SEARCH_STATUSES

@@ -2,7 +2,7 @@
 
 Routes and the command line call the store and get frozen snapshots (pydantic models or
 dataclasses) back, never ORM rows. The generation loop's own transitions live in
-:mod:`server.planner`; the store writes only what the API and the command line create:
+:mod:`core.planner`; the store writes only what the API and the command line create:
 teams and keys, dataset and device snapshots, and a submitted search with its runs.
 """
 
@@ -18,11 +18,8 @@ from sqlalchemy import ColumnElement, CursorResult, Select, func, select, text, 
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
-from search_space.devices import DeviceProfile, flops_threshold
-from search_space.space import SearchSpace
-from server.catalog import DatasetSpec
-from server.db import snapshots
-from server.db.models import (
+from core.catalog import DatasetSpec
+from core.db.models import (
     CANDIDATE_STATUSES,
     RESULT_STATUSES,
     ApiKey,
@@ -34,7 +31,10 @@ from server.db.models import (
     Search,
     Team,
 )
-from server.db.types import utcnow
+from core.db.types import utcnow
+from search_space.devices import DeviceProfile, flops_threshold
+from search_space.space import SearchSpace
+from server import views as snapshots
 from server.schemas import CandidateOut, Page, SearchOut, SearchRequest, SearchSummary
 
 KEY_PREFIX = "affnas_"

@@ -13,7 +13,7 @@ from alembic.runtime.migration import MigrationContext
 from alembic.script import ScriptDirectory
 
 import migrations
-from server.db.session import make_engine
+from core.db.session import make_engine
 
 MIGRATIONS_DIR = Path(migrations.__file__).resolve().parent
 

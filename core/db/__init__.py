@@ -1,0 +1,1 @@
+"""The SQL store: schema (``models``), engines and sessions, column types, Alembic migrations."""
