@@ -20,8 +20,8 @@ DESCRIPTION = (
 # command module → it defines add_parser(subparsers), which sets `handler`.
 COMMAND_MODULES: tuple[str, ...] = (
     "affnas.describe",
-    "worker.cli",
-    "server.cli",
+    "affnas.worker_commands",
+    "affnas.server_commands",
     "affnas.demo",
 )
 
@@ -30,13 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="affnas", description=DESCRIPTION)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMAND_MODULES:
-        try:
-            module = importlib.import_module(name)
-        except ModuleNotFoundError as exc:
-            if exc.name != name:
-                raise
-            continue
-        module.add_parser(sub)
+        importlib.import_module(name).add_parser(sub)
     return parser
 
 

@@ -23,6 +23,7 @@ from typing import Any
 import httpx
 
 from affnas.errors import CommandError
+from core.states import ACTIVE, BARRIER_DONE, FINISHED, CandidateStatus, RunStatus, SearchStatus
 
 DEMO_SEARCH: dict[str, Any] = {
     "dataset": "synthetic",
@@ -53,7 +54,7 @@ def add_parser(sub: Any) -> None:
                    help="Flops threshold multipliers, one run each (default: %(default)s)")
     p.add_argument("--serve", action="store_true", help="keep the API and workers running after the search")
     p.add_argument("--timeout", type=float, default=900.0, help="give up after this many seconds")
-    p.set_defaults(handler=run)
+    p.set_defaults(handler=run_demo)
 
 
 def _free_port(preferred: int = 8000) -> int:
@@ -101,7 +102,7 @@ class Processes:
                 proc.kill()
 
 
-def run(args: argparse.Namespace) -> int:
+def run_demo(args: argparse.Namespace) -> int:
     from core.db.migrate import upgrade
     from core.queueing import redis_url
     from core.settings import Settings
@@ -151,7 +152,7 @@ def run(args: argparse.Namespace) -> int:
             while True:
                 procs.check()
                 time.sleep(1)
-        return 0 if search["status"] == "succeeded" else 1
+        return 0 if search["status"] == SearchStatus.SUCCEEDED else 1
     except KeyboardInterrupt:
         return 130
     finally:
@@ -181,15 +182,15 @@ def _progress_lines(client: httpx.Client, search: dict[str, Any], body: dict[str
     lines = [f"search {search['id']}: {search['status']}"]
     for run in search["runs"]:
         counts = run.get("candidate_counts") or {}
-        done = sum(counts.get(s, 0) for s in ("succeeded", "failed", "cached"))
-        running = counts.get("running", 0)
+        done = sum(counts.get(s, 0) for s in BARRIER_DONE)
+        running = counts.get(CandidateStatus.RUNNING, 0)
         final = run.get("final") or {}
         best = run.get("best") or {}
         best_text = f"best penalty {best['penalty']:.3f}" if best.get("penalty") is not None else "no result yet"
         lines.append(
             f"  x{run['multiplier']:<5} ≤{run['flops_threshold'] / 1e6:6.2f} MFlops gen {run['generation']}/"
             f"{body['generations']} {_bar(min(done, total), total)} running {running}, rejected "
-            f"{counts.get('rejected', 0)}, {best_text}, final: {final.get('status', '-')}"
+            f"{counts.get(CandidateStatus.REJECTED, 0)}, {best_text}, final: {final.get('status', '-')}"
         )
     return lines
 
@@ -210,12 +211,12 @@ def _follow(client: httpx.Client, search_id: int, procs: Processes, timeout_s: f
             sys.stdout.write("".join(f"\x1b[2K{line}\n" for line in lines))
             sys.stdout.flush()
             shown = len(lines)
-        elif time.monotonic() - last_print > 10 or search["status"] not in ("queued", "running"):
+        elif time.monotonic() - last_print > 10 or search["status"] not in ACTIVE:
             print("\n".join(lines), flush=True)
             last_print = time.monotonic()
-        finished = search["status"] not in ("queued", "running")
-        finals_done = all((r.get("final") or {}).get("status") in ("succeeded", "failed", "cancelled")
-                          or r["status"] in ("failed", "cancelled") for r in search["runs"])
+        finished = search["status"] not in ACTIVE
+        finals_done = all((r.get("final") or {}).get("status") in FINISHED
+                          or r["status"] in (RunStatus.FAILED, RunStatus.CANCELLED) for r in search["runs"])
         if finished and finals_done:
             return search
         if time.monotonic() > deadline:

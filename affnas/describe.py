@@ -37,10 +37,10 @@ def add_parser(sub: Any) -> None:
     p: argparse.ArgumentParser = sub.add_parser("describe", help="print a genome's Flops, params, latency and memory")
     p.add_argument("genome", metavar="GENOME.json", help="a genome JSON file (CONTRACT §1)")
     p.add_argument("--device", default="stm32f746g-disco", help="device profile (default: %(default)s)")
-    p.set_defaults(handler=run)
+    p.set_defaults(handler=run_describe)
 
 
-def run(args: argparse.Namespace) -> int:
+def run_describe(args: argparse.Namespace) -> int:
     from affnas.errors import CommandError
 
     genome = load_genome_file(args.genome)

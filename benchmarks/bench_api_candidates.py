@@ -1,7 +1,8 @@
 """Latency of ``GET /api/v1/searches/{id}/candidates?limit=100`` with 10,000 candidates in PostgreSQL.
 
 What it does:
-1. creates a fresh PostgreSQL database (``affnas_bench_<pid>_<random>``) and migrates it;
+1. creates a fresh PostgreSQL database (``affnas_test_<pid>_bench_<random>``) and migrates it,
+   and claims a Redis database number of its own (as the tests do: ``tests/support/services.py``);
 2. creates a team and a search with 4 runs, and bulk-inserts 10,000 candidates
    (4 runs × 25 generations × 100 children, real genomes and costs, mixed statuses);
 3. starts ``affnas serve`` (uvicorn) in a subprocess on a free port;
@@ -11,7 +12,7 @@ What it does:
 5. prints p50/p95/p99 and drops the database.
 
 Run: ``.venv/bin/python benchmarks/bench_api_candidates.py`` (PostgreSQL on 127.0.0.1:5432,
-Redis on 127.0.0.1:6379; ``--pg-admin-url`` / ``--redis-url`` to change).
+Redis on 127.0.0.1:6379; ``AFFNAS_TEST_PG_ADMIN_URL`` / ``AFFNAS_TEST_REDIS`` to change).
 """
 
 from __future__ import annotations
@@ -21,8 +22,6 @@ import itertools
 import json
 import os
 import random
-import secrets
-import socket
 import statistics
 import subprocess
 import sys
@@ -34,40 +33,28 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import httpx  # noqa: E402
-from sqlalchemy import create_engine, insert, text  # noqa: E402
-from sqlalchemy.engine import make_url  # noqa: E402
+from sqlalchemy import insert, text  # noqa: E402
 
 from core.catalog import BUILTIN  # noqa: E402
 from core.db.migrate import upgrade  # noqa: E402
 from core.db.models import Candidate, Generation  # noqa: E402
 from core.db.session import dispose_engines, sessionmaker_for  # noqa: E402
+from core.states import RANKED, CandidateStatus, GenerationStatus  # noqa: E402
 from search_space.cost import genome_cost  # noqa: E402
 from search_space.devices import STM32F746G_DISCO  # noqa: E402
 from search_space.space import random_genome  # noqa: E402
 from server.schemas import SearchRequest  # noqa: E402
 from server.store import Store  # noqa: E402
+from tests.support import services  # noqa: E402
+from tests.support.services import free_port  # noqa: E402
 
 RUNS = (0.5, 1.0, 2.0, 4.0)
 GENERATIONS_PER_RUN = 25
 CHILDREN = 100
-STATUSES = ("succeeded", "succeeded", "succeeded", "rejected", "cached", "failed")
+STATUSES = (CandidateStatus.SUCCEEDED,) * 3 + (CandidateStatus.REJECTED, CandidateStatus.CACHED, CandidateStatus.FAILED)
 SORTS = ("id", "-flops", "penalty", "-val_accuracy.mean", "train_seconds", "-created_at", "params", "val_loss")
 OFFSETS = (0, 100, 2500, 5000, 9900)
 PAGE = 100
-
-
-def _admin(url: str, sql: str) -> None:
-    engine = create_engine(url, isolation_level="AUTOCOMMIT")
-    with engine.connect() as connection:
-        connection.execute(text(sql))
-    engine.dispose()
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port: int = s.getsockname()[1]
-        return port
 
 
 def _candidate_rows(search_id: int, run_id: int, generation_id: int, index: int, rng: random.Random,
@@ -76,22 +63,23 @@ def _candidate_rows(search_id: int, run_id: int, generation_id: int, index: int,
     for slot in range(CHILDREN):
         genome, cost = rng.choice(genomes)
         status = rng.choice(STATUSES)
-        trained = status in ("succeeded", "cached")
+        trained = status in RANKED
         accs = [rng.random() for _ in range(3)]
         rows.append({
             "search_id": search_id, "run_id": run_id, "generation_id": generation_id, "generation": index,
-            "slot": None if status == "rejected" else slot, "genome": genome.to_dict(), "canonical": genome.canonical(),
-            "hash": genome.hash(), "mutation": "kernel_size of block 1", "status": status, "flops": cost.flops,
+            "slot": None if status == CandidateStatus.REJECTED else slot, "genome": genome.to_dict(),
+            "canonical": genome.canonical(), "hash": genome.hash(), "mutation": "kernel_size of block 1",
+            "status": status, "flops": cost.flops,
             "params": cost.params, "predicted_latency_s": STM32F746G_DISCO.predicted_latency_s(cost.flops),
             "flash_bytes": cost.flash_bytes, "peak_ram_bytes": cost.peak_ram_bytes,
             "fits_device": STM32F746G_DISCO.fits(cost),
-            "rejection_reason": "over the Flops threshold" if status == "rejected" else None,
+            "rejection_reason": "over the Flops threshold" if status == CandidateStatus.REJECTED else None,
             "val_acc_background": accs[0] if trained else None, "val_acc_grasp": accs[1] if trained else None,
             "val_acc_dont_grasp": accs[2] if trained else None,
             "val_acc_mean": sum(accs) / 3 if trained else None, "val_loss": rng.uniform(0.1, 2) if trained else None,
             "penalty": 1 - sum(accs) / 3 if trained else None, "epochs_run": 5 if trained else None,
             "train_seconds": rng.uniform(10, 300) if trained else None, "worker": "bench-worker",
-            "error": "diverged" if status == "failed" else None,
+            "error": "diverged" if status == CandidateStatus.FAILED else None,
         })
     return rows
 
@@ -110,7 +98,7 @@ def seed_database(url: str, seed: int) -> tuple[int, list[int], str, float]:
     with store.session_factory.begin() as session:
         run_ids = list(session.scalars(text("SELECT id FROM runs WHERE search_id = :s ORDER BY id"), {"s": search_id}))
         for run_id, index in itertools.product(run_ids, range(1, GENERATIONS_PER_RUN + 1)):
-            generation = Generation(run_id=run_id, index=index, status="closed", attempts=CHILDREN)
+            generation = Generation(run_id=run_id, index=index, status=GenerationStatus.CLOSED, attempts=CHILDREN)
             session.add(generation)
             session.flush()
             session.execute(insert(Candidate), _candidate_rows(search_id, run_id, generation.id, index, rng, genomes))
@@ -120,8 +108,8 @@ def seed_database(url: str, seed: int) -> tuple[int, list[int], str, float]:
 
 
 def request_plan(run_ids: list[int], n: int) -> list[dict[str, Any]]:
-    filters: list[dict[str, Any]] = [{}, {"run": run_ids[1]}, {"status": "succeeded"}, {"generation": 10},
-                                     {"run": run_ids[2], "status": ["succeeded", "cached"]}]
+    filters: list[dict[str, Any]] = [{}, {"run": run_ids[1]}, {"status": CandidateStatus.SUCCEEDED.value},
+                                     {"generation": 10}, {"run": run_ids[2], "status": [s.value for s in RANKED]}]
     combos = list(itertools.product(SORTS, OFFSETS, filters))
     random.Random(1).shuffle(combos)
     return [{"limit": PAGE, "offset": o, "sort": s, **f} for s, o, f in itertools.islice(itertools.cycle(combos), n)]
@@ -156,25 +144,17 @@ def percentile(values: list[float], q: float) -> float:
     return ordered[min(len(ordered) - 1, round(q / 100 * (len(ordered) - 1)))]
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
-    parser.add_argument("--pg-admin-url", default="postgresql+psycopg://postgres@127.0.0.1:5432/postgres")
-    parser.add_argument("--redis-url", default="redis://127.0.0.1:6379/15")
-    parser.add_argument("--requests", type=int, default=400)
-    args = parser.parse_args()
-
-    name = f"affnas_bench_{os.getpid()}_{secrets.token_hex(4)}"
-    _admin(args.pg_admin_url, f'CREATE DATABASE "{name}"')
-    url = make_url(args.pg_admin_url).set(database=name).render_as_string(hide_password=False)
-    server = None
+def run_api(url: str, redis_url: str, n_requests: int) -> tuple[float, list[dict[str, Any]], list[float], list[int],
+                                                              float]:
+    """Seed ``url``, serve it, time the request plan; (insert s, plan, timings ms, items per page, server CPU ms)."""
+    upgrade(url)
+    search_id, run_ids, key, insert_s = seed_database(url, seed=0)
+    port = free_port()
+    env = {**os.environ, "AFFNAS_DATABASE_URL": url, "AFFNAS_REDIS_URL": redis_url,
+           "AFFNAS_DATA_DIR": str(ROOT / ".affnas" / "bench")}
+    server = subprocess.Popen([str(Path(sys.executable).parent / "affnas"), "serve", "--port", str(port)],
+                              env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        upgrade(url)
-        search_id, run_ids, key, insert_s = seed_database(url, seed=0)
-        port = _free_port()
-        env = {**os.environ, "AFFNAS_DATABASE_URL": url, "AFFNAS_REDIS_URL": args.redis_url,
-               "AFFNAS_DATA_DIR": str(ROOT / ".affnas" / "bench")}
-        server = subprocess.Popen([str(Path(sys.executable).parent / "affnas"), "serve", "--port", str(port)],
-                                  env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         base = f"http://127.0.0.1:{port}"
         deadline = time.monotonic() + 30
         while True:
@@ -185,16 +165,28 @@ def main() -> int:
                 if time.monotonic() > deadline:
                     raise
                 time.sleep(0.1)
-        plan = request_plan(run_ids, args.requests)
+        plan = request_plan(run_ids, n_requests)
         cpu_before = process_cpu_s(server.pid)
         timings, items = measure(base, key, search_id, plan)
         server_cpu_ms = (process_cpu_s(server.pid) - cpu_before) * 1000 / (len(plan) + 20)
     finally:
-        if server is not None:
-            server.terminate()
-            server.wait(timeout=20)
+        server.terminate()
+        server.wait(timeout=20)
+    return insert_s, plan, timings, items, server_cpu_ms
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
+    parser.add_argument("--requests", type=int, default=400)
+    args = parser.parse_args()
+
+    name, url = services.create_database("bench")
+    try:
+        with services.claimed_redis_db() as redis_db:
+            insert_s, plan, timings, items, server_cpu_ms = run_api(url, services.redis_url(redis_db), args.requests)
+    finally:
         dispose_engines()
-        _admin(args.pg_admin_url, f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
+        services.drop_database(name)
 
     result = {
         "candidates": len(RUNS) * GENERATIONS_PER_RUN * CHILDREN, "bulk_insert_s": round(insert_s, 2),

@@ -31,6 +31,7 @@ from typing import Any
 
 import psycopg
 
+from core.states import CandidateStatus, FinalStatus, SearchStatus
 from tests.e2e.stack import Stack, open_stack
 
 
@@ -44,13 +45,13 @@ def overhead(tmp: Path, generations: int, epochs: int) -> dict[str, Any]:
         stack.start_worker("bench-w1")
         warmup = stack.wait(stack.submit(flops_multipliers=[1.0], generations=1, children=1, epochs=1, seed=99,
                                          final_epochs=1)["id"])
-        assert warmup["status"] == "succeeded", warmup
+        assert warmup["status"] == SearchStatus.SUCCEEDED, warmup
         search = stack.wait(stack.submit(flops_multipliers=[1.0], generations=generations, children=1,
                                          epochs=epochs, seed=1, final_epochs=1)["id"], timeout_s=1800)
-        assert search["status"] == "succeeded", search
-        rows = _rows(stack, """SELECT extract(epoch FROM finished_at - created_at), train_seconds,
+        assert search["status"] == SearchStatus.SUCCEEDED, search
+        rows = _rows(stack, f"""SELECT extract(epoch FROM finished_at - created_at), train_seconds,
                                        extract(epoch FROM started_at - created_at), (genome->>'input_size')::int
-                                FROM candidates WHERE status = 'succeeded' ORDER BY id""")
+                                FROM candidates WHERE status = '{CandidateStatus.SUCCEEDED}' ORDER BY id""")
     # A child whose input size no earlier child (the warm-up's included) used also waits for the host's
     # one-off preprocessing of the dataset at that size; it is reported apart.
     seen: set[int] = {rows[0][3]}
@@ -79,13 +80,13 @@ def utilisation(tmp: Path, generations: int, epochs: int) -> dict[str, Any]:
         stack.start_worker("bench-u2")
         search = stack.wait(stack.submit(flops_multipliers=[0.5, 2.0], generations=generations, children=4,
                                          epochs=epochs, seed=2, final_epochs=3)["id"], timeout_s=1800)
-        assert search["status"] == "succeeded", search
+        assert search["status"] == SearchStatus.SUCCEEDED, search
         sid = search["id"]
         spans = _rows(stack, f"""SELECT started_at, finished_at FROM candidates
-                                 WHERE search_id = {sid} AND status = 'succeeded'
+                                 WHERE search_id = {sid} AND status = '{CandidateStatus.SUCCEEDED}'
                                  UNION ALL
                                  SELECT f.started_at, f.finished_at FROM final_models f JOIN runs r ON r.id = f.run_id
-                                 WHERE r.search_id = {sid} AND f.status = 'succeeded'""")
+                                 WHERE r.search_id = {sid} AND f.status = '{FinalStatus.SUCCEEDED}'""")
     busy_s = sum((end - start).total_seconds() for start, end in spans)
     wall_s = (max(end for _, end in spans) - min(start for start, _ in spans)).total_seconds()
     return {

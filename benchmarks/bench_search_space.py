@@ -115,7 +115,7 @@ def bench_spawning(generations: int, n_children: int, seed: int) -> list[dict[st
                 "threshold_flops": threshold,
                 "generations": generations,
                 "children": children,
-                "rejected": rejected,
+                "rejected_children": rejected,
                 "mutations_drawn": attempts,
                 "rejected_share": rejected / (children + rejected) if children + rejected else 0.0,
                 "failed_generations": failures,
@@ -173,7 +173,7 @@ def main() -> int:
     )
     for r in spawning:
         print(
-            f"  {r['multiplier']:>10}  {r['threshold_flops']:>10,}  {r['children']:>8}  {r['rejected']:>8}  "
+            f"  {r['multiplier']:>10}  {r['threshold_flops']:>10,}  {r['children']:>8}  {r['rejected_children']:>8}  "
             f"{r['rejected_share']:>5.1%}  {r['mutations_drawn']:>9}  {r['wall_s']:>6.2f}  "
             f"{r['children_per_s']:>10,.0f}  {r['mutations_per_s']:>11,.0f}  {r['children_per_cpu_s']:>14,.0f}"
             + (f"  ({r['failed_generations']} generation failed)" if r["failed_generations"] else "")

@@ -27,17 +27,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
 AFFNAS = Path(sys.executable).with_name("affnas")
-CONTRACT_GENOME = {
-    "input_size": 46,
-    "head_filters": 10,
-    "blocks": [
-        {"expand_filters": 10, "kernel_size": 2, "stride": 2, "activation": "hard_swish", "filters": 20},
-        {"expand_filters": 34, "kernel_size": 4, "stride": 1, "activation": "hard_swish", "filters": 24},
-        {"expand_filters": 26, "kernel_size": 6, "stride": 2, "activation": "relu6", "filters": 40},
-    ],
-}
-
 
 def bare_loop(genome_path: str, seconds: float, threads: int, batch: int) -> dict[str, float]:
     """Wall and CPU-time images/s of a bare PyTorch training loop (runs in its own process)."""
@@ -156,6 +147,8 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         genome_path = args.genome or str(Path(tmp) / "genome.json")
         if args.genome is None:
+            from tests.support.genomes import CONTRACT_GENOME
+
             Path(genome_path).write_text(json.dumps(CONTRACT_GENOME))
         worker: list[dict[str, float]] = []
         bare: list[dict[str, float]] = []

@@ -1,10 +1,10 @@
-"""The orchestrator: runs :mod:`core.planner` transitions in transactions, then enqueues.
+"""The orchestrator: runs :mod:`core.planner` transitions in transactions, then enqueues their jobs.
 
-It is what the API calls (``start_search``, ``cancel_search``) and what the worker's
-job functions call when a child or a final training ends. Every method commits its
-transaction before touching Redis, so the queue never holds work SQL does not know.
-If enqueueing fails after the commit, the rows stay ``queued`` with a job id Redis does
-not hold, and the reconciler enqueues them.
+It is what the API calls (``start_search``, ``cancel_search``), what the worker's job
+functions call (claim, heartbeat, finish) and what the reconciler calls (re-enqueue,
+retry). Every method commits its transaction before touching Redis, so the queue never
+holds work SQL does not know. If enqueueing fails after the commit, the rows stay
+``queued`` with a job id Redis does not hold, and the reconciler enqueues them.
 """
 
 from __future__ import annotations
@@ -12,15 +12,16 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable, Iterable
-from typing import Any, TypeVar
+from typing import TypeVar
 
 from redis.exceptions import RedisError
 from sqlalchemy.exc import OperationalError
 from sqlalchemy.orm import Session, sessionmaker
 
 from core import planner
-from core.planner import Job
+from core.jobs import Job, Liveness, StaleJob, TrainingTask
 from core.queueing import JobQueue
+from core.results import FinalOutcome, TrainingOutcome
 from core.settings import Settings
 
 log = logging.getLogger(__name__)
@@ -65,10 +66,7 @@ class Orchestrator:
         """Push committed work to Redis; a failure is logged and left to the reconciler."""
         for job in jobs:
             try:
-                if job.kind == "train":
-                    self.queue.enqueue_candidate(job.target_id, job.job_id)
-                else:
-                    self.queue.enqueue_final(job.target_id, job.job_id)
+                self.queue.enqueue(job)
             except RedisError as exc:
                 log.warning("could not enqueue %s (%s); the reconciler will retry", job.job_id, exc)
 
@@ -87,18 +85,22 @@ class Orchestrator:
             log.warning("could not withdraw %d jobs of search %d (%s)", len(job_ids), search_id, exc)
 
     # -- called by workers ---------------------------------------------------------------
-    def candidate_succeeded(self, candidate_id: int, job_id: str | None, result: dict[str, Any]) -> None:
-        self.transact(lambda s: planner.finish_candidate(s, candidate_id, job_id, result=result, error=None))
+    def claim(self, job: Job, worker: str) -> TrainingTask | None:
+        """queued → running for ``job``; what to train, or ``None`` when the row is not (or no longer) this job's."""
+        return in_transaction(self.session_factory, lambda s: planner.claim(s, job, worker))
 
-    def candidate_failed(self, candidate_id: int, job_id: str | None, error: str) -> None:
-        self.transact(lambda s: planner.finish_candidate(s, candidate_id, job_id, result=None, error=error))
+    def beat(self, task: TrainingTask, progress: tuple[int, float] | None = None) -> Liveness:
+        """A training job's heartbeat (with its latest ``(epoch, loss)``); whether it should go on."""
+        return in_transaction(self.session_factory, lambda s: planner.beat(s, task.job, task.search_id, progress))
 
-    def final_finished(
-        self, run_id: int, job_id: str | None, *, outcome: dict[str, Any] | None, error: str | None
-    ) -> None:
-        in_transaction(
-            self.session_factory, lambda s: planner.finish_final(s, run_id, job_id, outcome=outcome, error=error)
-        )
+    def finish(self, job: Job, outcome: TrainingOutcome | FinalOutcome) -> None:
+        """Record how ``job`` ended and enqueue what comes next (the next generation, a final training)."""
+        self.transact(lambda s: planner.finish(s, job, outcome))
+
+    # -- called by the reconciler ----------------------------------------------------------
+    def retry_stale(self, stale: StaleJob) -> None:
+        """Re-queue a dead worker's job under a new job id, or record it failed once its attempts are used up."""
+        self.transact(lambda s: planner.retry_stale(s, stale))
 
 
 def build_orchestrator(settings: Settings) -> Orchestrator:
@@ -106,3 +108,4 @@ def build_orchestrator(settings: Settings) -> Orchestrator:
     from core.db.session import session_factory_for
 
     return Orchestrator(session_factory_for(settings), JobQueue.from_settings(settings))
+

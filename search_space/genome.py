@@ -22,15 +22,17 @@ import json
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal, cast, get_args
 
-ACTIVATIONS: tuple[str, ...] = ("relu6", "hard_swish")
+Activation = Literal["relu6", "hard_swish"]
+ACTIVATIONS: tuple[Activation, ...] = get_args(Activation)
 """Activation names a block may use, in their canonical order."""
 
-_ACTIVATION_TOKENS: dict[str, str] = {"relu6": "r6", "hard_swish": "hs"}
-_TOKEN_ACTIVATIONS: dict[str, str] = {v: k for k, v in _ACTIVATION_TOKENS.items()}
+_ACTIVATION_TOKENS: dict[Activation, str] = {"relu6": "r6", "hard_swish": "hs"}
+_TOKEN_ACTIVATIONS: dict[str, Activation] = {v: k for k, v in _ACTIVATION_TOKENS.items()}
 
-STRIDES: tuple[int, ...] = (1, 2)
+Stride = Literal[1, 2]
+STRIDES: tuple[Stride, ...] = get_args(Stride)
 MIN_STRIDE2_BLOCKS = 2
 """The head's low tap is the last block before the second stride-2 block."""
 
@@ -64,15 +66,26 @@ def _check_int(field: str, value: object, low: int, high: int) -> int:
     return value
 
 
+_SCHEMA_CONFIG = {"use_attribute_docstrings": True}
+"""Lets pydantic (the API's OpenAPI document) take each field's description from its docstring."""
+
+
 @dataclass(frozen=True, slots=True)
 class Block:
     """One MobileNetV2 inverted residual block (1x1 expand, kxk depthwise, 1x1 project)."""
 
+    __pydantic_config__ = _SCHEMA_CONFIG
+
     expand_filters: int
+    """Channels of the 1x1 expansion convolution (followed by BN and the activation)."""
     kernel_size: int
-    stride: int
-    activation: str
+    """Side of the depthwise convolution's kernel, pixels (TensorFlow "same" padding: even sizes are allowed)."""
+    stride: Stride
+    """Stride of the depthwise convolution: 2 halves the resolution (rounding up)."""
+    activation: Activation
+    """Activation after the expansion and the depthwise convolution."""
     filters: int
+    """Output channels (1x1 projection and BN, no activation); stride 1 and as many input channels add a shortcut."""
 
     def __post_init__(self) -> None:
         self._validate("block")
@@ -117,11 +130,16 @@ _HEADER_TOKEN = re.compile(r"^i(\d+)_h(\d+)$")
 
 @dataclass(frozen=True, slots=True)
 class Genome:
-    """A candidate architecture: input size, backbone blocks and LR-ASPP head width."""
+    """A candidate architecture: input size, backbone blocks and LR-ASPP head width (CONTRACT §1)."""
+
+    __pydantic_config__ = _SCHEMA_CONFIG
 
     input_size: int
+    """Side of the square RGB input, pixels."""
     head_filters: int
+    """Width of the LR-ASPP head's high branch (1x1 convolution and its sigmoid gate)."""
     blocks: tuple[Block, ...]
+    """The backbone's inverted residual blocks, input first; at least two have stride 2."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.blocks, tuple):
@@ -204,7 +222,7 @@ class Genome:
                 Block(
                     expand_filters=int(m.group(1)),
                     kernel_size=int(m.group(2)),
-                    stride=int(m.group(3)),
+                    stride=cast(Stride, int(m.group(3))),  # checked by Block's validation
                     activation=_TOKEN_ACTIVATIONS[m.group(4)],
                     filters=int(m.group(5)),
                 )

@@ -19,12 +19,12 @@ from __future__ import annotations
 
 import dataclasses
 import random
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 from search_space.cost import genome_flops
-from search_space.genome import MIN_STRIDE2_BLOCKS, Block, Genome
+from search_space.genome import MIN_STRIDE2_BLOCKS, Block, Genome, Stride
 from search_space.space import IntRange, SearchSpace, space_violations
 
 REJECTED_OVER_THRESHOLD = "flops_over_threshold"
@@ -87,7 +87,7 @@ def _actions(parent: Genome, space: SearchSpace) -> list[tuple[str, Action]]:
         def add_block(rng: random.Random) -> Mutation:
             at = rng.randrange(n)
             source = parent.blocks[at]
-            stride = 1 if 1 in space.strides else 2
+            stride: Stride = 1 if 1 in space.strides else 2
             new_block = dataclasses.replace(source, stride=stride, expand_filters=source.expand_filters)
             blocks = (*parent.blocks[: at + 1], new_block, *parent.blocks[at + 1 :])
             return Mutation(parent.replace(blocks=blocks), f"add_block at {at + 1}")
@@ -117,7 +117,7 @@ def _actions(parent: Genome, space: SearchSpace) -> list[tuple[str, Action]]:
     return actions
 
 
-def _block_change(parent: Genome, index: int, name: str, choices: list[int] | list[str]) -> Action:
+def _block_change(parent: Genome, index: int, name: str, choices: Sequence[int | str]) -> Action:
     def apply(rng: random.Random) -> Mutation:
         old = getattr(parent.blocks[index], name)
         new = rng.choice(choices)

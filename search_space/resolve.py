@@ -66,6 +66,16 @@ class ResolvedNetwork:
         return self.low.out_size
 
 
+def mask_size_for(input_size: int) -> int:
+    """Side of a network's logits, and so of its label masks, for an input side: ``ceil(input_size / 2)``.
+
+    Every genome's low tap (the head's output resolution) sits after exactly one stride-2
+    block, each of which rounds up; :attr:`ResolvedNetwork.mask_size` of any genome of that
+    input size equals this.
+    """
+    return -(-input_size // 2)
+
+
 def low_tap_index(genome: Genome) -> int:
     """The last block that still works at 1/2 resolution: the one just before the second stride-2 block."""
     seen = 0

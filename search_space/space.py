@@ -21,8 +21,11 @@ from search_space.genome import (
     MAX_INPUT_SIZE,
     MAX_KERNEL_SIZE,
     MIN_STRIDE2_BLOCKS,
+    STRIDES,
+    Activation,
     Block,
     Genome,
+    Stride,
 )
 
 # The structural limits of a genome (search_space.genome): a space may narrow them, never
@@ -66,8 +69,8 @@ class SearchSpace:
     expand_filters: IntRange = IntRange(8, 256, 8)
     filters: IntRange = IntRange(8, 64, 4)
     head_filters: IntRange = IntRange(4, 32, 2)
-    strides: tuple[int, ...] = (1, 2)
-    activations: tuple[str, ...] = ACTIVATIONS
+    strides: tuple[Stride, ...] = STRIDES
+    activations: tuple[Activation, ...] = ACTIVATIONS
     even_input_size: bool = True
 
     def __post_init__(self) -> None:
@@ -184,8 +187,9 @@ def minimal_parent(space: SearchSpace = DEFAULT_SPACE) -> Genome:
         activation=space.activations[0],
         filters=space.filters.low,
     )
-    other_stride = 1 if 1 in space.strides else 2
-    first_stride = [2] * MIN_STRIDE2_BLOCKS + [other_stride] * (n_blocks - MIN_STRIDE2_BLOCKS)
+    other_stride: Stride = 1 if 1 in space.strides else 2
+    two: Stride = 2
+    first_stride = [two] * MIN_STRIDE2_BLOCKS + [other_stride] * (n_blocks - MIN_STRIDE2_BLOCKS)
     blocks = tuple(dataclasses.replace(block, stride=s) for s in first_stride)
     return Genome(input_size=space.input_sizes()[0], head_filters=space.head_filters.low, blocks=blocks)
 

@@ -7,16 +7,28 @@ FastAPI does not hop to a worker thread for an attribute lookup).
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Protocol
 
 from fastapi import Depends, HTTPException, Request, status
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
 from core.settings import Settings
-from server.hooks import Orchestrator
 from server.store import Store, TeamInfo
 
-__all__ = ["CurrentTeam", "Orchestrator", "OrchestratorDep", "SettingsDep", "StoreDep"]
+__all__ = ["CurrentTeam", "SearchControl", "SearchControlDep", "SettingsDep", "StoreDep"]
+
+
+class SearchControl(Protocol):
+    """What the API needs of the generation loop (``core.orchestrator.Orchestrator`` is it), always after
+    the API's own transaction committed."""
+
+    def start_search(self, search_id: int) -> None:
+        """Spawn generation 1 of every run of a committed ``queued`` search and enqueue its children."""
+        ...
+
+    def cancel_search(self, search_id: int) -> None:
+        """Mark the search, its runs and its queued rows cancelled and withdraw their jobs."""
+        ...
 
 _bearer = HTTPBearer(auto_error=False, description="A team API key: `Authorization: Bearer affnas_...`")
 
@@ -31,14 +43,14 @@ async def get_store(request: Request) -> Store:
     return store
 
 
-async def get_orchestrator(request: Request) -> Orchestrator:
-    orchestrator: Orchestrator = request.app.state.orchestrator
-    return orchestrator
+async def get_search_control(request: Request) -> SearchControl:
+    control: SearchControl = request.app.state.orchestrator
+    return control
 
 
 SettingsDep = Annotated[Settings, Depends(get_app_settings)]
 StoreDep = Annotated[Store, Depends(get_store)]
-OrchestratorDep = Annotated[Orchestrator, Depends(get_orchestrator)]
+SearchControlDep = Annotated[SearchControl, Depends(get_search_control)]
 
 
 def _unauthorized(message: str) -> HTTPException:

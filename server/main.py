@@ -12,13 +12,13 @@ from contextlib import asynccontextmanager
 from fastapi import FastAPI
 
 from core.db.session import session_factory_for
-from core.orchestrator import build_orchestrator
+from core.orchestrator import Orchestrator, build_orchestrator
 from core.settings import Settings, get_settings
 from server.api import api_router
-from server.hooks import Orchestrator
+from server.deps import SearchControl
 from server.store import Store
 
-DESCRIPTION = (
+API_DESCRIPTION = (
     "Hardware-aware neural architecture search for tiny affordance-segmentation networks on "
     "microcontrollers. Every call but GET /api/v1/health needs `Authorization: Bearer <team API key>`."
 )
@@ -38,23 +38,26 @@ async def _lifespan(app: FastAPI) -> AsyncIterator[None]:
 
 
 def create_app(
-    settings: Settings | None = None, orchestrator: Orchestrator | None = None, reconcile: bool | None = None
+    settings: Settings | None = None, orchestrator: SearchControl | None = None, reconcile: bool | None = None
 ) -> FastAPI:
     """The API app on ``settings`` (default: from the environment) and ``orchestrator`` (default: the real one).
 
     ``reconcile`` (default: when the real orchestrator is used) runs the reconciler in a
-    background thread of the API process, which re-enqueues work whose job vanished.
+    background thread of the API process, which re-enqueues work whose job vanished; it
+    needs a real :class:`~core.orchestrator.Orchestrator`.
     """
     settings = settings or get_settings()
-    app = FastAPI(title="affnas", version="0.1.0", description=DESCRIPTION, lifespan=_lifespan)
+    app = FastAPI(title="affnas", version="0.1.0", description=API_DESCRIPTION, lifespan=_lifespan)
     app.state.settings = settings
     app.state.store = Store(session_factory_for(settings))
-    real = orchestrator is None
-    app.state.orchestrator = orchestrator if orchestrator is not None else build_orchestrator(settings)
+    control = orchestrator if orchestrator is not None else build_orchestrator(settings)
+    app.state.orchestrator = control
     app.state.reconciler = None
-    if reconcile if reconcile is not None else real:
+    if reconcile if reconcile is not None else orchestrator is None:
+        if not isinstance(control, Orchestrator):
+            raise TypeError(f"reconcile needs a core.orchestrator.Orchestrator (got {type(control).__name__})")
         from core.reconciler import reconciler_for
 
-        app.state.reconciler = reconciler_for(settings, app.state.orchestrator)
+        app.state.reconciler = reconciler_for(settings, control)
     app.include_router(api_router())
     return app

@@ -1,41 +1,78 @@
-"""Request and response bodies of the HTTP API (CONTRACT §4), with units in every description."""
+"""Request and response bodies of the HTTP API (CONTRACT §4), with units in every description.
+
+The training recipe's fields, bounds and defaults are :class:`core.recipe.Recipe`'s; a
+child's scores are described as :class:`core.results.EvaluationResult` describes them;
+statuses are the enums of :mod:`core.states`; the genome is :class:`search_space.genome.Genome`.
+"""
 
 from __future__ import annotations
 
 import math
 from datetime import datetime
-from typing import Any, Generic, Literal, TypeVar
+from typing import Annotated, Any, Generic, Literal, TypeVar
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, GetJsonSchemaHandler, TypeAdapter, field_validator
+from pydantic.json_schema import JsonSchemaValue
+from pydantic_core import core_schema
 
+from core.recipe import (
+    DEFAULT_RECIPE,
+    BatchSize,
+    Epochs,
+    FinalEpochs,
+    LearningRate,
+    Patience,
+    Penalty,
+    PenaltyName,
+    Recipe,
+    Seed,
+)
+from core.results import EvaluationResult, ValAccuracy
+from core.states import CandidateStatus, FinalStatus, RunStatus, SearchStatus, spelled
 from search_space.devices import BASE_FLOPS, DEFAULT_DEVICE, DEVICES, MAX_MULTIPLIER, MIN_MULTIPLIER, PAPER_MULTIPLIERS
+from search_space.genome import Genome
 from search_space.space import SearchSpace
-
-SearchStatus = Literal["queued", "running", "succeeded", "failed", "cancelled"]
-CandidateStatus = Literal["queued", "running", "succeeded", "failed", "rejected", "cached"]
-Penalty = Literal["accuracy", "val_loss"]
 
 MAX_GENERATIONS = 1000
 MAX_CHILDREN = 256
-MAX_EPOCHS = 1000
 MAX_MULTIPLIERS = 32
 MAX_BASE_FLOPS = 10**13
-MAX_SEED = 2**32 - 1
-DEFAULT_BATCH_SIZE = 64
-DEFAULT_LR = 0.001
-DEFAULT_PATIENCE = 3
-DEFAULT_PENALTY: Penalty = "accuracy"
-VAL_FRACTION = 0.15
-"""Share of the training images held out for validation (fixed for every search)."""
-DEFAULT_FINAL_EPOCHS = 100
-MAX_FINAL_EPOCHS = 1000
 
 FLOPS_TEXT = "Flops (2 × MAC of every convolution)"
 T = TypeVar("T")
 
 
+def _recipe_text(name: str) -> str | None:
+    return Recipe.model_fields[name].description
+
+
+def _result_text(name: str) -> str | None:
+    return EvaluationResult.model_fields[name].description
+
+
 class _Out(BaseModel):
     model_config = ConfigDict(frozen=True)
+
+
+class _DocumentedAsGenome:
+    """Annotation: documents a field as :class:`search_space.genome.Genome` (and its ``Block``s) in OpenAPI.
+
+    A stored genome is handed through as the JSON it was stored as: it was validated when
+    its candidate was created, and building a ``Genome`` for every candidate of a page would
+    cost milliseconds per answer for nothing.
+    """
+
+    _GENOME = TypeAdapter(Genome).core_schema
+    _REFERENCE = core_schema.definitions_schema(core_schema.definition_reference_schema(_GENOME["ref"]), [_GENOME])
+
+    def __get_pydantic_json_schema__(
+        self, schema: core_schema.CoreSchema, handler: GetJsonSchemaHandler
+    ) -> JsonSchemaValue:
+        return handler(self._REFERENCE)
+
+
+GenomeJSON = Annotated[dict[str, Any], _DocumentedAsGenome()]
+"""A genome in its JSON form (CONTRACT §1), documented as the ``Genome`` schema."""
 
 
 # -- requests -----------------------------------------------------------------------------
@@ -54,8 +91,8 @@ class SearchRequest(BaseModel):
     )
     generations: int = Field(ge=1, le=MAX_GENERATIONS, strict=True, description="Generations per run")
     children: int = Field(ge=1, le=MAX_CHILDREN, strict=True, description="Children (λ) per generation")
-    epochs: int = Field(ge=1, le=MAX_EPOCHS, strict=True, description="Training epochs per child (upper bound)")
-    seed: int = Field(default=0, ge=0, le=MAX_SEED, strict=True, description="Seed of mutation and training")
+    epochs: Epochs
+    seed: Seed = DEFAULT_RECIPE.seed
     base_flops: int = Field(
         default=BASE_FLOPS, ge=1, le=MAX_BASE_FLOPS, strict=True,
         description=f"{FLOPS_TEXT} of multiplier 1 (default: about 1 s on the STM32F746G-DISCO)",
@@ -65,24 +102,11 @@ class SearchRequest(BaseModel):
         default=None,
         description='Overrides of the default search space, e.g. {"input_size": {"low": 40, "high": 48}}'
     )
-    batch_size: int = Field(
-        default=DEFAULT_BATCH_SIZE, ge=2, le=1024, strict=True,
-        description="Images per batch (at least 2: batch normalisation needs two values per channel)",
-    )
-    lr: float = Field(default=DEFAULT_LR, gt=0, le=10, description="Adam learning rate")
-    patience: int = Field(
-        default=DEFAULT_PATIENCE, ge=1, le=MAX_EPOCHS, strict=True,
-        description="Epochs without validation improvement before training stops early",
-    )
-    penalty: Penalty = Field(
-        default=DEFAULT_PENALTY,
-        description="What selection minimises: accuracy = 1 − mean per-class validation accuracy, or val_loss",
-    )
-    final_epochs: int = Field(
-        default=DEFAULT_FINAL_EPOCHS, ge=1, le=MAX_FINAL_EPOCHS, strict=True,
-        description="Upper bound on the epochs of each run's final training of its best network "
-        "(early stopping on validation loss; the paper uses 100)",
-    )
+    batch_size: BatchSize = DEFAULT_RECIPE.batch_size
+    lr: LearningRate = DEFAULT_RECIPE.lr
+    patience: Patience = DEFAULT_RECIPE.patience
+    penalty: PenaltyName = DEFAULT_RECIPE.penalty
+    final_epochs: FinalEpochs = DEFAULT_RECIPE.final_epochs
 
     @field_validator("flops_multipliers")
     @classmethod
@@ -114,13 +138,10 @@ class SearchRequest(BaseModel):
     def resolved_space(self) -> SearchSpace:
         return SearchSpace.from_overrides(self.search_space)
 
-    def recipe(self) -> dict[str, Any]:
-        """The full training recipe the workers read (docs/DESIGN.md)."""
-        return {
-            "epochs": self.epochs, "batch_size": self.batch_size, "lr": self.lr, "patience": self.patience,
-            "penalty": self.penalty, "seed": self.seed, "val_fraction": VAL_FRACTION,
-            "final_epochs": self.final_epochs,
-        }
+    def recipe(self) -> Recipe:
+        """The training recipe of the request (``val_fraction`` is the same for every search)."""
+        return Recipe(epochs=self.epochs, batch_size=self.batch_size, lr=self.lr, patience=self.patience,
+                      penalty=self.penalty, seed=self.seed, final_epochs=self.final_epochs)
 
 
 # -- responses ----------------------------------------------------------------------------
@@ -129,13 +150,6 @@ class Page(_Out, Generic[T]):
     total: int = Field(description="Items matching the query, over all pages")
     limit: int = Field(description="Page size asked for")
     offset: int = Field(description="Items skipped before this page")
-
-
-class ValAccuracy(_Out):
-    background: float = Field(description="Pixel accuracy of class background on the validation split, 0..1")
-    grasp: float = Field(description="Pixel accuracy of class grasp on the validation split, 0..1")
-    dont_grasp: float = Field(description="Pixel accuracy of class dont_grasp on the validation split, 0..1")
-    mean: float = Field(description="Mean of the three per-class accuracies, 0..1")
 
 
 class Progress(_Out):
@@ -148,11 +162,11 @@ class CandidateOut(_Out):
     run: int = Field(description="Id of the run (multiplier) the candidate belongs to")
     generation: int = Field(description="Generation index, 1-based")
     slot: int | None = Field(description="Child slot 0..children-1 in its generation; null for rejected children")
-    genome: dict[str, Any] = Field(description="The genome (CONTRACT §1)")
+    genome: GenomeJSON = Field(description="The genome (CONTRACT §1)")
     canonical: str = Field(description="Canonical string form of the genome")
     hash: str = Field(description="16-hex-digit hash of the canonical form")
-    status: CandidateStatus = Field(description="queued, running, succeeded, failed, rejected (over the Flops "
-                                    "threshold, never trained) or cached (result reused from an identical genome)")
+    status: CandidateStatus = Field(description=f"{spelled(CandidateStatus)}: rejected is over the Flops threshold "
+                                    "(never trained), cached reuses the result of an identical genome")
     mutation: str | None = Field(description="What the mutation R_m changed in the parent")
     flops: int = Field(description=FLOPS_TEXT)
     params: int = Field(description="Trainable parameters (count)")
@@ -161,12 +175,15 @@ class CandidateOut(_Out):
     peak_ram_bytes: int = Field(description="Peak float32 activation memory during inference, bytes")
     fits_device: bool = Field(description="Whether weights fit in flash and peak activations in SRAM")
     rejection_reason: str | None = Field(description="Why a rejected child was never trained")
-    val_accuracy: ValAccuracy | None = Field(description="Per-class pixel accuracy on the validation split")
-    val_miou: float | None = Field(description="Mean intersection over union on the validation split, 0..1")
-    val_loss: float | None = Field(description="Validation cross-entropy loss")
-    penalty: float | None = Field(description="The selection penalty (lower is better)")
-    epochs_run: int | None = Field(description="Epochs actually trained (early stopping)")
-    train_seconds: float | None = Field(description="Wall-clock training time, seconds")
+    val_accuracy: ValAccuracy | None = Field(
+        description="Per-class pixel accuracy on the validation split (null until trained, or when a class is "
+        "absent from the validation split)"
+    )
+    val_miou: float | None = Field(description=_result_text("val_miou"))
+    val_loss: float | None = Field(description=_result_text("val_loss"))
+    penalty: float | None = Field(description=_result_text("penalty"))
+    epochs_run: int | None = Field(description=_result_text("epochs_run"))
+    train_seconds: float | None = Field(description=_result_text("train_seconds"))
     worker: str | None = Field(description="Name of the worker that trained it")
     progress: Progress | None = Field(description="Training progress while running")
     cached_from: int | None = Field(description="Id of the candidate whose result a cached child reuses")
@@ -187,7 +204,7 @@ class Artifacts(_Out):
 class FinalOut(_Out):
     """Final training of the run's best network; metrics and artifacts only once succeeded."""
 
-    status: SearchStatus = Field(description="queued, running, succeeded, failed or cancelled")
+    status: FinalStatus = Field(description=spelled(FinalStatus))
     candidate: int = Field(description="Id of the candidate trained in full")
     metrics: dict[str, Any] | None = Field(description="Test metrics (per-class accuracy, F^w_β, grasp descriptors)")
     artifacts: Artifacts | None = Field(description="Links to the files, once succeeded")
@@ -201,7 +218,7 @@ class RunOut(_Out):
     multiplier: float = Field(description="Multiplier of the search's base_flops")
     flops_threshold: int = Field(description=f"Children above this many {FLOPS_TEXT} are rejected")
     predicted_latency_budget_s: float = Field(description="Predicted latency of a network at the threshold, seconds")
-    status: SearchStatus = Field(description="queued, running, succeeded, failed or cancelled")
+    status: RunStatus = Field(description=spelled(RunStatus))
     generation: int = Field(description="Generations completed")
     best: CandidateOut | None = Field(description="The succeeded or cached candidate with the lowest penalty")
     candidate_counts: dict[str, int] = Field(description="Candidates per status")
@@ -212,20 +229,9 @@ class RunOut(_Out):
     finished_at: datetime | None = Field(description="UTC")
 
 
-class Recipe(_Out):
-    epochs: int = Field(description="Training epochs per child (upper bound)")
-    batch_size: int = Field(description="Images per batch")
-    lr: float = Field(description="Adam learning rate")
-    patience: int = Field(description="Early-stopping patience, epochs")
-    penalty: Penalty = Field(description="What selection minimises: accuracy or val_loss")
-    seed: int = Field(description="Seed of mutation and training")
-    val_fraction: float = Field(description="Share of training images held out for validation")
-    final_epochs: int = Field(default=DEFAULT_FINAL_EPOCHS, description="Upper bound on final-training epochs")
-
-
 class SearchSummary(_Out):
     id: int = Field(description="Search id")
-    status: SearchStatus = Field(description="queued, running, succeeded, failed or cancelled")
+    status: SearchStatus = Field(description=spelled(SearchStatus))
     status_reason: str | None = Field(description="Why the search ended as it did")
     dataset: str = Field(description="Dataset name")
     device: str = Field(description="Device profile name")
@@ -233,12 +239,12 @@ class SearchSummary(_Out):
     base_flops: int = Field(description=f"{FLOPS_TEXT} of multiplier 1")
     generations: int = Field(description="Generations per run")
     children: int = Field(description="Children (λ) per generation")
-    epochs: int = Field(description="Training epochs per child (upper bound)")
-    seed: int = Field(description="Seed of mutation and training")
-    batch_size: int = Field(description="Images per batch")
-    lr: float = Field(description="Adam learning rate")
-    patience: int = Field(description="Early-stopping patience, epochs")
-    penalty: Penalty = Field(description="What selection minimises: accuracy or val_loss")
+    epochs: int = Field(description=_recipe_text("epochs"))
+    seed: int = Field(description=_recipe_text("seed"))
+    batch_size: int = Field(description=_recipe_text("batch_size"))
+    lr: float = Field(description=_recipe_text("lr"))
+    patience: int = Field(description=_recipe_text("patience"))
+    penalty: Penalty = Field(description=_recipe_text("penalty"))
     recipe: Recipe = Field(description="The full training recipe the workers use")
     search_space: dict[str, Any] = Field(description="The resolved search space")
     created_at: datetime = Field(description="UTC")

@@ -1,9 +1,9 @@
 """The API's reads and writes: every method of :class:`Store` is one transaction.
 
 Routes and the command line call the store and get frozen snapshots (pydantic models or
-dataclasses) back, never ORM rows. The generation loop's own transitions live in
-:mod:`core.planner`; the store writes only what the API and the command line create:
-teams and keys, dataset and device snapshots, and a submitted search with its runs.
+dataclasses) back, never ORM rows. The store writes only teams and keys itself; a
+submitted search is recorded by :func:`core.planner.create_search`, and every later
+change of state is the planner's too.
 """
 
 from __future__ import annotations
@@ -12,29 +12,19 @@ import hashlib
 import secrets
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, TypeVar, cast
+from typing import Any
 
-from sqlalchemy import ColumnElement, CursorResult, Select, func, select, text, update
-from sqlalchemy.exc import IntegrityError
+from sqlalchemy import ColumnElement, Select, func, select, text
 from sqlalchemy.orm import Session, sessionmaker
 
+from core import planner
 from core.catalog import DatasetSpec
-from core.db.models import (
-    CANDIDATE_STATUSES,
-    RESULT_STATUSES,
-    ApiKey,
-    Candidate,
-    Dataset,
-    DeviceProfileRow,
-    FinalModel,
-    Run,
-    Search,
-    Team,
-)
+from core.db.models import ApiKey, Candidate, Dataset, DeviceProfileRow, FinalModel, Run, Search, Team
 from core.db.types import utcnow
-from search_space.devices import DeviceProfile, flops_threshold
+from core.states import RANKED, CandidateStatus, FinalStatus, SearchStatus
+from search_space.devices import DeviceProfile
 from search_space.space import SearchSpace
-from server import views as snapshots
+from server import views
 from server.schemas import CandidateOut, Page, SearchOut, SearchRequest, SearchSummary
 
 KEY_PREFIX = "affnas_"
@@ -83,7 +73,7 @@ class CandidateQuery:
     """Filters, order and page of a candidates listing; ``sort`` is a key of SORT_COLUMNS, maybe ``-``-prefixed."""
 
     run: int | None = None
-    statuses: tuple[str, ...] = ()
+    statuses: tuple[CandidateStatus, ...] = ()
     generation: int | None = None
     sort: str = "id"
     limit: int = 50
@@ -94,11 +84,8 @@ class CandidateQuery:
 class FinalFiles:
     """A run's final model: its status and artifact paths on disk."""
 
-    status: str
+    status: FinalStatus
     paths: dict[str, str | None]
-
-
-_Named = TypeVar("_Named", Dataset, DeviceProfileRow)
 
 
 def hash_key(key: str) -> str:
@@ -184,30 +171,15 @@ class Store:
     def create_search(
         self, team_id: int, request: SearchRequest, dataset: DatasetSpec, device: DeviceProfile, space: SearchSpace
     ) -> int:
-        """Insert a validated search (status ``queued``) and one run per multiplier; the search id."""
+        """Record a validated search (status ``queued``) and one run per multiplier; the search id."""
+        new = planner.NewSearch(
+            team_id=team_id, dataset=dataset, device=device, space=space, base_flops=request.base_flops,
+            flops_multipliers=tuple(request.flops_multipliers), generations=request.generations,
+            children=request.children, recipe=request.recipe(),
+            request=request.model_dump(mode="json", exclude_unset=True),
+        )
         with self.session_factory.begin() as session:
-            search = Search(
-                team_id=team_id,
-                dataset_id=_upsert_dataset(session, dataset),
-                device_id=_upsert_device(session, device),
-                status="queued",
-                base_flops=request.base_flops,
-                flops_multipliers=list(request.flops_multipliers),
-                generations=request.generations,
-                children=request.children,
-                epochs=request.epochs,
-                seed=request.seed,
-                recipe=request.recipe(),
-                search_space=space.to_dict(),
-                request=request.model_dump(mode="json", exclude_unset=True),
-            )
-            session.add(search)
-            session.flush()
-            session.add_all(
-                Run(search_id=search.id, multiplier=m, flops_threshold=flops_threshold(m, request.base_flops))
-                for m in request.flops_multipliers
-            )
-            return search.id
+            return planner.create_search(session, new)
 
     def list_searches(self, team_id: int, limit: int, offset: int) -> Page[SearchSummary]:
         """The team's searches, newest first."""
@@ -217,10 +189,10 @@ class Store:
                 _search_select().where(Search.team_id == team_id)
                 .order_by(Search.created_at.desc(), Search.id.desc()).limit(limit).offset(offset)
             ).all()
-            items = [snapshots.search_summary(s, dataset, device.name) for s, dataset, device in rows]
+            items = [views.search_summary(s, dataset, device.name) for s, dataset, device in rows]
             return Page[SearchSummary](items=items, total=total, limit=limit, offset=offset)
 
-    def search_status(self, team_id: int, search_id: int) -> str | None:
+    def search_status(self, team_id: int, search_id: int) -> SearchStatus | None:
         """The status of the team's search (None when it has no such search)."""
         with self.session_factory() as session:
             return session.scalar(select(Search.status).where(Search.id == search_id, Search.team_id == team_id))
@@ -240,11 +212,11 @@ class Store:
                 select(FinalModel).join(Run, FinalModel.run_id == Run.id).where(Run.search_id == search_id)
             )}
             run_views = [
-                snapshots.run_out(run, device, _best_candidate(session, run), counts.get(run.id, _zero_counts()),
+                views.run_out(run, device, _best_candidate(session, run), counts.get(run.id, _zero_counts()),
                                   finals.get(run.id))
                 for run in runs
             ]
-            summary = snapshots.search_summary(search, dataset, device.name)
+            summary = views.search_summary(search, dataset, device.name)
             return SearchOut(**dict(summary), runs=run_views)
 
     def list_candidates(self, team_id: int, search_id: int, query: CandidateQuery) -> Page[CandidateOut] | None:
@@ -263,7 +235,7 @@ class Store:
             rows = session.execute(
                 select(*Candidate.__table__.columns).join(page_ids, page_ids.c.id == Candidate.id).order_by(*order)
             ).all()
-            items = [snapshots.candidate_out(row) for row in rows]
+            items = [views.candidate_out(row) for row in rows]
             if 0 < len(items) < query.limit or (not items and query.offset == 0):
                 total = query.offset + len(items)  # a partial page is the last one: no need to count
             else:
@@ -291,61 +263,12 @@ class Store:
             )
             return found is not None
 
-    def mark_search_cancelled(self, search_id: int, reason: str) -> bool:
-        """Conditionally mark an unfinished search and its unfinished runs cancelled; whether it won.
-
-        For tests and tools; the orchestrator's ``cancel_search`` does this and more.
-        """
-        with self.session_factory.begin() as session:
-            now = utcnow()
-            result = session.execute(
-                update(Search).where(Search.id == search_id, Search.status.in_(("queued", "running")))
-                .values(status="cancelled", status_reason=reason, finished_at=now)
-            )
-            won = cast(CursorResult[Any], result).rowcount
-            if won:
-                session.execute(
-                    update(Run).where(Run.search_id == search_id, Run.status.in_(("queued", "running")))
-                    .values(status="cancelled", finished_at=now)
-                )
-            return bool(won)
-
 
 # -- helpers (inside a transaction) -------------------------------------------------------------
 def _add_key(session: Session, team_id: int) -> str:
     key = new_api_key()
     session.add(ApiKey(team_id=team_id, key_hash=hash_key(key), key_prefix=key[:KEY_PREFIX_CHARS]))
     return key
-
-
-def _upsert_dataset(session: Session, spec: DatasetSpec) -> int:
-    """The id of the dataset row named ``spec.name``, refreshed from the catalog (inserted if new)."""
-    values = {"kind": spec.kind, "path": str(spec.path) if spec.path else None, "options": dict(spec.options)}
-    return _upsert_by_name(session, Dataset, spec.name, values)
-
-
-def _upsert_device(session: Session, profile: DeviceProfile) -> int:
-    values = {"seconds_per_mflop": profile.seconds_per_mflop, "intercept_s": profile.intercept_s,
-              "sram_bytes": profile.sram_bytes, "flash_bytes": profile.flash_bytes}
-    return _upsert_by_name(session, DeviceProfileRow, profile.name, values)
-
-
-def _upsert_by_name(session: Session, model: type[_Named], name: str, values: dict[str, Any]) -> int:
-    for _ in range(2):
-        row = session.scalar(select(model).where(model.name == name))
-        if row is not None:
-            for column, value in values.items():
-                if getattr(row, column) != value:
-                    setattr(row, column, value)
-            return row.id
-        try:
-            created = model(name=name, **values)
-            with session.begin_nested():
-                session.add(created)
-            return created.id
-        except IntegrityError:
-            continue  # another transaction inserted the same name: read it
-    raise RuntimeError(f"could not upsert {model.__tablename__} row {name!r}")
 
 
 def _search_select() -> Select[Search, str, DeviceProfileRow]:
@@ -357,7 +280,7 @@ def _search_select() -> Select[Search, str, DeviceProfileRow]:
 
 
 def _zero_counts() -> dict[str, int]:
-    return dict.fromkeys(CANDIDATE_STATUSES, 0)
+    return {status.value: 0 for status in CandidateStatus}
 
 
 def _candidate_counts(session: Session, search_id: int) -> dict[int, dict[str, int]]:
@@ -377,7 +300,7 @@ def _best_candidate(session: Session, run: Run) -> Candidate | None:
         return session.get(Candidate, run.best_candidate_id)
     return session.scalar(
         select(Candidate)
-        .where(Candidate.run_id == run.id, Candidate.status.in_(RESULT_STATUSES), Candidate.penalty.is_not(None))
+        .where(Candidate.run_id == run.id, Candidate.status.in_(RANKED), Candidate.penalty.is_not(None))
         .order_by(Candidate.penalty, Candidate.id).limit(1)
     )
 

@@ -11,15 +11,11 @@
 - ``settings``, ``store``, ``api_client``: built on ``db_url``, so tests using them run on both
   backends. ``orchestrator`` is a recording stand-in; override it to run the real one.
 
-The server on 127.0.0.1:5432 (trust auth, user ``postgres``) and Redis on 6379 must be
-running (``scripts/services`` starts them). ``AFFNAS_TEST_PG_ADMIN_URL`` and
-``AFFNAS_TEST_REDIS`` override where they are.
+Where the services are and how a run takes its share of them: :mod:`tests.support.services`.
 """
 
 from __future__ import annotations
 
-import os
-import secrets
 import shutil
 import uuid
 from collections.abc import Callable, Iterator
@@ -28,31 +24,17 @@ from typing import TYPE_CHECKING, Any
 
 import pytest
 
+from tests.support import services
+
 if TYPE_CHECKING:
     from fastapi.testclient import TestClient
 
     from core.settings import Settings
     from server.store import Store
-    from tests.doubles import RecordingOrchestrator
-
-PG_ADMIN_URL = os.environ.get("AFFNAS_TEST_PG_ADMIN_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/postgres")
-REDIS_SERVER = os.environ.get("AFFNAS_TEST_REDIS", "redis://127.0.0.1:6379")
-REDIS_CLAIM_KEY = "affnas:test-session-claim"
-REDIS_DBS = range(1, 16)
+    from tests.support.doubles import RecordingOrchestrator
 
 
 # -- PostgreSQL ------------------------------------------------------------------------------
-def _pg_admin_execute(sql: str) -> None:
-    from sqlalchemy import create_engine, text
-
-    engine = create_engine(PG_ADMIN_URL, isolation_level="AUTOCOMMIT")
-    try:
-        with engine.connect() as connection:
-            connection.execute(text(sql))
-    finally:
-        engine.dispose()
-
-
 @pytest.fixture(scope="session")
 def pg_database_factory() -> Iterator[Callable[[str], str]]:
     """``make(tag)`` creates an empty PostgreSQL database ``affnas_test_<pid>_<tag>_<random>``; its URL.
@@ -60,24 +42,21 @@ def pg_database_factory() -> Iterator[Callable[[str], str]]:
     Every database made is dropped at the end of the session (together: each DROP DATABASE
     forces a checkpoint, and the later ones are cheap).
     """
-    from sqlalchemy.engine import make_url
-
     from core.db.session import dispose_engines
 
     created: list[str] = []
 
     def make(tag: str) -> str:
-        name = f"affnas_test_{os.getpid()}_{tag}_{secrets.token_hex(4)}"
-        _pg_admin_execute(f'CREATE DATABASE "{name}"')
+        name, url = services.create_database(tag)
         created.append(name)
-        return make_url(PG_ADMIN_URL).set(database=name).render_as_string(hide_password=False)
+        return url
 
     try:
         yield make
     finally:
         dispose_engines()
         for name in created:
-            _pg_admin_execute(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
+            services.drop_database(name)
 
 
 @pytest.fixture(scope="session")
@@ -143,39 +122,17 @@ def db_url(request: pytest.FixtureRequest) -> str:
 # -- Redis -----------------------------------------------------------------------------------
 @pytest.fixture(scope="session")
 def _redis_db() -> Iterator[int]:
-    from redis import Redis
-
-    claim = f"{os.getpid()}-{uuid.uuid4().hex}"
-    for db in REDIS_DBS:
-        client = Redis.from_url(f"{REDIS_SERVER}/{db}")
-        if client.set(REDIS_CLAIM_KEY, claim, nx=True, ex=2 * 3600):
-            try:
-                yield db
-            finally:
-                client.flushdb()
-                client.close()
-            return
-        client.close()
-    pytest.fail(f"every Redis database {REDIS_DBS.start}..{REDIS_DBS.stop - 1} on {REDIS_SERVER} is claimed")
+    with services.claimed_redis_db() as db:
+        yield db
 
 
 @pytest.fixture
 def redis_url(_redis_db: int) -> Iterator[str]:
     """A Redis database of its own for this test session, flushed before and after each test."""
-    from redis import Redis
-
-    url = f"{REDIS_SERVER}/{_redis_db}"
-    client = Redis.from_url(url)
-    claim = client.get(REDIS_CLAIM_KEY)
-
-    def flush() -> None:
-        client.flushdb()
-        client.set(REDIS_CLAIM_KEY, claim or b"claimed", ex=2 * 3600)
-
-    flush()
-    yield url
-    flush()
-    client.close()
+    claim = services.redis_claim(_redis_db)
+    services.flush_redis(_redis_db, claim)
+    yield services.redis_url(_redis_db)
+    services.flush_redis(_redis_db, claim)
 
 
 # -- settings, store, app --------------------------------------------------------------------
@@ -199,7 +156,7 @@ def store(settings: Settings) -> Store:
 @pytest.fixture
 def orchestrator(store: Store) -> RecordingOrchestrator:
     """A recording stand-in for the orchestrator (override this fixture to run the real one)."""
-    from tests.doubles import RecordingOrchestrator
+    from tests.support.doubles import RecordingOrchestrator
 
     return RecordingOrchestrator(store)
 

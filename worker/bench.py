@@ -7,10 +7,11 @@ from dataclasses import asdict, dataclass
 
 import torch
 
+from core.recipe import DEFAULT_RECIPE
 from search_space.build import build_model
 from search_space.genome import Genome
-from worker.datasets.preprocess import mask_size_for
-from worker.training import Recipe, make_optimizer, make_train_step
+from search_space.resolve import mask_size_for
+from worker.training import make_optimizer, make_train_step
 
 WARMUP_STEPS = 3
 
@@ -38,7 +39,7 @@ def bench_train(genome: Genome, *, seconds: float, threads: int, batch: int, see
     torch.set_num_threads(threads)
     torch.manual_seed(seed)
     model = build_model(genome, channels_last=True)
-    step = make_train_step(model, make_optimizer(model, Recipe().lr))
+    step = make_train_step(model, make_optimizer(model, DEFAULT_RECIPE.lr))
     s, m = genome.input_size, mask_size_for(genome.input_size)
     x = torch.rand(batch, 3, s, s).mul_(2).sub_(1).contiguous(memory_format=torch.channels_last)
     y = torch.randint(0, 3, (batch, m, m))

@@ -1,4 +1,4 @@
-"""Per-process state of a worker: settings, database sessions, the orchestrator, its name."""
+"""Per-process state of a worker: settings, the orchestrator, its name, torch threads and the trainer."""
 
 from __future__ import annotations
 
@@ -7,10 +7,9 @@ import socket
 from dataclasses import dataclass
 from functools import lru_cache
 
-from sqlalchemy.orm import Session, sessionmaker
-
 from core.orchestrator import Orchestrator, build_orchestrator
 from core.settings import Settings, get_settings
+from worker.trainer import TorchTrainer, Trainer
 
 
 @dataclass
@@ -19,13 +18,10 @@ class WorkerContext:
     orchestrator: Orchestrator
     worker_name: str
     threads: int
-
-    @property
-    def session_factory(self) -> sessionmaker[Session]:
-        return self.orchestrator.session_factory
+    trainer: Trainer
 
 
-_overrides: dict[str, object] = {}
+_overrides: dict[str, str | int] = {}
 
 
 def configure(*, name: str | None = None, threads: int | None = None) -> None:
@@ -39,8 +35,9 @@ def configure(*, name: str | None = None, threads: int | None = None) -> None:
 
 @lru_cache(maxsize=1)
 def get_context() -> WorkerContext:
+    """The context every job of this process runs in (built on the first job)."""
     settings = get_settings()
     name = str(_overrides.get("name") or f"{socket.gethostname()}:{os.getpid()}")
-    threads = int(_overrides.get("threads") or settings.torch_threads)  # type: ignore[call-overload]
+    threads = int(_overrides.get("threads") or settings.torch_threads)
     return WorkerContext(settings=settings, orchestrator=build_orchestrator(settings), worker_name=name,
-                         threads=threads)
+                         threads=threads, trainer=TorchTrainer(cache_dir=settings.cache_dir, threads=threads))

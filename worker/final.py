@@ -1,6 +1,6 @@
 """Final training of a run's best architecture, its test metrics and its artifacts.
 
-Seed paper §IV.B: up to ``max_epochs`` (100) epochs, Adam at the recipe's learning
+Seed paper §IV.B: up to the recipe's ``final_epochs`` (100) epochs, Adam at the recipe's learning
 rate (1e-3), the learning rate reduced on a validation-loss plateau
 (:data:`LR_FACTOR`, :data:`LR_PATIENCE`), early stopping on the validation loss
 (:data:`STOP_PATIENCE`) and the best epoch's weights restored. Then, on the test split
@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +25,8 @@ import numpy as np
 import torch
 
 from core.catalog import DatasetSpec
+from core.recipe import Recipe
+from core.results import FinalTrainingResult
 from search_space.build import build_model
 from search_space.cost import genome_cost
 from search_space.genome import Genome
@@ -34,20 +35,12 @@ from worker.descriptors import grasp_descriptor_errors
 from worker.export import export_onnx
 from worker.metrics import BETA2, confusion_matrix, mean_iou, per_class_accuracy, per_class_iou, weighted_f_per_class
 from worker.overlay import save_overlay
-from worker.training import Progress, Recipe, ShouldStop, TensorData, fit, make_optimizer, predict
+from worker.trainer import EpochCallback, ShouldStop
+from worker.training import TensorData, fit, make_optimizer, predict
 
 LR_FACTOR = 0.5
 LR_PATIENCE = 3
 STOP_PATIENCE = 8
-
-
-@dataclass(frozen=True)
-class FinalResult:
-    metrics: dict[str, Any]
-    weights_path: Path
-    onnx_path: Path
-    metrics_path: Path
-    overlay_path: Path
 
 
 def _clean(value: Any) -> Any:
@@ -74,24 +67,24 @@ def score_predictions(targets: np.ndarray, preds: np.ndarray) -> dict[str, Any]:
     }
 
 
-def final_train(
+def train_final_model(
     genome: Genome,
     spec: DatasetSpec,
     recipe: Recipe,
     out_dir: Path,
     *,
     cache_dir: Path,
-    max_epochs: int = 100,
     threads: int = 1,
-    progress: Progress | None = None,
+    progress: EpochCallback | None = None,
     should_stop: ShouldStop | None = None,
-) -> FinalResult:
+) -> FinalTrainingResult:
     """Train ``genome`` to convergence, score it on the test split, and write its artifacts to ``out_dir``.
 
-    ``progress(epoch, val_loss)`` after every epoch; ``should_stop()`` after every epoch raises
-    :class:`worker.training.TrainingCancelled`. Raises ``RuntimeError`` when the ONNX export
-    disagrees with PyTorch by more than the tolerance.
+    Up to ``recipe.final_epochs`` epochs. ``progress(epoch, val_loss)`` after every epoch;
+    ``should_stop()`` after every epoch raises :class:`worker.trainer.TrainingCancelled`.
+    Raises ``RuntimeError`` when the ONNX export disagrees with PyTorch by more than the tolerance.
     """
+    max_epochs = recipe.final_epochs
     torch.set_num_threads(threads)
     splits = load_splits(spec, genome.input_size, cache_dir=cache_dir, seed=recipe.seed,
                          val_fraction=recipe.val_fraction)
@@ -105,7 +98,8 @@ def final_train(
                 batch_size=recipe.batch_size, seed=recipe.seed, keep_weights=True, scheduler=scheduler,
                 progress=progress, should_stop=should_stop)
     train_seconds = time.perf_counter() - start
-    assert state.best_weights is not None
+    state.best_confusion_matrix()  # raises if training diverged
+    assert state.best_weights is not None  # kept with the best epoch
     model.load_state_dict(state.best_weights)
     _, preds = predict(model, test)
     targets = np.asarray(splits.test.masks)
@@ -128,7 +122,7 @@ def final_train(
         "genome_hash": genome.hash(),
         "flops": genome_cost(genome).flops,
         "dataset": spec.name,
-        "recipe": recipe.to_dict(),
+        "recipe": recipe.child_training(),
         "schedule": {"max_epochs": max_epochs, "lr_factor": LR_FACTOR, "lr_patience": LR_PATIENCE,
                      "stop_patience": STOP_PATIENCE},
         "onnx": onnx_check,
@@ -137,5 +131,5 @@ def final_train(
     tmp = metrics_path.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
     tmp.replace(metrics_path)
-    return FinalResult(metrics=metrics, weights_path=weights_path, onnx_path=onnx_path, metrics_path=metrics_path,
-                       overlay_path=overlay_path)
+    return FinalTrainingResult(metrics=metrics, weights_path=str(weights_path), onnx_path=str(onnx_path),
+                               metrics_path=str(metrics_path), overlay_path=str(overlay_path))

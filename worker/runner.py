@@ -7,7 +7,6 @@ when a child trains for seconds. Scale by starting more processes, one per core.
 
 from __future__ import annotations
 
-import argparse
 import logging
 
 from rq import SimpleWorker
@@ -16,23 +15,20 @@ from core.queueing import get_queue, get_redis
 from core.settings import get_settings
 
 
-def run_worker(args: argparse.Namespace) -> int:
+def work(*, threads: int, name: str | None, burst: bool) -> int:
+    """Take jobs from the queue until stopped (or, with ``burst``, until it is empty); the exit status."""
     import torch
 
     from worker import context
 
     settings = get_settings()
-    threads = int(args.threads or settings.torch_threads)
     torch.set_num_threads(threads)
-    context.configure(name=getattr(args, "name", None), threads=threads)
+    context.configure(name=name, threads=threads)
     ctx = context.get_context()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     connection = get_redis(settings)
-    worker = SimpleWorker([get_queue(settings, connection)], connection=connection, name=_rq_name(ctx.worker_name))
-    worker.work(burst=bool(args.burst), logging_level="INFO")
-    return 0
-
-
-def _rq_name(name: str) -> str:
     # RQ worker names must be unique among live workers; the host:pid default already is.
-    return name.replace(" ", "_")
+    worker = SimpleWorker([get_queue(settings, connection)], connection=connection,
+                          name=ctx.worker_name.replace(" ", "_"))
+    worker.work(burst=burst, logging_level="INFO")
+    return 0

@@ -16,9 +16,8 @@ import math
 import time
 from collections import OrderedDict
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import torch
@@ -26,94 +25,19 @@ import torch.nn.functional as F
 from torch import nn
 
 from core.catalog import DatasetSpec
+from core.recipe import Recipe
+from core.results import EvaluationResult, ValAccuracy
 from search_space.build import build_model
 from search_space.genome import Genome
 from worker.datasets import SplitArrays, load_splits
 from worker.metrics import confusion_matrix, mean_iou, per_class_accuracy
+from worker.trainer import EpochCallback, ShouldStop, TrainingCancelled
 
-PENALTIES: tuple[str, ...] = ("accuracy", "val_loss")
 EVAL_BATCH = 256
 MAX_FLOAT_BYTES = 1 << 30
 """A split whose float32 copy would exceed this stays uint8 and is converted per batch."""
 
 TrainStep = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
-Progress = Callable[[int, float], None]
-ShouldStop = Callable[[], bool]
-
-
-class TrainingCancelled(Exception):
-    """Raised at an epoch end when ``should_stop()`` says the job was withdrawn."""
-
-
-@dataclass(frozen=True)
-class Recipe:
-    """How a child is trained (a search stores it as JSON; see docs/DESIGN.md)."""
-
-    epochs: int = 10
-    batch_size: int = 64
-    lr: float = 1e-3
-    patience: int = 3
-    """Epochs without a lower validation loss before early stopping."""
-    penalty: str = "accuracy"
-    """``accuracy``: P_f = 1 - mean per-class validation accuracy; ``val_loss``: P_f = validation loss."""
-    seed: int = 0
-    val_fraction: float = 0.15
-
-    def __post_init__(self) -> None:
-        for name, low in (("epochs", 1), ("batch_size", 1), ("patience", 1), ("seed", 0)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < low:
-                raise ValueError(f"{name}: must be an integer >= {low} (got {value!r})")
-        if isinstance(self.lr, bool) or not isinstance(self.lr, (int, float)) or not 0 < self.lr < 1:
-            raise ValueError(f"lr: must be a number in (0, 1) (got {self.lr!r})")
-        if self.penalty not in PENALTIES:
-            raise ValueError(f"penalty: must be one of {', '.join(PENALTIES)} (got {self.penalty!r})")
-        vf = self.val_fraction
-        if isinstance(vf, bool) or not isinstance(vf, (int, float)) or not 0 < vf < 1:
-            raise ValueError(f"val_fraction: must be a fraction strictly between 0 and 1 (got {vf!r})")
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> Recipe:
-        """Validate a recipe JSON object; unknown or bad fields raise ``ValueError`` naming the field."""
-        if not isinstance(data, dict):
-            raise ValueError(f"recipe: must be a JSON object (got {type(data).__name__})")
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f"{unknown[0]}: is not a recipe field (known: {', '.join(sorted(known))})")
-        return cls(**data)
-
-    def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
-
-
-def _json_float(value: float) -> float | None:
-    return None if math.isnan(value) else value
-
-
-@dataclass(frozen=True)
-class EvaluationResult:
-    """A trained child, scored at its best epoch (lowest validation loss)."""
-
-    val_accuracy: dict[str, float]
-    """Per-class pixel accuracy on validation: background, grasp, dont_grasp, mean."""
-    val_miou: float
-    val_loss: float
-    penalty: float
-    epochs_run: int
-    train_seconds: float
-    best_epoch: int = 0
-    data_seconds: float = 0.0
-    """Time to load (or decode, on a cold cache) the dataset splits."""
-    skipped: int = 0
-    n_train: int = 0
-    n_val: int = 0
-
-    def to_dict(self) -> dict[str, Any]:
-        out = asdict(self)
-        out["val_accuracy"] = {k: _json_float(v) for k, v in self.val_accuracy.items()}
-        out["val_miou"] = _json_float(self.val_miou)
-        return out
 
 
 def normalize_images(images: torch.Tensor) -> torch.Tensor:
@@ -200,6 +124,13 @@ class FitState:
     epochs_run: int = 0
     train_loss: float = math.nan
 
+    def best_confusion_matrix(self) -> np.ndarray:
+        """The validation confusion matrix of the best epoch; raises when no epoch had a finite loss."""
+        if self.best_confusion is None:
+            raise RuntimeError(f"training diverged: the validation loss was not finite in any of "
+                               f"{self.epochs_run} epochs (a smaller lr may help)")
+        return self.best_confusion
+
 
 def fit(
     model: nn.Module,
@@ -213,7 +144,7 @@ def fit(
     seed: int,
     keep_weights: bool = False,
     scheduler: torch.optim.lr_scheduler.ReduceLROnPlateau | None = None,
-    progress: Progress | None = None,
+    progress: EpochCallback | None = None,
     should_stop: ShouldStop | None = None,
 ) -> FitState:
     """Train with early stopping on validation loss; ``progress(epoch, val_loss)`` after every epoch.
@@ -282,7 +213,7 @@ def evaluate(
     *,
     cache_dir: Path,
     threads: int = 1,
-    progress: Progress | None = None,
+    progress: EpochCallback | None = None,
     should_stop: ShouldStop | None = None,
 ) -> EvaluationResult:
     """Train ``genome`` on ``spec`` as a search trains a child and score it on validation.
@@ -304,11 +235,11 @@ def evaluate(
     state = fit(model, optimizer, train, val, max_epochs=recipe.epochs, patience=recipe.patience,
                 batch_size=recipe.batch_size, seed=recipe.seed, progress=progress, should_stop=should_stop)
     train_seconds = time.perf_counter() - start
-    assert state.best_confusion is not None  # at least one epoch ran
-    accuracy = per_class_accuracy(state.best_confusion)
+    confusion = state.best_confusion_matrix()
+    accuracy = per_class_accuracy(confusion)
     return EvaluationResult(
-        val_accuracy=accuracy,
-        val_miou=mean_iou(state.best_confusion),
+        val_accuracy=ValAccuracy(**accuracy),
+        val_miou=mean_iou(confusion),
         val_loss=state.best_loss,
         penalty=penalty_of(recipe, accuracy, state.best_loss),
         epochs_run=state.epochs_run,

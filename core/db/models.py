@@ -5,16 +5,18 @@ Tables: ``teams`` and ``api_keys`` (only a sha256 of each key is stored), ``data
 ``runs`` (one per Flops multiplier), ``generations``, ``candidates`` (every child ever
 proposed, trained, cached or rejected) and ``final_models`` (one per run).
 
-Statuses are short strings checked by a constraint; the allowed values are the tuples
-below. Every timestamp is timezone-aware UTC. ``runs``, ``generations`` and
-``candidates`` reference each other (a run's parent and best candidate, a generation's
-parent and selected child); those foreign keys are created after the tables
-(``use_alter``) so both PostgreSQL and SQLite can build the cycle.
+Statuses are short strings checked by a constraint built from the enums of
+:mod:`core.states`, and read back as members of those enums. Every timestamp is
+timezone-aware UTC. ``runs``, ``generations`` and ``candidates`` reference each other (a
+run's parent and best candidate, a generation's parent and selected child); those
+foreign keys are created after the tables (``use_alter``) so both PostgreSQL and SQLite
+can build the cycle.
 """
 
 from __future__ import annotations
 
 from datetime import datetime
+from enum import StrEnum
 from typing import Any
 
 from sqlalchemy import (
@@ -32,17 +34,11 @@ from sqlalchemy import (
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
-from core.db.types import UTCDateTime, utcnow
-
-SEARCH_STATUSES: tuple[str, ...] = ("queued", "running", "succeeded", "failed", "cancelled")
-RUN_STATUSES: tuple[str, ...] = SEARCH_STATUSES
-FINAL_STATUSES: tuple[str, ...] = SEARCH_STATUSES
-GENERATION_STATUSES: tuple[str, ...] = ("open", "closed")
-CANDIDATE_STATUSES: tuple[str, ...] = ("queued", "running", "succeeded", "failed", "rejected", "cached")
-FINISHED_STATUSES: frozenset[str] = frozenset({"succeeded", "failed", "cancelled"})
-"""A search, run or final model in one of these states never changes again."""
-RESULT_STATUSES: tuple[str, ...] = ("succeeded", "cached")
-"""Candidate states that carry validation metrics (and may be a run's best)."""
+from core.catalog import DatasetSpec
+from core.db.types import StatusType, UTCDateTime, utcnow
+from core.results import EvaluationResult, ValAccuracy
+from core.states import CandidateStatus, FinalStatus, GenerationStatus, RunStatus, SearchStatus
+from search_space.devices import DeviceProfile
 
 NAMING_CONVENTION: dict[str, str] = {
     "ix": "ix_%(table_name)s_%(column_0_N_name)s",
@@ -53,8 +49,9 @@ NAMING_CONVENTION: dict[str, str] = {
 }
 
 
-def _status_check(values: tuple[str, ...]) -> CheckConstraint:
-    allowed = ", ".join(f"'{v}'" for v in values)
+def _status_check(enum: type[StrEnum]) -> CheckConstraint:
+    """``status IN (...)`` with exactly the values of ``enum``, in their declared order."""
+    allowed = ", ".join(f"'{member.value}'" for member in enum)
     return CheckConstraint(f"status IN ({allowed})", name="status")
 
 
@@ -96,6 +93,10 @@ class Dataset(Base):
     options: Mapped[dict[str, Any]] = mapped_column(default=dict)
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
 
+    def spec(self) -> DatasetSpec:
+        """The catalog entry as it was when a search named it."""
+        return DatasetSpec.from_dict({"name": self.name, "kind": self.kind, "path": self.path, "options": self.options})
+
 
 class DeviceProfileRow(Base):
     """A board's Flops → latency model and memories (``search_space.devices.DeviceProfile``)."""
@@ -109,13 +110,17 @@ class DeviceProfileRow(Base):
     sram_bytes: Mapped[int] = mapped_column(BigInteger)
     flash_bytes: Mapped[int] = mapped_column(BigInteger)
 
+    def profile(self) -> DeviceProfile:
+        return DeviceProfile(name=self.name, seconds_per_mflop=self.seconds_per_mflop, intercept_s=self.intercept_s,
+                             sram_bytes=self.sram_bytes, flash_bytes=self.flash_bytes)
+
 
 class Search(Base):
     """One submitted search with every parameter it was submitted with."""
 
     __tablename__ = "searches"
     __table_args__ = (
-        _status_check(SEARCH_STATUSES),
+        _status_check(SearchStatus),
         Index(None, "team_id", "created_at"),
     )
 
@@ -123,7 +128,7 @@ class Search(Base):
     team_id: Mapped[int] = mapped_column(ForeignKey("teams.id"))
     dataset_id: Mapped[int] = mapped_column(ForeignKey("datasets.id"))
     device_id: Mapped[int] = mapped_column(ForeignKey("device_profiles.id"))
-    status: Mapped[str] = mapped_column(String(16), default="queued", index=True)
+    status: Mapped[SearchStatus] = mapped_column(StatusType(SearchStatus), default=SearchStatus.QUEUED, index=True)
     status_reason: Mapped[str | None] = mapped_column(Text, default=None)
     base_flops: Mapped[int] = mapped_column(BigInteger)
     flops_multipliers: Mapped[list[Any]] = mapped_column()
@@ -144,7 +149,7 @@ class Run(Base):
 
     __tablename__ = "runs"
     __table_args__ = (
-        _status_check(RUN_STATUSES),
+        _status_check(RunStatus),
         UniqueConstraint("search_id", "multiplier"),
     )
 
@@ -152,7 +157,7 @@ class Run(Base):
     search_id: Mapped[int] = mapped_column(ForeignKey("searches.id", ondelete="CASCADE"), index=True)
     multiplier: Mapped[float] = mapped_column(Float)
     flops_threshold: Mapped[int] = mapped_column(BigInteger)
-    status: Mapped[str] = mapped_column(String(16), default="queued")
+    status: Mapped[RunStatus] = mapped_column(StatusType(RunStatus), default=RunStatus.QUEUED)
     generation: Mapped[int] = mapped_column(Integer, default=0)
     parent_candidate_id: Mapped[int | None] = mapped_column(
         ForeignKey("candidates.id", use_alter=True, ondelete="SET NULL"), default=None
@@ -171,7 +176,7 @@ class Generation(Base):
 
     __tablename__ = "generations"
     __table_args__ = (
-        CheckConstraint("status IN ('open', 'closed')", name="status"),
+        _status_check(GenerationStatus),
         UniqueConstraint("run_id", "index"),
     )
 
@@ -181,7 +186,7 @@ class Generation(Base):
     parent_candidate_id: Mapped[int | None] = mapped_column(
         ForeignKey("candidates.id", use_alter=True, ondelete="SET NULL"), default=None
     )
-    status: Mapped[str] = mapped_column(String(16), default="open")
+    status: Mapped[GenerationStatus] = mapped_column(StatusType(GenerationStatus), default=GenerationStatus.OPEN)
     selected_candidate_id: Mapped[int | None] = mapped_column(
         ForeignKey("candidates.id", use_alter=True, ondelete="SET NULL"), default=None
     )
@@ -199,9 +204,7 @@ class Candidate(Base):
 
     __tablename__ = "candidates"
     __table_args__ = (
-        CheckConstraint(
-            "status IN (" + ", ".join(f"'{v}'" for v in CANDIDATE_STATUSES) + ")", name="status"
-        ),
+        _status_check(CandidateStatus),
         UniqueConstraint("generation_id", "slot"),
         Index(None, "search_id", "run_id", "generation"),
         Index(None, "search_id", "status"),
@@ -222,7 +225,7 @@ class Candidate(Base):
     canonical: Mapped[str] = mapped_column(Text)
     hash: Mapped[str] = mapped_column(String(16))
     mutation: Mapped[str | None] = mapped_column(Text, default=None)
-    status: Mapped[str] = mapped_column(String(16), default="queued")
+    status: Mapped[CandidateStatus] = mapped_column(StatusType(CandidateStatus), default=CandidateStatus.QUEUED)
     flops: Mapped[int] = mapped_column(BigInteger)
     params: Mapped[int] = mapped_column(Integer)
     predicted_latency_s: Mapped[float] = mapped_column(Float)
@@ -257,12 +260,12 @@ class FinalModel(Base):
     """The final training of a run's best architecture: test metrics and artifact paths."""
 
     __tablename__ = "final_models"
-    __table_args__ = (_status_check(FINAL_STATUSES),)
+    __table_args__ = (_status_check(FinalStatus),)
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     run_id: Mapped[int] = mapped_column(ForeignKey("runs.id", ondelete="CASCADE"), unique=True)
     candidate_id: Mapped[int] = mapped_column(ForeignKey("candidates.id"))
-    status: Mapped[str] = mapped_column(String(16), default="queued")
+    status: Mapped[FinalStatus] = mapped_column(StatusType(FinalStatus), default=FinalStatus.QUEUED)
     job_id: Mapped[str | None] = mapped_column(Text, default=None)
     attempts: Mapped[int] = mapped_column(Integer, default=0)
     metrics: Mapped[dict[str, Any] | None] = mapped_column(default=None)
@@ -278,3 +281,28 @@ class FinalModel(Base):
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     started_at: Mapped[datetime | None] = mapped_column(default=None)
     finished_at: Mapped[datetime | None] = mapped_column(default=None)
+
+
+# -- a child's result in its columns -------------------------------------------------------
+RESULT_COLUMNS: tuple[str, ...] = (
+    "val_acc_background", "val_acc_grasp", "val_acc_dont_grasp", "val_acc_mean", "val_miou", "val_loss",
+    "penalty", "epochs_run", "train_seconds",
+)
+"""The candidate columns that hold an :class:`~core.results.EvaluationResult` (a cached child copies them)."""
+
+
+def result_columns(result: EvaluationResult) -> dict[str, Any]:
+    """The candidate column values of ``result``, keyed as :data:`RESULT_COLUMNS`."""
+    acc = result.val_accuracy
+    return {
+        "val_acc_background": acc.background, "val_acc_grasp": acc.grasp, "val_acc_dont_grasp": acc.dont_grasp,
+        "val_acc_mean": acc.mean, "val_miou": result.val_miou, "val_loss": result.val_loss,
+        "penalty": result.penalty, "epochs_run": result.epochs_run, "train_seconds": result.train_seconds,
+    }
+
+
+def val_accuracy_of(row: Any) -> ValAccuracy | None:
+    """The per-class validation accuracy of a candidate row, or ``None`` unless every class is scored."""
+    acc = ValAccuracy(background=row.val_acc_background, grasp=row.val_acc_grasp, dont_grasp=row.val_acc_dont_grasp,
+                      mean=row.val_acc_mean)
+    return acc if acc.complete() else None

@@ -5,8 +5,7 @@ from __future__ import annotations
 from fastapi import APIRouter
 
 from server.api import artifacts, candidates, datasets, health, searches
-
-API_PREFIX = "/api/v1"
+from server.urls import API_PREFIX
 
 
 def api_router() -> APIRouter:

@@ -6,9 +6,10 @@ from typing import Annotated
 
 from fastapi import APIRouter, Query, Response
 
+from core.states import CandidateStatus
 from server.api.errors import AUTH_RESPONSES, NOT_FOUND_RESPONSE, invalid, not_found
 from server.deps import CurrentTeam, StoreDep
-from server.schemas import CandidateOut, CandidateStatus, Page
+from server.schemas import CandidateOut, Page
 from server.store import SORT_COLUMNS, CandidateQuery
 
 router = APIRouter(prefix="/searches", tags=["candidates"], responses=AUTH_RESPONSES)

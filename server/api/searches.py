@@ -7,10 +7,9 @@ from typing import Annotated
 from fastapi import APIRouter, Query, status
 
 from core.catalog import CatalogError, UnknownDatasetError, get_dataset
-from core.db.models import FINISHED_STATUSES
 from search_space.devices import get_device
 from server.api.errors import AUTH_RESPONSES, NOT_FOUND_RESPONSE, conflict, invalid, not_found
-from server.deps import CurrentTeam, OrchestratorDep, SettingsDep, StoreDep
+from server.deps import CurrentTeam, SearchControlDep, SettingsDep, StoreDep
 from server.schemas import Page, SearchOut, SearchRequest, SearchSummary
 
 router = APIRouter(prefix="/searches", tags=["searches"], responses=AUTH_RESPONSES)
@@ -20,7 +19,7 @@ MAX_PAGE = 500
 
 @router.post("", status_code=status.HTTP_201_CREATED, response_model=SearchOut)
 def submit_search(
-    body: SearchRequest, team: CurrentTeam, store: StoreDep, settings: SettingsDep, orchestrator: OrchestratorDep
+    body: SearchRequest, team: CurrentTeam, store: StoreDep, settings: SettingsDep, control: SearchControlDep
 ) -> SearchOut:
     """Submit a search (one run per Flops multiplier); answers with the queued search."""
     try:
@@ -28,7 +27,7 @@ def submit_search(
     except (UnknownDatasetError, CatalogError) as exc:
         raise invalid(("body", "dataset"), str(exc), body.dataset) from None
     search_id = store.create_search(team.id, body, dataset, get_device(body.device), body.resolved_space())
-    orchestrator.start_search(search_id)
+    control.start_search(search_id)
     search = store.get_search(team.id, search_id)
     if search is None:  # deleted between commit and read: nothing sensible to answer
         raise not_found(f"search {search_id} not found")
@@ -59,14 +58,14 @@ def get_search(search_id: int, team: CurrentTeam, store: StoreDep) -> SearchOut:
     "/{search_id}/cancel", response_model=SearchOut,
     responses={**NOT_FOUND_RESPONSE, 409: {"description": "The search has already finished"}},
 )
-def cancel_search(search_id: int, team: CurrentTeam, store: StoreDep, orchestrator: OrchestratorDep) -> SearchOut:
+def cancel_search(search_id: int, team: CurrentTeam, store: StoreDep, control: SearchControlDep) -> SearchOut:
     """Stop the search: queued work is withdrawn, running children stop; 409 if already finished."""
     current = store.search_status(team.id, search_id)
     if current is None:
         raise not_found(f"search {search_id} not found")
-    if current in FINISHED_STATUSES:
+    if current.is_finished():
         raise conflict(f"search {search_id} has already finished ({current})")
-    orchestrator.cancel_search(search_id)
+    control.cancel_search(search_id)
     search = store.get_search(team.id, search_id)
     if search is None:
         raise not_found(f"search {search_id} not found")

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import copy
 import json
 import random
 import subprocess
@@ -17,7 +16,7 @@ from search_space.cost import genome_cost
 from search_space.devices import STM32F746G_DISCO
 from search_space.genome import Genome
 from search_space.space import in_search_space, random_genome
-from tests.search_space.test_genome import CONTRACT_GENOME
+from tests.support.genomes import CONTRACT_GENOME, contract_genome
 
 ROOT = Path(__file__).resolve().parents[2]
 AFFNAS = [sys.executable, "-m", "affnas"]
@@ -45,10 +44,6 @@ def write(tmp_path: Path, data: object, name: str = "genome.json") -> Path:
     path = tmp_path / name
     path.write_text(data if isinstance(data, str) else json.dumps(data), encoding="utf-8")
     return path
-
-
-def contract_genome() -> dict[str, Any]:
-    return copy.deepcopy(CONTRACT_GENOME)
 
 
 def expected_output(g: Genome) -> dict[str, Any]:

@@ -1,21 +1,19 @@
 """A real affnas stack for end-to-end tests and benchmarks: PostgreSQL, Redis, the API, workers.
 
 Each test gets its own PostgreSQL database (unique name, dropped afterwards), its own
-Redis database number (flushed before and after), its own data directory with a small
-synthetic dataset, the API (`affnas serve`, with its reconciler) and workers
-(`affnas worker`) as separate processes, and a team key.
+Redis database number (claimed, flushed before and after), its own data directory with a
+small synthetic dataset, the API (`affnas serve`, with its reconciler) and workers
+(`affnas worker`) as separate processes, and a team key. The services are found as
+:mod:`tests.support.services` says (the same environment variables as ``tests/conftest.py``).
 """
 
 from __future__ import annotations
 
 import os
-import random
 import signal
-import socket
 import subprocess
 import sys
 import time
-import uuid
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -23,13 +21,12 @@ from pathlib import Path
 from typing import Any
 
 import httpx
-import psycopg
 import redis
 
 from core.catalog import register_dataset
+from core.db.session import normalize_url
+from tests.support import services
 
-PG_ADMIN = "postgresql://postgres@127.0.0.1:5432/postgres"
-REDIS_HOST = "127.0.0.1"
 SMALL_DATASET = "synth-e2e"
 SMALL_DATASET_IMAGES = 160
 
@@ -43,23 +40,6 @@ SMALL_SEARCH: dict[str, Any] = {
     "seed": 7,
     "final_epochs": 2,
 }
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def _claim_redis_db() -> int:
-    """An empty Redis database number (1-15), chosen at random to avoid concurrent runs."""
-    numbers = list(range(1, 16))
-    random.shuffle(numbers)
-    for n in numbers:
-        client = redis.Redis(host=REDIS_HOST, db=n)
-        if client.set("affnas-e2e-claim", "1", nx=True, ex=3600) and client.dbsize() == 1:
-            return n
-    raise RuntimeError("no empty Redis database number (1-15) on 127.0.0.1:6379")
 
 
 @dataclass
@@ -111,7 +91,7 @@ class Stack:
                             timeout=30)
 
     def redis(self) -> redis.Redis:
-        return redis.Redis(host=REDIS_HOST, db=self.redis_db)
+        return redis.Redis.from_url(services.redis_url(self.redis_db))
 
     def submit(self, **overrides: Any) -> dict[str, Any]:
         with self.client as c:
@@ -173,20 +153,23 @@ class Stack:
 @contextmanager
 def open_stack(tmp_path: Path, n_images: int = SMALL_DATASET_IMAGES) -> Iterator[Stack]:
     """A migrated database, an empty Redis database, the API and a team; no workers yet."""
-    db_name = f"affnas_e2e_{os.getpid()}_{uuid.uuid4().hex[:8]}"
-    with psycopg.connect(PG_ADMIN, autocommit=True) as conn:
-        conn.execute(f'CREATE DATABASE "{db_name}"')
-    redis_db = _claim_redis_db()
-    redis.Redis(host=REDIS_HOST, db=redis_db).flushdb()
-    database_url = f"postgresql+psycopg://postgres@127.0.0.1:5432/{db_name}"
+    db_name, database_url = services.create_database("e2e")
+    try:
+        with services.claimed_redis_db() as redis_db:
+            yield from _serve(tmp_path, n_images, normalize_url(database_url), redis_db)
+    finally:
+        services.drop_database(db_name)
+
+
+def _serve(tmp_path: Path, n_images: int, database_url: str, redis_db: int) -> Iterator[Stack]:
     data_dir = tmp_path / "data"
     data_dir.mkdir(parents=True)
-    port = _free_port()
+    port = services.free_port()
     env = {
         **os.environ,
         "AFFNAS_DATA_DIR": str(data_dir),
         "AFFNAS_DATABASE_URL": database_url,
-        "AFFNAS_REDIS_URL": f"redis://{REDIS_HOST}:6379/{redis_db}",
+        "AFFNAS_REDIS_URL": services.redis_url(redis_db),
         "AFFNAS_HEARTBEAT_S": "1",
         "AFFNAS_STALE_AFTER_S": "6",
         "AFFNAS_RECONCILE_INTERVAL_S": "1",
@@ -213,6 +196,3 @@ def open_stack(tmp_path: Path, n_images: int = SMALL_DATASET_IMAGES) -> Iterator
         yield s
     finally:
         s.stop()
-        redis.Redis(host=REDIS_HOST, db=redis_db).flushdb()
-        with psycopg.connect(PG_ADMIN, autocommit=True) as conn:
-            conn.execute(f'DROP DATABASE IF EXISTS "{db_name}" WITH (FORCE)')

@@ -18,7 +18,7 @@ from search_space.genome import Block, Genome
 from search_space.modules import InvertedResidual, LRASPPHead
 from search_space.resolve import NUM_CLASSES, resolve, same_padding
 from tests.search_space.strategies import genomes
-from tests.search_space.test_cost import HAND
+from tests.support.genomes import CONTRACT_GENOME, HAND
 
 
 def trainable_params(model: nn.Module) -> int:
@@ -116,8 +116,6 @@ def test_hand_genome_against_torch() -> None:
 
 
 def test_contract_example_builds() -> None:
-    from tests.search_space.test_genome import CONTRACT_GENOME
-
     g = Genome.from_dict(CONTRACT_GENOME)
     model = build_model(g).eval()
     total, _, y = counted_flops(model, image(1, 46))

@@ -21,23 +21,10 @@ from search_space.cost import (
     genome_flops,
 )
 from search_space.genome import Block, Genome
-from search_space.resolve import low_tap_index, resolve, same_padding
+from search_space.resolve import low_tap_index, mask_size_for, resolve, same_padding
 from search_space.space import IntRange, SearchSpace
 from tests.search_space.strategies import genomes
-
-# A small genome to count by hand: 8x8 input, three blocks, head of 4 filters.
-#   block 0: 3 -> e8 -> 8,  k3 s2, 8x8 -> 4x4
-#   block 1: 8 -> e32 -> 8, k2 s1, 4x4 -> 4x4, identity shortcut (stride 1, 8 == 8); the low tap
-#   block 2: 8 -> e8 -> 12, k3 s2, 4x4 -> 2x2 (the second stride-2 block)
-HAND = Genome(
-    input_size=8,
-    head_filters=4,
-    blocks=(
-        Block(expand_filters=8, kernel_size=3, stride=2, activation="relu6", filters=8),
-        Block(expand_filters=32, kernel_size=2, stride=1, activation="hard_swish", filters=8),
-        Block(expand_filters=8, kernel_size=3, stride=2, activation="relu6", filters=12),
-    ),
-)
+from tests.support.genomes import HAND
 
 
 def test_hand_resolution() -> None:
@@ -187,7 +174,8 @@ def test_residual_rule() -> None:
 @settings(max_examples=300, deadline=None)
 @given(genomes(SearchSpace(even_input_size=False, input_size=IntRange(1, 99, 1))))
 def test_mask_size_is_half_the_input_rounded_up(g: Genome) -> None:
-    assert genome_cost(g).mask_size == math.ceil(g.input_size / 2) == resolve(g).mask_size
+    expected = math.ceil(g.input_size / 2)
+    assert genome_cost(g).mask_size == expected == resolve(g).mask_size == mask_size_for(g.input_size)
 
 
 @settings(max_examples=300, deadline=None)

@@ -2,30 +2,15 @@
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import json
-from typing import Any
 
 import pytest
 from hypothesis import given, settings
 
 from search_space.genome import Block, Genome, GenomeError, genome_hash
 from tests.search_space.strategies import genomes
-
-CONTRACT_GENOME: dict[str, Any] = {
-    "input_size": 46,
-    "head_filters": 10,
-    "blocks": [
-        {"expand_filters": 10, "kernel_size": 2, "stride": 2, "activation": "hard_swish", "filters": 20},
-        {"expand_filters": 34, "kernel_size": 4, "stride": 1, "activation": "hard_swish", "filters": 24},
-        {"expand_filters": 26, "kernel_size": 6, "stride": 2, "activation": "relu6", "filters": 40},
-    ],
-}
-
-
-def contract_genome() -> dict[str, Any]:
-    return copy.deepcopy(CONTRACT_GENOME)
+from tests.support.genomes import CONTRACT_GENOME, contract_genome
 
 
 def refuse(data: object) -> GenomeError:

@@ -10,7 +10,7 @@ PROGRAM = """
 import json, sys
 from server.main import create_app
 from core.settings import Settings
-import server.cli, core.orchestrator
+import affnas.server_commands, core.orchestrator, core.reconciler
 app = create_app(Settings(data_dir=sys.argv[1], database_url=sys.argv[2], redis_url=sys.argv[3]))
 app.openapi()
 print(json.dumps(sorted(m for m in sys.modules if m.split(".")[0] in ("torch", "worker", "torchvision"))))

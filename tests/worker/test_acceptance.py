@@ -4,11 +4,12 @@ import numpy as np
 import pytest
 
 from core.catalog import DatasetSpec
+from core.recipe import Recipe
 from search_space.genome import Genome
 from search_space.space import in_search_space
 from worker.datasets import load_splits
 from worker.metrics import confusion_matrix, per_class_accuracy
-from worker.training import Recipe, evaluate
+from worker.training import evaluate
 
 SMALL_GENOME = {
     "input_size": 48,
@@ -35,6 +36,6 @@ def test_trained_genome_beats_the_majority_class_on_grasp(tmp_path):
     assert baseline["grasp"] == 0.0
 
     result = evaluate(genome, spec, recipe, cache_dir=tmp_path)
-    print(f"baseline {baseline}; trained {result.to_dict()}")
-    assert result.val_accuracy["grasp"] >= baseline["grasp"] + 0.25
-    assert result.val_accuracy["mean"] >= baseline["mean"] + 0.25
+    print(f"baseline {baseline}; trained {result.model_dump()}")
+    assert (result.val_accuracy.grasp or 0.0) >= baseline["grasp"] + 0.25
+    assert (result.val_accuracy.mean or 0.0) >= baseline["mean"] + 0.25

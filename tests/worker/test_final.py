@@ -1,4 +1,5 @@
 import json
+from pathlib import Path
 
 import numpy as np
 import onnx
@@ -6,30 +7,30 @@ import pytest
 from PIL import Image
 
 from core.catalog import DatasetSpec
+from core.recipe import Recipe
 from search_space.genome import Genome
 from tests.worker.fixtures import TINY_GENOME
-from worker.final import final_train, score_predictions
-from worker.training import Recipe
+from worker.final import score_predictions, train_final_model
 
 TINY = DatasetSpec("syn-tiny", "synthetic", options={"n_images": 60})
 
 
-def test_final_train_writes_every_artifact(tmp_path):
+def test_final_training_writes_every_artifact(tmp_path):
     seen = []
-    out = final_train(Genome.from_dict(TINY_GENOME), TINY, Recipe(batch_size=16), tmp_path / "run",
-                      cache_dir=tmp_path / "cache", max_epochs=2, progress=lambda e, loss: seen.append(e))
+    out = train_final_model(Genome.from_dict(TINY_GENOME), TINY, Recipe(batch_size=16, final_epochs=2),
+                            tmp_path / "run", cache_dir=tmp_path / "cache", progress=lambda e, loss: seen.append(e))
     assert [e for e in seen] == [1, 2]
-    for p in (out.weights_path, out.onnx_path, out.metrics_path, out.overlay_path):
+    for p in map(Path, (out.weights_path, out.onnx_path, out.metrics_path, out.overlay_path)):
         assert p.is_file() and p.parent == tmp_path / "run"
     assert not list((tmp_path / "run").glob("*.tmp"))
-    metrics = json.loads(out.metrics_path.read_text())
+    metrics = json.loads(Path(out.metrics_path).read_text())
     assert metrics == out.metrics
     assert set(metrics["test_accuracy"]) == {"background", "grasp", "dont_grasp", "mean"}
     assert set(metrics["test_weighted_f"]) == {"background", "grasp", "dont_grasp", "mean"}
     assert metrics["epochs_run"] == 2 and metrics["n_test"] > 0 and metrics["onnx"]["max_abs_diff"] <= 1e-4
     for key in ("barycenter_x", "barycenter_y", "width", "height", "orientation_degrees"):
         assert {"mean", "standard_error", "count"} <= set(metrics["grasp_descriptors"][key])
-    model = onnx.load(str(out.onnx_path))
+    model = onnx.load(out.onnx_path)
     (inp,) = model.graph.input
     assert inp.name == "input"
     dims = [d.dim_value for d in inp.type.tensor_type.shape.dim]

@@ -5,39 +5,15 @@ import pytest
 import torch
 
 from core.catalog import DatasetSpec
+from core.recipe import Recipe
 from search_space.build import build_model
 from search_space.genome import Genome
 from tests.worker.fixtures import TINY_GENOME
 from worker.datasets import SplitArrays
-from worker.training import (
-    EvaluationResult,
-    Recipe,
-    TensorData,
-    TrainingCancelled,
-    evaluate,
-    make_optimizer,
-    make_train_step,
-)
+from worker.trainer import TrainingCancelled
+from worker.training import FitState, TensorData, evaluate, make_optimizer, make_train_step
 
 SMALL = DatasetSpec("syn-small", "synthetic", options={"n_images": 120})
-
-
-def test_recipe_round_trip_and_defaults():
-    r = Recipe()
-    assert r.to_dict() == {"epochs": 10, "batch_size": 64, "lr": 0.001, "patience": 3, "penalty": "accuracy",
-                           "seed": 0, "val_fraction": 0.15}
-    assert Recipe.from_dict(r.to_dict()) == r
-    assert Recipe.from_dict({"epochs": 3}).epochs == 3
-
-
-@pytest.mark.parametrize(
-    ("data", "field"),
-    [({"epochs": 0}, "epochs"), ({"penalty": "f1"}, "penalty"), ({"lr": "fast"}, "lr"), ({"warmup": 1}, "warmup"),
-     ({"val_fraction": 1.0}, "val_fraction"), ({"batch_size": True}, "batch_size")],
-)
-def test_recipe_refuses_bad_fields(data, field):
-    with pytest.raises(ValueError, match=f"^{field}:"):
-        Recipe.from_dict(data)
 
 
 def test_tensor_data_batches_are_channels_last_views():
@@ -67,10 +43,10 @@ def test_evaluate_reports_progress_and_the_contract_fields(tmp_path):
                       progress=lambda epoch, loss: seen.append((epoch, loss)))
     assert [e for e, _ in seen] == [1, 2] and all(loss > 0 for _, loss in seen)
     assert result.epochs_run == 2 and result.train_seconds > 0
-    assert set(result.val_accuracy) == {"background", "grasp", "dont_grasp", "mean"}
-    assert result.penalty == pytest.approx(1 - result.val_accuracy["mean"])
+    assert result.val_accuracy.complete()
+    assert result.penalty == pytest.approx(1 - (result.val_accuracy.mean or 0.0))
     assert result.val_loss == min(loss for _, loss in seen)
-    json.dumps(result.to_dict())
+    json.dumps(result.model_dump())
 
 
 def test_evaluate_is_seeded(tmp_path):
@@ -93,8 +69,7 @@ def test_should_stop_cancels_at_the_epoch_end(tmp_path):
     assert len(calls) == 1
 
 
-def test_nan_scores_serialise_as_null():
-    r = EvaluationResult(val_accuracy={"background": 1.0, "grasp": float("nan"), "dont_grasp": 1.0, "mean": 1.0},
-                         val_miou=float("nan"), val_loss=0.1, penalty=0.0, epochs_run=1, train_seconds=0.1)
-    out = json.loads(json.dumps(r.to_dict()))
-    assert out["val_accuracy"]["grasp"] is None and out["val_miou"] is None
+def test_a_training_without_a_finite_validation_loss_says_it_diverged():
+    state = FitState(epochs_run=3)  # no epoch improved on an infinite loss: every loss was nan
+    with pytest.raises(RuntimeError, match="training diverged: the validation loss was not finite in any of 3"):
+        state.best_confusion_matrix()

@@ -14,11 +14,11 @@ from pathlib import Path
 import numpy as np
 
 from core.catalog import DatasetSpec
+from search_space.resolve import mask_size_for
 from worker.datasets import folder, iit, synthetic, umd
 from worker.datasets.base import DatasetError, Item, SplitArrays, Splits, UnreadableFileError
-from worker.datasets.cache import cache_key, load_or_build, source_cache_key
+from worker.datasets.cache import load_or_build, sized_pool_key, source_pool_key
 from worker.datasets.pool import Pool, build_source_pool, resize_pool
-from worker.datasets.preprocess import mask_size_for
 from worker.datasets.splits import DEFAULT_TEST_FRACTION, check_fraction, train_val_indices
 
 __all__ = ["DatasetError", "SplitArrays", "Splits", "UnreadableFileError", "list_items", "load_splits"]
@@ -65,10 +65,10 @@ def load_splits(
 
     def build() -> Pool:
         nonlocal decoded
-        source, decoded = load_or_build(cache_dir, source_cache_key(spec), build_source)
+        source, decoded = load_or_build(cache_dir, source_pool_key(spec), build_source)
         return resize_pool(source, input_size)
 
-    key = cache_key(spec, input_size)
+    key = sized_pool_key(spec, input_size)
     pool, _ = load_or_build(cache_dir, key, build, decodes=False)
     n_test = pool.n_test
     train_idx, val_idx = train_val_indices(pool.groups[n_test:], pool.group_names, seed, val_fraction, where)

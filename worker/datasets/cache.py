@@ -68,11 +68,11 @@ def _dir_stamp(root: Path) -> list[tuple[str, int]]:
     return stamp
 
 
-def cache_key(spec: DatasetSpec, input_size: int) -> str:
+def sized_pool_key(spec: DatasetSpec, input_size: int) -> str:
     return f"{spec.name}-{spec_fingerprint(spec)}-s{input_size}"
 
 
-def source_cache_key(spec: DatasetSpec) -> str:
+def source_pool_key(spec: DatasetSpec) -> str:
     return f"{spec.name}-{spec_fingerprint(spec)}-source"
 
 

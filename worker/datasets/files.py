@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, UnidentifiedImageError
 
-from worker.datasets.base import DatasetError, UnreadableFileError
+from worker.datasets.base import DatasetError, Item, UnreadableFileError
 
 
 def read_rgb(path: Path) -> np.ndarray:
@@ -57,3 +57,33 @@ def require_dir(path: Path | None, what: str) -> Path:
     if not path.is_dir():
         raise DatasetError(f"{path}: no such directory (expected {what})")
     return path
+
+
+# -- layouts ----------------------------------------------------------------------------------
+IMAGE_SUFFIXES: tuple[str, ...] = (".png", ".jpg", ".jpeg")
+
+
+def require_subdirs(root: Path, names: tuple[str, ...], layout: str) -> tuple[Path, ...]:
+    """``root/<name>`` for each of ``names``; a :class:`DatasetError` naming the first that is missing."""
+    for name in names:
+        if not (root / name).is_dir():
+            raise DatasetError(f"{root}: expected a '{name}' directory ({layout})")
+    return tuple(root / name for name in names)
+
+
+def image_files(directory: Path) -> list[Path]:
+    """The image files of ``directory`` (by suffix), in name order."""
+    return [p for p in sorted(directory.iterdir()) if p.suffix.lower() in IMAGE_SUFFIXES]
+
+
+def require_items(items: list[Item], where: Path, layout: str) -> list[Item]:
+    """``items``, or a :class:`DatasetError` saying ``where`` holds no images."""
+    if not items:
+        raise DatasetError(f"{where}: no images found (expected {layout})")
+    return items
+
+
+def require_label(label_path: Path, image_path: Path, what: str) -> None:
+    """An :class:`UnreadableFileError` when the label file of ``image_path`` is missing."""
+    if not label_path.is_file():
+        raise UnreadableFileError(f"{label_path}: missing {what} for {image_path.name}")

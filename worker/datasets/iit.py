@@ -15,8 +15,17 @@ from __future__ import annotations
 from functools import partial
 from pathlib import Path
 
-from worker.datasets.base import DatasetError, Item, RawObject, UnreadableFileError
-from worker.datasets.files import check_same_size, read_int_grid, read_rgb, require_dir
+from worker.datasets.base import Item, RawObject, UnreadableFileError
+from worker.datasets.files import (
+    check_same_size,
+    image_files,
+    read_int_grid,
+    read_rgb,
+    require_dir,
+    require_items,
+    require_label,
+    require_subdirs,
+)
 from worker.datasets.preprocess import to_three_class
 
 AFFORDANCE_IDS: dict[int, str] = {
@@ -24,29 +33,19 @@ AFFORDANCE_IDS: dict[int, str] = {
 }
 GRASP_IDS = frozenset({5, 9})
 KNOWN_IDS = frozenset(AFFORDANCE_IDS)
-IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
 LAYOUT = "rgb/<stem>.jpg with affordances_labels/<stem>.txt (and optionally object_labels/<stem>.txt)"
 
 
 def list_items(root: Path | None) -> list[Item]:
     root = require_dir(root, f"the IIT-AFF root ({LAYOUT})")
-    rgb_dir, label_dir = root / "rgb", root / "affordances_labels"
-    for d in (rgb_dir, label_dir):
-        if not d.is_dir():
-            raise DatasetError(f"{root}: expected a '{d.name}' directory ({LAYOUT})")
+    rgb_dir, label_dir = require_subdirs(root, ("rgb", "affordances_labels"), LAYOUT)
     boxes_dir = root / "object_labels"
     items = [
-        Item(
-            key=str(rgb),
-            group=rgb.stem,
-            load=partial(_load, rgb, label_dir / f"{rgb.stem}.txt", boxes_dir / f"{rgb.stem}.txt"),
-        )
-        for rgb in sorted(rgb_dir.iterdir())
-        if rgb.suffix.lower() in IMAGE_SUFFIXES
+        Item(key=str(rgb), group=rgb.stem,
+             load=partial(_load, rgb, label_dir / f"{rgb.stem}.txt", boxes_dir / f"{rgb.stem}.txt"))
+        for rgb in image_files(rgb_dir)
     ]
-    if not items:
-        raise DatasetError(f"{rgb_dir}: no images found (expected {LAYOUT})")
-    return items
+    return require_items(items, rgb_dir, LAYOUT)
 
 
 def read_boxes(path: Path) -> list[tuple[int, int, int, int]]:
@@ -71,8 +70,7 @@ def read_boxes(path: Path) -> list[tuple[int, int, int, int]]:
 
 
 def _load(rgb: Path, label_path: Path, boxes_path: Path) -> list[RawObject]:
-    if not label_path.is_file():
-        raise UnreadableFileError(f"{label_path}: missing affordance label file for {rgb.name}")
+    require_label(label_path, rgb, "affordance label file")
     label = read_int_grid(label_path)
     image = read_rgb(rgb)
     check_same_size(image, label, rgb, label_path)

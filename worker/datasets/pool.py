@@ -17,8 +17,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from search_space.resolve import mask_size_for
 from worker.datasets.base import DatasetError, Item, UnreadableFileError
-from worker.datasets.preprocess import crop_object, mask_size_for, resize_image, resize_mask
+from worker.datasets.preprocess import crop_object, resize_image, resize_mask
 from worker.datasets.splits import held_out_groups
 
 log = logging.getLogger(__name__)

@@ -11,12 +11,8 @@ from __future__ import annotations
 import numpy as np
 from PIL import Image
 
+from search_space.resolve import mask_size_for
 from worker.datasets.base import BACKGROUND, DONT_GRASP, GRASP, DatasetError
-
-
-def mask_size_for(input_size: int) -> int:
-    """Side of the label masks for an input side: the network's output size, ``ceil(S / 2)``."""
-    return -(-input_size // 2)
 
 
 def to_three_class(label: np.ndarray, grasp_ids: frozenset[int], known_ids: frozenset[int], where: str) -> np.ndarray:

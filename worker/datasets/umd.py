@@ -20,7 +20,7 @@ import numpy as np
 import scipy.io
 
 from worker.datasets.base import DatasetError, Item, RawObject, UnreadableFileError
-from worker.datasets.files import check_same_size, read_rgb, require_dir
+from worker.datasets.files import check_same_size, read_rgb, require_dir, require_items, require_label, require_subdirs
 from worker.datasets.preprocess import to_three_class
 
 AFFORDANCE_IDS: dict[int, str] = {
@@ -35,9 +35,7 @@ LAYOUT = "tools/<obj>_<nn>/<obj>_<nn>_<idx>_rgb.jpg with <obj>_<nn>_<idx>_label.
 
 def list_items(root: Path | None) -> list[Item]:
     root = require_dir(root, f"the UMD part-affordance root ({LAYOUT})")
-    tools = root / "tools"
-    if not tools.is_dir():
-        raise DatasetError(f"{root}: expected a 'tools' directory ({LAYOUT})")
+    (tools,) = require_subdirs(root, ("tools",), LAYOUT)
     items: list[Item] = []
     for inst_dir in sorted(p for p in tools.iterdir() if p.is_dir()):
         for rgb in sorted(inst_dir.iterdir()):
@@ -46,14 +44,11 @@ def list_items(root: Path | None) -> list[Item]:
                 continue
             label = rgb.with_name(f"{m['inst']}_{m['idx']}_label.mat")
             items.append(Item(key=str(rgb), group=inst_dir.name, load=partial(_load, rgb, label)))
-    if not items:
-        raise DatasetError(f"{tools}: no images found (expected {LAYOUT})")
-    return items
+    return require_items(items, tools, LAYOUT)
 
 
 def _load(rgb: Path, label_path: Path) -> list[RawObject]:
-    if not label_path.is_file():
-        raise UnreadableFileError(f"{label_path}: missing label file for {rgb.name}")
+    require_label(label_path, rgb, "label file")
     try:
         data = scipy.io.loadmat(label_path, variable_names=[LABEL_KEY])
     except Exception as exc:  # scipy raises MatReadError, ValueError, OSError... on bad files

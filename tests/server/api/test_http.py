@@ -12,7 +12,8 @@ import httpx
 from server.main import create_app
 from tests.server.api.helpers import API, search_body
 from tests.server.factories import add_generation
-from tests.server.livehttp import free_port, serve_in_thread, wait_for
+from tests.server.livehttp import serve_in_thread, wait_for
+from tests.support.services import free_port
 
 AFFNAS = Path(sys.executable).parent / "affnas"
 

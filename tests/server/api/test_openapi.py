@@ -39,3 +39,26 @@ def test_fields_carry_descriptions_with_units(api_client):
                  "Progress", "Artifacts", "Recipe", "DatasetOut", "HealthOut"):
         for field, spec in schemas[name]["properties"].items():
             assert spec.get("description"), f"{name}.{field} has no description"
+
+
+def test_the_genome_is_described_with_its_blocks(api_client):
+    schemas = api_client.get("/openapi.json").json()["components"]["schemas"]
+    assert schemas["CandidateOut"]["properties"]["genome"]["$ref"] == "#/components/schemas/Genome"
+    genome = schemas["Genome"]
+    assert genome["required"] == ["input_size", "head_filters", "blocks"]
+    assert genome["properties"]["blocks"]["items"] == {"$ref": "#/components/schemas/Block"}
+    block = schemas["Block"]["properties"]
+    assert list(block) == ["expand_filters", "kernel_size", "stride", "activation", "filters"]
+    assert block["stride"]["enum"] == [1, 2] and block["activation"]["enum"] == ["relu6", "hard_swish"]
+    for name in ("Genome", "Block"):
+        for field, spec in schemas[name]["properties"].items():
+            assert spec.get("description"), f"{name}.{field} has no description"
+    assert "pixels" in genome["properties"]["input_size"]["description"]
+
+
+def test_statuses_are_the_contracts(api_client):
+    schemas = api_client.get("/openapi.json").json()["components"]["schemas"]
+    assert schemas["SearchStatus"]["enum"] == ["queued", "running", "succeeded", "failed", "cancelled"]
+    assert schemas["CandidateStatus"]["enum"] == ["queued", "running", "succeeded", "failed", "rejected", "cached"]
+    for name in ("SearchSummary", "RunOut", "FinalOut", "CandidateOut"):
+        assert schemas[name]["properties"]["status"]["description"]

@@ -34,7 +34,7 @@ def test_rgb_mask_is_refused(tmp_path):
 
 def test_missing_masks_dir(tmp_path):
     (tmp_path / "pairs" / "images").mkdir(parents=True)
-    with pytest.raises(DatasetError, match="expected an 'masks' directory"):
+    with pytest.raises(DatasetError, match="expected a 'masks' directory"):
         load_splits(spec(tmp_path / "pairs"), 40, cache_dir=tmp_path / "cache")
 
 

@@ -6,15 +6,10 @@ from worker.datasets.preprocess import (
     clip_box,
     crop_object,
     foreground_box,
-    mask_size_for,
     pad_to_square,
     resize_mask,
     to_three_class,
 )
-
-
-def test_mask_size_is_ceil_half():
-    assert [mask_size_for(s) for s in (32, 33, 46, 64)] == [16, 17, 23, 32]
 
 
 def test_foreground_box_and_empty():

@@ -89,7 +89,7 @@ def test_describe_does_not_import_torch(tmp_path):
 
 def test_worker_command_is_registered():
     from affnas.cli import build_parser
-    from worker.cli import run_worker
+    from affnas.worker_commands import run_worker
 
     args = build_parser().parse_args(["worker", "--burst", "--threads", "2", "--name", "w7"])
     assert args.handler is run_worker and args.burst and args.threads == 2 and args.name == "w7"

@@ -9,13 +9,14 @@ from redis import Redis
 from sqlalchemy import select
 
 from core import planner
-from core.db.models import Candidate, Search
+from core.db.models import Candidate, FinalModel, Run, Search
+from core.jobs import MAX_ATTEMPTS, Job, JobKind
 from core.orchestrator import Orchestrator, in_transaction
 from core.queueing import JobQueue, get_queue
-from core.reconciler import MAX_ATTEMPTS, Reconciler
+from core.reconciler import Reconciler
 from core.settings import Settings
 from server.store import Store
-from tests.server.test_planner import make_search, result
+from tests.support.planning import claim, make_search, run_child, stand_in_result
 
 STALE_S = 30.0
 
@@ -76,24 +77,24 @@ def test_a_dead_workers_child_is_retried_under_a_new_job_then_given_up(
     reconciler = Reconciler(orchestrator_real, STALE_S)
     job_id = victim.job_id
     for attempt in range(1, MAX_ATTEMPTS):
-        with factory.begin() as s:
-            assert planner.claim_candidate(s, victim.id, job_id, f"dead-{attempt}") is not None
+        job = Job(JobKind.TRAIN, victim.id, job_id)
+        assert claim(factory, job, f"dead-{attempt}")
         assert not reconciler.run_once().retried  # heartbeat fresh: the worker is alive
         age(store, STALE_S + 5, id=victim.id)
         report = reconciler.run_once()
-        assert report.retried == [f"affnas-cand-{victim.id}-a{attempt}"]
+        assert report.retried == [job_id]
         with factory() as s:
             row = s.get_one(Candidate, victim.id)
             assert (row.status, row.attempts, row.worker) == ("queued", attempt, None)
             assert "stopped sending heartbeats" in (row.error or "")
+        assert row.job_id == f"affnas-cand-{victim.id}-a{attempt}"
         assert row.job_id in queued_ids(orchestrator_real)
         # the dead worker's job, should it ever come back, can neither claim nor finish the row
         with factory.begin() as s:
-            assert planner.claim_candidate(s, victim.id, job_id, "zombie") is None
-            assert planner.finish_candidate(s, victim.id, job_id, result=result(0.0), error=None) == []
+            assert planner.claim(s, job, "zombie") is None
+            assert planner.finish(s, job, stand_in_result(0.0)) == []
         job_id = row.job_id
-    with factory.begin() as s:
-        assert planner.claim_candidate(s, victim.id, job_id, "dead-last") is not None
+    assert claim(factory, Job(JobKind.TRAIN, victim.id, job_id), "dead-last")
     age(store, STALE_S + 5, id=victim.id)
     assert reconciler.run_once().gave_up == [job_id]
     with factory() as s:
@@ -102,12 +103,9 @@ def test_a_dead_workers_child_is_retried_under_a_new_job_then_given_up(
     # the other children finish; the generation closes without the given-up child
     with factory() as s:
         others = s.scalars(select(Candidate).where(Candidate.search_id == sid, Candidate.slot > 0)).all()
-    nxt: list[planner.Job] = []
+    nxt: list[Job] = []
     for c in others:
-        with factory.begin() as s:
-            planner.claim_candidate(s, c.id, c.job_id, "w")
-        nxt += in_transaction(factory, lambda s, c=c: planner.finish_candidate(s, c.id, c.job_id,
-                                                                               result=result(0.4), error=None))
+        nxt += run_child(factory, Job(JobKind.TRAIN, c.id, c.job_id), 0.4)
     assert len(nxt) == 3
 
 
@@ -120,3 +118,40 @@ def test_cancelled_search_work_is_not_resurrected(store: Store, orchestrator_rea
     age(store, 60)
     assert not Reconciler(orchestrator_real, STALE_S).run_once()
     assert queued_ids(orchestrator_real) == set()
+
+
+def test_a_dead_workers_final_training_is_retried_then_the_run_fails(store: Store, orchestrator_real: Orchestrator):
+    sid = make_search(store, flops_multipliers=[1.0], generations=1)
+    factory = store.session_factory
+    final_jobs: list[Job] = []
+    for job in in_transaction(factory, lambda s: planner.start_search(s, sid)):
+        final_jobs += run_child(factory, job, 0.3)
+    [job] = final_jobs
+    reconciler = Reconciler(orchestrator_real, STALE_S)
+    for attempt in range(1, MAX_ATTEMPTS + 1):
+        assert claim(factory, job, f"dead-{attempt}")
+        age_final(store, STALE_S + 5)
+        report = reconciler.run_once()
+        with factory() as s:
+            final = s.scalars(select(FinalModel).where(FinalModel.run_id == job.target_id)).one()
+        if attempt < MAX_ATTEMPTS:
+            assert report.retried == [job.job_id]
+            assert (final.status, final.attempts, final.job_id) == ("queued", attempt,
+                                                                    f"affnas-final-{job.target_id}-a{attempt}")
+            assert final.job_id in queued_ids(orchestrator_real)
+            job = Job(JobKind.FINAL, job.target_id, final.job_id)
+        else:
+            assert report.gave_up == [job.job_id]
+            assert final.status == "failed" and (final.error or "").startswith("gave up:")
+    with factory() as s:
+        run = s.get_one(Run, job.target_id)
+        search = s.get_one(Search, sid)
+    assert run.status == "failed" and (run.error or "").startswith("final training: gave up:")
+    assert search.status == "failed"
+
+
+def age_final(store: Store, seconds: float) -> None:
+    with store.session_factory.begin() as s:
+        for final in s.scalars(select(FinalModel)):
+            if final.heartbeat_at is not None:
+                final.heartbeat_at -= timedelta(seconds=seconds)

@@ -1,4 +1,4 @@
-"""Server commands: ``affnas serve``, ``affnas db …``, ``affnas team …``, ``affnas dataset …``.
+"""The server's commands: ``affnas serve``, ``affnas db …``, ``affnas team …``, ``affnas dataset …`` (CONTRACT §3).
 
 Configuration comes from the environment (``AFFNAS_DATABASE_URL``, ``AFFNAS_REDIS_URL``,
 ``AFFNAS_DATA_DIR``). Heavy imports happen inside the handlers, so that ``affnas describe``
@@ -10,9 +10,13 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from affnas.errors import CommandError
+
+if TYPE_CHECKING:
+    from core.settings import Settings
+    from server.store import Store
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8000
@@ -56,13 +60,13 @@ def add_parser(sub: Any) -> None:
     ds_sub.add_parser("list", help="datasets a search may name").set_defaults(handler=run_dataset_list)
 
 
-def _settings() -> Any:
+def _settings() -> Settings:
     from core.settings import get_settings
 
     return get_settings()
 
 
-def _store() -> Any:
+def _store() -> Store:
     from core.db.session import session_factory_for
     from server.store import Store
 

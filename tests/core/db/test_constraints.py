@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+import re
 from datetime import UTC, datetime, timedelta, timezone
 
 import pytest
-from sqlalchemy import select
+from sqlalchemy import inspect, select
 from sqlalchemy.exc import IntegrityError
 
 from core.catalog import BUILTIN
 from core.db.models import Candidate, Generation, Run, Team
+from core.db.session import make_engine
+from core.states import CandidateStatus, FinalStatus, GenerationStatus, RunStatus, SearchStatus
 from search_space.devices import STM32F746G_DISCO
 from server.schemas import SearchRequest
 from tests.server.factories import add_generation, candidate_rows
@@ -68,3 +71,21 @@ def test_timestamps_come_back_aware_utc(store):
 def test_naive_timestamps_are_refused(store):
     with pytest.raises(Exception, match="timezone-aware"), store.session_factory.begin() as session:
         session.add(Team(name="naive", created_at=datetime(2026, 1, 1)))
+
+
+STATUS_ENUMS = {"searches": SearchStatus, "runs": RunStatus, "generations": GenerationStatus,
+                "candidates": CandidateStatus, "final_models": FinalStatus}
+
+
+def test_the_migrations_status_checks_hold_exactly_the_enums_values(db_url):
+    """The CHECK constraints Alembic created (not the ORM's) allow exactly the state vocabulary, in its order."""
+    engine = make_engine(db_url)
+    try:
+        inspector = inspect(engine)
+        found = {}
+        for table in STATUS_ENUMS:
+            [check] = [c for c in inspector.get_check_constraints(table) if c["name"] == f"ck_{table}_status"]
+            found[table] = re.findall(r"'([a-z_]+)'", check["sqltext"])
+    finally:
+        engine.dispose()
+    assert found == {table: [member.value for member in enum] for table, enum in STATUS_ENUMS.items()}

@@ -7,47 +7,21 @@ real worker processes.
 
 from __future__ import annotations
 
-import random
 import threading
-from typing import Any
 
 import pytest
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session, sessionmaker
 
 from core import planner
-from core.catalog import BUILTIN
 from core.db.models import Candidate, FinalModel, Generation, Run, Search
+from core.jobs import Job, JobKind
 from core.orchestrator import in_transaction
+from core.results import Failure
 from search_space.cost import genome_cost
-from search_space.devices import STM32F746G_DISCO
 from search_space.space import SearchSpace, minimal_parent
-from server.schemas import SearchRequest
 from server.store import Store
-
-
-def make_search(store: Store, **changes: Any) -> int:
-    team, _ = store.create_team(f"planner-{random.randrange(1 << 30)}")
-    body: dict[str, Any] = {"dataset": "synthetic", "flops_multipliers": [0.25, 1.0], "generations": 2,
-                            "children": 3, "epochs": 1, "seed": 5, **changes}
-    request = SearchRequest(**body)
-    return store.create_search(team.id, request, BUILTIN["synthetic"], STM32F746G_DISCO, request.resolved_space())
-
-
-def result(penalty: float) -> dict[str, Any]:
-    acc = 1.0 - penalty
-    return {"val_accuracy": {"background": acc, "grasp": acc, "dont_grasp": acc, "mean": acc}, "val_miou": acc,
-            "val_loss": penalty, "penalty": penalty, "epochs_run": 1, "train_seconds": 0.5}
-
-
-def run_job(factory: sessionmaker[Session], job: planner.Job, penalty: float | None,
-            error: str = "boom") -> list[planner.Job]:
-    """What a worker does for one child: claim, then finish with a result (or ``error`` when penalty is None)."""
-    with factory.begin() as s:
-        assert planner.claim_candidate(s, job.target_id, job.job_id, "test-worker") is not None
-    return in_transaction(factory, lambda s: planner.finish_candidate(
-        s, job.target_id, job.job_id, result=result(penalty) if penalty is not None else None,
-        error=None if penalty is not None else error))
+from tests.support.planning import claim, make_search, run_child, run_final, stand_in_result
 
 
 def slotted(session: Session, run_id: int, generation: int) -> list[Candidate]:
@@ -64,7 +38,7 @@ def factory(store: Store) -> sessionmaker[Session]:
 def test_start_spawns_one_generation_per_run_and_is_idempotent(store: Store, factory: sessionmaker[Session]) -> None:
     sid = make_search(store)
     jobs = in_transaction(factory, lambda s: planner.start_search(s, sid))
-    assert len(jobs) == 2 * 3 and {j.kind for j in jobs} == {"train"}
+    assert len(jobs) == 2 * 3 and {j.kind for j in jobs} == {JobKind.TRAIN}
     assert in_transaction(factory, lambda s: planner.start_search(s, sid)) == []
     with factory() as s:
         for run in s.scalars(select(Run).where(Run.search_id == sid)):
@@ -114,9 +88,9 @@ def test_last_finisher_selects_the_lowest_penalty_and_spawns_the_next_generation
     sid = make_search(store, flops_multipliers=[1.0])
     jobs = in_transaction(factory, lambda s: planner.start_search(s, sid))
     penalties = [0.5, 0.2, 0.7]
-    assert run_job(factory, jobs[0], penalties[0]) == []
-    assert run_job(factory, jobs[1], penalties[1]) == []
-    next_jobs = run_job(factory, jobs[2], penalties[2])
+    assert run_child(factory, jobs[0], penalties[0]) == []
+    assert run_child(factory, jobs[1], penalties[1]) == []
+    next_jobs = run_child(factory, jobs[2], penalties[2])
     assert len(next_jobs) == 3
     with factory() as s:
         run = s.scalars(select(Run).where(Run.search_id == sid)).one()
@@ -127,19 +101,17 @@ def test_last_finisher_selects_the_lowest_penalty_and_spawns_the_next_generation
         gen2 = s.scalars(select(Generation).where(Generation.run_id == run.id, Generation.index == 2)).one()
         assert gen2.parent_candidate_id == best.id
         assert s.get_one(Search, sid).status == "running"
-    final_jobs: list[planner.Job] = []
+    final_jobs: list[Job] = []
     for job, p in zip(next_jobs, [0.3, 0.1, 0.4], strict=True):
-        final_jobs += run_job(factory, job, p)
-    assert [j.kind for j in final_jobs] == ["final"]
+        final_jobs += run_child(factory, job, p)
+    assert [j.kind for j in final_jobs] == [JobKind.FINAL]
     with factory() as s:
         run = s.scalars(select(Run).where(Run.search_id == sid)).one()
         final = s.scalars(select(FinalModel).where(FinalModel.run_id == run.id)).one()
         assert run.generation == 2 and final.candidate_id == run.best_candidate_id
         assert s.get_one(Candidate, run.best_candidate_id).penalty == pytest.approx(0.1)
-    with factory.begin() as s:
-        assert planner.claim_final(s, run.id, final_jobs[0].job_id, "w") is not None
-    in_transaction(factory, lambda s: planner.finish_final(s, run.id, final_jobs[0].job_id,
-                                                           outcome={"metrics": {"ok": 1}}, error=None))
+    assert final_jobs[0].target_id == run.id
+    run_final(factory, final_jobs[0])
     with factory() as s:
         assert s.get_one(Search, sid).status == "succeeded"
 
@@ -150,17 +122,15 @@ def test_concurrent_finishers_advance_the_generation_exactly_once(
     sid = make_search(store, flops_multipliers=[1.0], children=6)
     jobs = in_transaction(factory, lambda s: planner.start_search(s, sid))
     for job in jobs:
-        with factory.begin() as s:
-            planner.claim_candidate(s, job.target_id, job.job_id, "w")
+        assert claim(factory, job)
     start = threading.Barrier(len(jobs))
-    spawned: list[list[planner.Job]] = []
+    spawned: list[list[Job]] = []
     errors: list[BaseException] = []
 
-    def finish(job: planner.Job, penalty: float) -> None:
+    def finish(job: Job, penalty: float) -> None:
         try:
             start.wait()
-            spawned.append(in_transaction(factory, lambda s: planner.finish_candidate(
-                s, job.target_id, job.job_id, result=result(penalty), error=None)))
+            spawned.append(in_transaction(factory, lambda s: planner.finish(s, job, stand_in_result(penalty))))
         except BaseException as exc:  # reported below
             errors.append(exc)
 
@@ -179,12 +149,13 @@ def test_concurrent_finishers_advance_the_generation_exactly_once(
 def test_a_stale_or_repeated_job_writes_nothing(store: Store, factory: sessionmaker[Session]) -> None:
     sid = make_search(store, flops_multipliers=[1.0])
     job = in_transaction(factory, lambda s: planner.start_search(s, sid))[0]
+    other = Job(JobKind.TRAIN, job.target_id, "some-other-job")
     with factory.begin() as s:
-        assert planner.claim_candidate(s, job.target_id, "some-other-job", "w") is None
-        assert planner.claim_candidate(s, job.target_id, job.job_id, "w") is not None
+        assert planner.claim(s, other, "w") is None
+        assert planner.claim(s, job, "w") is not None
     with factory.begin() as s:
-        assert planner.claim_candidate(s, job.target_id, job.job_id, "w2") is None  # the job ran twice
-        assert planner.finish_candidate(s, job.target_id, "stale", result=result(0.1), error=None) == []
+        assert planner.claim(s, job, "w2") is None  # the job ran twice
+        assert planner.finish(s, other, stand_in_result(0.1)) == []  # a stale job
     with factory() as s:
         row = s.get_one(Candidate, job.target_id)
         assert row.status == "running" and row.worker == "w" and row.penalty is None
@@ -198,22 +169,18 @@ def test_failed_children_do_not_stop_the_generation_but_all_failed_fails_the_run
     with factory() as s:
         run_of = {c.id: c.run_id for c in s.scalars(select(Candidate))}
     runs = sorted(set(run_of.values()))
-    nxt: list[planner.Job] = []
+    nxt: list[Job] = []
     for job in jobs:
         fails = run_of[job.target_id] == runs[0]  # every child of the first run fails
-        nxt += run_job(factory, job, None if fails else 0.3, error="RuntimeError: injected")
+        nxt += run_child(factory, job, Failure("RuntimeError: injected") if fails else 0.3)
     with factory() as s:
         first, second = (s.get_one(Run, r) for r in runs)
         assert first.status == "failed" and "every child failed" in (first.error or "")
         assert second.status == "running" and second.generation == 1
         assert s.get_one(Search, sid).status == "running"
     for job in nxt:
-        nxt2 = run_job(factory, job, 0.2)
-        for fj in nxt2:
-            with factory.begin() as s:
-                planner.claim_final(s, fj.target_id, fj.job_id, "w")
-            in_transaction(factory, lambda s, fj=fj: planner.finish_final(s, fj.target_id, fj.job_id,
-                                                                          outcome={"metrics": {}}, error=None))
+        for final_job in run_child(factory, job, 0.2):
+            run_final(factory, final_job)
     with factory() as s:
         search = s.get_one(Search, sid)
         assert search.status == "failed" and f"run {runs[0]}" in (search.status_reason or "")
@@ -222,10 +189,10 @@ def test_failed_children_do_not_stop_the_generation_but_all_failed_fails_the_run
 def test_identical_children_reuse_a_finished_result(store: Store, factory: sessionmaker[Session]) -> None:
     first = make_search(store, flops_multipliers=[1.0], generations=1)
     for job in in_transaction(factory, lambda s: planner.start_search(s, first)):
-        run_job(factory, job, 0.25)
+        run_child(factory, job, 0.25)
     second = make_search(store, flops_multipliers=[1.0], generations=1)
     jobs = in_transaction(factory, lambda s: planner.start_search(s, second))
-    assert [j.kind for j in jobs] == ["final"]  # every child cached: the run went straight to final training
+    assert [j.kind for j in jobs] == [JobKind.FINAL]  # every child cached: the run went straight to final training
     with factory() as s:
         cached = s.scalars(select(Candidate).where(Candidate.search_id == second)).all()
         assert {c.status for c in cached} == {"cached"}
@@ -233,19 +200,17 @@ def test_identical_children_reuse_a_finished_result(store: Store, factory: sessi
         for c in cached:
             assert c.cached_from_id in sources and sources[c.cached_from_id].hash == c.hash
             assert c.penalty == pytest.approx(0.25) and c.job_id is None
-    with factory.begin() as s:
-        assert planner.claim_final(s, jobs[0].target_id, jobs[0].job_id, "w") is not None
+    assert claim(factory, jobs[0])
     with factory() as s:  # a search of cached children starts running with its final training
         assert s.get_one(Search, second).status == "running"
     other_seed = make_search(store, flops_multipliers=[1.0], generations=1, seed=6)
-    assert {j.kind for j in in_transaction(factory, lambda s: planner.start_search(s, other_seed))} == {"train"}
+    assert {j.kind for j in in_transaction(factory, lambda s: planner.start_search(s, other_seed))} == {JobKind.TRAIN}
 
 
 def test_cancel_marks_queued_rows_and_returns_their_jobs(store: Store, factory: sessionmaker[Session]) -> None:
     sid = make_search(store)
     jobs = in_transaction(factory, lambda s: planner.start_search(s, sid))
-    with factory.begin() as s:
-        planner.claim_candidate(s, jobs[0].target_id, jobs[0].job_id, "w")
+    assert claim(factory, jobs[0])
     withdrawn = in_transaction(factory, lambda s: planner.cancel_search(s, sid))
     assert sorted(withdrawn) == sorted(j.job_id for j in jobs[1:])
     assert in_transaction(factory, lambda s: planner.cancel_search(s, sid)) == []
@@ -256,5 +221,4 @@ def test_cancel_marks_queued_rows_and_returns_their_jobs(store: Store, factory: 
         assert rows[jobs[0].target_id].status == "running"
         assert {rows[j.target_id].error for j in jobs[1:]} == {"cancelled before training"}
     # the running child reports back after the cancel: recorded, and nothing new is spawned
-    assert in_transaction(factory, lambda s: planner.finish_candidate(
-        s, jobs[0].target_id, jobs[0].job_id, result=None, error="cancelled during training")) == []
+    assert in_transaction(factory, lambda s: planner.finish(s, jobs[0], Failure("cancelled during training"))) == []

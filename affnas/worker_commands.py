@@ -98,24 +98,28 @@ def run_evaluate(args: argparse.Namespace) -> int:
     except CatalogError as exc:
         raise CommandError(f"--dataset: {exc}") from None
 
+    from pydantic import ValidationError
+
+    from core.recipe import DEFAULT_RECIPE, Recipe
     from worker.datasets import DatasetError
-    from worker.training import Recipe, evaluate
+    from worker.training import evaluate
 
     changes = {k: v for k, v in (("epochs", args.epochs), ("seed", args.seed)) if v is not None}
-    recipe = Recipe(**changes)
+    try:
+        recipe = Recipe.model_validate(DEFAULT_RECIPE.model_dump() | changes)
+    except ValidationError as exc:
+        error = exc.errors()[0]
+        raise CommandError(f"--{error['loc'][0]}: {error['msg']}") from None
     try:
         result = evaluate(genome, spec, recipe, cache_dir=settings.cache_dir,
                           threads=args.threads or settings.torch_threads)
     except DatasetError as exc:
         raise CommandError(str(exc)) from None
-    print(json.dumps(result.to_dict()))
+    print(json.dumps(result.model_dump()))
     return 0
 
 
 def run_worker(args: argparse.Namespace) -> int:
-    from worker.runner import run_worker as run
+    from worker.runner import work
 
-    if args.threads is None:
-        args.threads = _default_threads()
-    status: int = run(args)
-    return status
+    return work(threads=args.threads or _default_threads(), name=args.name, burst=bool(args.burst))

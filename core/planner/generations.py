@@ -1,0 +1,229 @@
+"""Generations: spawn N_c children, close the generation once they are done, select A_b, go on.
+
+The search itself (the paper, eq. 1–3) is pure: :func:`search_space.spawn_children`
+proposes a generation, :func:`select_best` picks A_b; this module only records them.
+:func:`advance` is the one tail every path takes after a generation closed (or before the
+first): spawn the next generation, close it at once while it needs no training (every
+child cached), and after the last generation queue the run's final training.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import random
+from collections.abc import Sequence
+from dataclasses import dataclass
+from datetime import datetime
+from typing import Any
+
+from sqlalchemy import func, select, update
+from sqlalchemy.orm import Session
+
+from core.db.models import RESULT_COLUMNS, Candidate, Dataset, DeviceProfileRow, FinalModel, Generation, Run, Search
+from core.db.types import utcnow
+from core.jobs import Job, JobKind, job_id_for
+from core.planner.runs import fail_run
+from core.planner.statements import updated
+from core.recipe import Recipe
+from core.states import ACTIVE, BARRIER_DONE, RANKED, CandidateStatus, FinalStatus, GenerationStatus
+from search_space.cost import genome_cost
+from search_space.devices import DeviceProfile
+from search_space.genome import Genome
+from search_space.mutation import ChildGenerationError, Rejected, spawn_children
+from search_space.space import SearchSpace
+
+_NO_SLOT = 1 << 30
+
+
+# -- pure pieces -------------------------------------------------------------------------
+def run_rng(seed: int, multiplier: float, generation: int) -> random.Random:
+    """The mutation RNG of one generation of one run: reproducible from the search seed."""
+    return random.Random(f"affnas/{seed}/{multiplier!r}/{generation}")
+
+
+def result_cache_key(genome_hash: str, dataset: dict[str, Any], child_training: dict[str, Any]) -> str:
+    """The dedup key of a child: same genome, dataset (name, kind, path, options) and recipe → same result.
+
+    ``child_training`` is :meth:`core.recipe.Recipe.child_training` (the seed included).
+    """
+    payload = json.dumps({"genome": genome_hash, "dataset": dataset, "recipe": child_training}, sort_keys=True)
+    return hashlib.sha256(payload.encode()).hexdigest()
+
+
+def select_best(candidates: Sequence[Candidate]) -> Candidate | None:
+    """A_b = argmin P_f over the ranked children (ties: the lower slot, then id)."""
+    ranked = [c for c in candidates if c.status in RANKED and c.penalty is not None]
+    if not ranked:
+        return None
+    return min(ranked, key=lambda c: (c.penalty, c.slot if c.slot is not None else _NO_SLOT, c.id))
+
+
+@dataclass(frozen=True, slots=True)
+class Selected:
+    """What a closed generation hands to the next: the new parent and the index to spawn."""
+
+    parent: Genome
+    parent_id: int
+    next_index: int
+
+
+# -- the tail -----------------------------------------------------------------------------
+def advance(session: Session, search: Search, run: Run, index: int, parent: Genome, parent_id: int | None) -> list[Job]:
+    """Spawn generation ``index`` of ``run`` from ``parent`` and return its training jobs.
+
+    A generation of only cached children closes at once and the next is spawned; after
+    the last generation the run's final training is queued. A run that cannot go on is
+    failed (with its reason) and nothing is returned.
+    """
+    while index <= search.generations:
+        spawned = _spawn_generation(session, search, run, index, parent, parent_id)
+        if spawned is None:
+            return []
+        generation, jobs = spawned
+        if jobs:
+            return jobs
+        selected = _close_generation(session, search, run, generation)
+        if selected is None:
+            return []
+        parent, parent_id, index = selected.parent, selected.parent_id, selected.next_index
+    return _queue_final(session, run)
+
+
+def settle_generation(session: Session, generation: Generation) -> list[Job]:
+    """Close ``generation`` if its last slotted child is done, then :func:`advance`. Caller holds the row lock."""
+    run = session.get_one(Run, generation.run_id)
+    search = session.get_one(Search, run.search_id)
+    if search.status not in ACTIVE or run.status not in ACTIVE:
+        return []
+    pending = session.scalar(
+        select(func.count()).select_from(Candidate).where(
+            Candidate.generation_id == generation.id, Candidate.slot.is_not(None),
+            Candidate.status.not_in(BARRIER_DONE),
+        )
+    )
+    if pending:
+        return []
+    selected = _close_generation(session, search, run, generation)
+    if selected is None:
+        return []
+    return advance(session, search, run, selected.next_index, selected.parent, selected.parent_id)
+
+
+# -- spawning -----------------------------------------------------------------------------
+def _spawn_generation(
+    session: Session, search: Search, run: Run, index: int, parent: Genome, parent_id: int | None
+) -> tuple[Generation, list[Job]] | None:
+    space = SearchSpace.from_overrides(search.search_space)
+    device = session.get_one(DeviceProfileRow, search.device_id).profile()
+    rng = run_rng(search.seed, run.multiplier, index)
+    now = utcnow()
+    try:
+        offspring = spawn_children(parent, space, search.children, run.flops_threshold, rng)
+    except ChildGenerationError as exc:
+        # Record what was tried, in a generation that closes at once, then say why the run stops.
+        generation = Generation(run_id=run.id, index=index, parent_candidate_id=parent_id,
+                                status=GenerationStatus.CLOSED, attempts=exc.attempts, created_at=now, closed_at=now)
+        session.add(generation)
+        session.flush()
+        _add_rejected(session, search, run, generation, exc.rejected, device, now)
+        fail_run(session, search, run, f"generation {index}: {exc}")
+        return None
+    generation = Generation(run_id=run.id, index=index, parent_candidate_id=parent_id, status=GenerationStatus.OPEN,
+                            attempts=offspring.attempts, created_at=now)
+    session.add(generation)
+    session.flush()
+    _add_rejected(session, search, run, generation, offspring.rejected, device, now)
+    child_training = Recipe.model_validate(search.recipe).child_training()
+    dataset = session.get_one(Dataset, search.dataset_id).spec().to_dict()
+    queued: list[Candidate] = []
+    for slot, child in enumerate(offspring.children):
+        key = result_cache_key(child.genome.hash(), dataset, child_training)
+        row = _candidate_row(search, run, generation, slot, child.genome, child.action, device, now,
+                             status=CandidateStatus.QUEUED, cache_key=key)
+        source = session.scalars(
+            select(Candidate).where(Candidate.cache_key == key, Candidate.status == CandidateStatus.SUCCEEDED)
+            .order_by(Candidate.id).limit(1)
+        ).first()
+        if source is not None:
+            for column in RESULT_COLUMNS:
+                setattr(row, column, getattr(source, column))
+            row.status = CandidateStatus.CACHED
+            row.cached_from_id = source.id
+            row.finished_at = now
+        else:
+            queued.append(row)
+        session.add(row)
+    session.flush()
+    jobs = [Job(JobKind.TRAIN, row.id, job_id_for(JobKind.TRAIN, row.id, 0)) for row in queued]
+    for row, job in zip(queued, jobs, strict=True):
+        row.job_id = job.job_id
+    return generation, jobs
+
+
+def _add_rejected(
+    session: Session, search: Search, run: Run, generation: Generation, rejected: Sequence[Rejected],
+    device: DeviceProfile, now: datetime,
+) -> None:
+    """Over-threshold children: recorded with their Flops and the reason, never trained."""
+    for r in rejected:
+        session.add(_candidate_row(
+            search, run, generation, None, r.genome, r.action, device, now, status=CandidateStatus.REJECTED,
+            rejection_reason=f"{r.reason}: {r.flops} > {run.flops_threshold} flops",
+        ))
+
+
+def _candidate_row(
+    search: Search, run: Run, generation: Generation, slot: int | None, genome: Genome, mutation: str,
+    device: DeviceProfile, now: datetime, **fields: Any,
+) -> Candidate:
+    cost = genome_cost(genome)
+    return Candidate(
+        search_id=search.id, run_id=run.id, generation_id=generation.id, generation=generation.index, slot=slot,
+        genome=genome.to_dict(), canonical=genome.canonical(), hash=genome.hash(), mutation=mutation,
+        flops=cost.flops, params=cost.params, predicted_latency_s=device.predicted_latency_s(cost.flops),
+        flash_bytes=cost.flash_bytes, peak_ram_bytes=cost.peak_ram_bytes, fits_device=device.fits(cost),
+        attempts=0, created_at=now, **fields,
+    )
+
+
+# -- closing ------------------------------------------------------------------------------
+def _close_generation(session: Session, search: Search, run: Run, generation: Generation) -> Selected | None:
+    """open → closed (conditional); selects A_b, updates the run's parent and best.
+
+    ``None`` when the run cannot go on (every child failed; the run is then failed).
+    """
+    closed = updated(
+        session, update(Generation).where(Generation.id == generation.id, Generation.status == GenerationStatus.OPEN)
+        .values(status=GenerationStatus.CLOSED, closed_at=utcnow())
+    )
+    if not closed:
+        raise RuntimeError(f"generation {generation.id} was closed twice")  # the row lock prevents this
+    children = session.scalars(
+        select(Candidate).where(Candidate.generation_id == generation.id, Candidate.slot.is_not(None))
+    ).all()
+    best = select_best(children)
+    if best is None:
+        errors = "; ".join(sorted({c.error or c.status for c in children}))[:500]
+        fail_run(session, search, run, f"generation {generation.index}: every child failed ({errors})")
+        return None
+    updated(session, update(Generation).where(Generation.id == generation.id).values(selected_candidate_id=best.id))
+    run.generation = generation.index
+    run.parent_candidate_id = best.id
+    current_best = session.get(Candidate, run.best_candidate_id) if run.best_candidate_id else None
+    if current_best is None or current_best.penalty is None or (best.penalty or 0.0) < current_best.penalty:
+        run.best_candidate_id = best.id
+    return Selected(parent=Genome.from_dict(best.genome), parent_id=best.id, next_index=generation.index + 1)
+
+
+def _queue_final(session: Session, run: Run) -> list[Job]:
+    """Insert the run's final-training row (once) on its best candidate A*; its job."""
+    existing = session.scalars(select(FinalModel).where(FinalModel.run_id == run.id)).first()
+    if existing is not None:
+        return []
+    if run.best_candidate_id is None:
+        raise RuntimeError(f"run {run.id} finished its generations without a best candidate")  # a closed one sets it
+    job = Job(JobKind.FINAL, run.id, job_id_for(JobKind.FINAL, run.id, 0))
+    session.add(FinalModel(run_id=run.id, candidate_id=run.best_candidate_id, status=FinalStatus.QUEUED, attempts=0,
+                           job_id=job.job_id, created_at=utcnow()))
+    return [job]

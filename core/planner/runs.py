@@ -1,0 +1,55 @@
+"""A run's and its search's own transitions: started, failed, and the search settled once every run ended."""
+
+from __future__ import annotations
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from core.db.models import Run, Search
+from core.db.types import utcnow
+from core.states import ACTIVE, RunStatus, SearchStatus
+
+
+def mark_started(session: Session, run_id: int) -> None:
+    """The run and its search become ``running`` when a worker claims their first job of either kind."""
+    now = utcnow()
+    run = session.get_one(Run, run_id)
+    if run.status == RunStatus.QUEUED:
+        run.status = RunStatus.RUNNING
+        run.started_at = now
+    search = session.get_one(Search, run.search_id)
+    if search.status == SearchStatus.QUEUED:
+        search.status = SearchStatus.RUNNING
+        search.started_at = now
+
+
+def fail_run(session: Session, search: Search, run: Run, reason: str) -> None:
+    """The run cannot go on: ``failed`` with ``reason``; the search settles if it was the last run."""
+    run.status = RunStatus.FAILED
+    run.error = reason
+    run.finished_at = utcnow()
+    settle_search(session, search)
+
+
+def succeed_run(session: Session, search: Search, run: Run) -> None:
+    run.status = RunStatus.SUCCEEDED
+    run.finished_at = utcnow()
+    settle_search(session, search)
+
+
+def settle_search(session: Session, search: Search) -> None:
+    """Once every run has ended: ``succeeded`` if all did, else ``failed`` naming the failed runs.
+
+    The other runs of a search go on when one fails: their thresholds' results still count.
+    """
+    session.flush()
+    runs = session.scalars(select(Run).where(Run.search_id == search.id).order_by(Run.id)).all()
+    if search.status not in ACTIVE or any(r.status in ACTIVE for r in runs):
+        return
+    failed = [r for r in runs if r.status == RunStatus.FAILED]
+    search.finished_at = utcnow()
+    if failed:
+        search.status = SearchStatus.FAILED
+        search.status_reason = "; ".join(f"run {r.id} (multiplier {r.multiplier}): {r.error}" for r in failed)
+    else:
+        search.status = SearchStatus.SUCCEEDED

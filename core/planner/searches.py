@@ -1,0 +1,155 @@
+"""A search's own transitions: created (with its runs), started, cancelled."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, TypeVar
+
+from sqlalchemy import exists, select, update
+from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session
+
+from core.catalog import DatasetSpec
+from core.db.models import Candidate, Dataset, DeviceProfileRow, FinalModel, Generation, Run, Search
+from core.db.types import utcnow
+from core.jobs import Job
+from core.planner.generations import advance
+from core.recipe import Recipe
+from core.states import ACTIVE, CandidateStatus, FinalStatus, RunStatus, SearchStatus
+from search_space.devices import DeviceProfile, flops_threshold
+from search_space.space import SearchSpace, minimal_parent
+
+CANCELLED_BEFORE_TRAINING = "cancelled before training"
+"""The error of a child that was still queued when its search was cancelled."""
+
+_Named = TypeVar("_Named", Dataset, DeviceProfileRow)
+
+
+@dataclass(frozen=True, slots=True)
+class NewSearch:
+    """A validated search request, resolved against the catalog: what :func:`create_search` records."""
+
+    team_id: int
+    dataset: DatasetSpec
+    device: DeviceProfile
+    space: SearchSpace
+    base_flops: int
+    flops_multipliers: tuple[float, ...]
+    generations: int
+    children: int
+    recipe: Recipe
+    request: dict[str, Any]
+    """The request body as submitted (the fields the client set), kept for the record."""
+
+
+def create_search(session: Session, new: NewSearch) -> int:
+    """Insert the search (``queued``) and one run per multiplier; the search id.
+
+    The dataset and device rows are snapshots of the catalog entries, upserted by name.
+    """
+    search = Search(
+        team_id=new.team_id,
+        dataset_id=_upsert_by_name(session, Dataset, new.dataset.name, _dataset_values(new.dataset)),
+        device_id=_upsert_by_name(session, DeviceProfileRow, new.device.name, _device_values(new.device)),
+        status=SearchStatus.QUEUED,
+        base_flops=new.base_flops,
+        flops_multipliers=list(new.flops_multipliers),
+        generations=new.generations,
+        children=new.children,
+        epochs=new.recipe.epochs,
+        seed=new.recipe.seed,
+        recipe=new.recipe.model_dump(mode="json"),
+        search_space=new.space.to_dict(),
+        request=new.request,
+    )
+    session.add(search)
+    session.flush()
+    session.add_all(
+        Run(search_id=search.id, multiplier=m, flops_threshold=flops_threshold(m, new.base_flops),
+            status=RunStatus.QUEUED)
+        for m in new.flops_multipliers
+    )
+    return search.id
+
+
+def start_search(session: Session, search_id: int) -> list[Job]:
+    """Spawn generation 1 of every active run that has none yet (idempotent); their jobs."""
+    search = session.get(Search, search_id, with_for_update=True)
+    if search is None or search.status not in ACTIVE:
+        return []
+    space = SearchSpace.from_overrides(search.search_space)
+    has_generation = exists().where(Generation.run_id == Run.id)
+    runs = session.scalars(
+        select(Run).where(Run.search_id == search_id, Run.status.in_(ACTIVE), ~has_generation).order_by(Run.id)
+    ).all()
+    jobs: list[Job] = []
+    for run in runs:
+        jobs += advance(session, search, run, 1, minimal_parent(space), None)
+    return jobs
+
+
+def cancel_search(session: Session, search_id: int, reason: str = "cancelled by request") -> list[str]:
+    """Mark the search and its unfinished runs cancelled and withdraw queued rows; the job ids to withdraw.
+
+    Queued children become ``failed`` with :data:`CANCELLED_BEFORE_TRAINING` and queued final
+    trainings ``cancelled``. Running ones stop at their next epoch (their heartbeat sees the
+    search cancelled) and are recorded by their worker.
+    """
+    search = session.get(Search, search_id, with_for_update=True)
+    if search is None or search.status not in ACTIVE:
+        return []
+    now = utcnow()
+    search.status = SearchStatus.CANCELLED
+    search.status_reason = reason
+    search.finished_at = now
+    session.execute(
+        update(Run).where(Run.search_id == search_id, Run.status.in_(ACTIVE))
+        .values(status=RunStatus.CANCELLED, finished_at=now).execution_options(synchronize_session=False)
+    )
+    job_ids = [j for j in session.scalars(
+        select(Candidate.job_id).where(Candidate.search_id == search_id, Candidate.status == CandidateStatus.QUEUED)
+    ) if j]
+    session.execute(
+        update(Candidate).where(Candidate.search_id == search_id, Candidate.status == CandidateStatus.QUEUED)
+        .values(status=CandidateStatus.FAILED, error=CANCELLED_BEFORE_TRAINING, finished_at=now)
+        .execution_options(synchronize_session=False)
+    )
+    finals = session.scalars(
+        select(FinalModel).join(Run, FinalModel.run_id == Run.id)
+        .where(Run.search_id == search_id, FinalModel.status == FinalStatus.QUEUED)
+    ).all()
+    for final in finals:
+        final.status = FinalStatus.CANCELLED
+        final.finished_at = now
+        if final.job_id:
+            job_ids.append(final.job_id)
+    return job_ids
+
+
+# -- catalog snapshots ------------------------------------------------------------------
+def _dataset_values(spec: DatasetSpec) -> dict[str, Any]:
+    return {"kind": spec.kind, "path": str(spec.path) if spec.path else None, "options": dict(spec.options)}
+
+
+def _device_values(profile: DeviceProfile) -> dict[str, Any]:
+    return {"seconds_per_mflop": profile.seconds_per_mflop, "intercept_s": profile.intercept_s,
+            "sram_bytes": profile.sram_bytes, "flash_bytes": profile.flash_bytes}
+
+
+def _upsert_by_name(session: Session, model: type[_Named], name: str, values: dict[str, Any]) -> int:
+    """The id of the row named ``name``, refreshed with ``values`` (inserted if new, also under a race)."""
+    for _ in range(2):
+        row = session.scalar(select(model).where(model.name == name))
+        if row is not None:
+            for column, value in values.items():
+                if getattr(row, column) != value:
+                    setattr(row, column, value)
+            return row.id
+        try:
+            created = model(name=name, **values)
+            with session.begin_nested():
+                session.add(created)
+            return created.id
+        except IntegrityError:
+            continue  # another transaction inserted the same name: read it
+    raise RuntimeError(f"could not upsert {model.__tablename__} row {name!r}")

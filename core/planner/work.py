@@ -1,0 +1,208 @@
+"""Queued work and the workers that run it: claim, heartbeat, finish, and recovery of lost jobs.
+
+A child (``candidates`` row) and a final training (``final_models`` row) are both *work*:
+``queued → running`` when a worker claims it under the job id the row names, refreshed
+by heartbeats while it trains, then finished exactly once. Every change is a conditional
+UPDATE that names the job, so a job that runs twice, or a stale job whose row was
+re-queued under a new job id, changes nothing.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from datetime import datetime
+from enum import StrEnum
+from typing import Any
+
+from sqlalchemy import ColumnElement, exists, func, select, update
+from sqlalchemy.orm import InstrumentedAttribute, Session
+
+from core.db.models import Candidate, Dataset, FinalModel, Generation, Run, Search, result_columns
+from core.db.types import utcnow
+from core.jobs import MAX_ATTEMPTS, Job, JobKind, Liveness, StaleJob, TrainingTask, job_id_for
+from core.planner.generations import settle_generation
+from core.planner.runs import fail_run, mark_started, succeed_run
+from core.planner.statements import updated
+from core.recipe import Recipe
+from core.results import EvaluationResult, Failure, FinalOutcome, FinalTrainingResult, TrainingOutcome
+from core.states import ACTIVE, CandidateStatus, FinalStatus, SearchStatus
+from search_space.genome import Genome
+
+
+@dataclass(frozen=True, slots=True)
+class _WorkTable:
+    """The rows one kind of job works on: the table, the column the job's target id matches, two of its states."""
+
+    model: type[Candidate] | type[FinalModel]
+    key: InstrumentedAttribute[int]
+    queued: StrEnum
+    running: StrEnum
+
+
+_TABLES: dict[JobKind, _WorkTable] = {
+    JobKind.TRAIN: _WorkTable(Candidate, Candidate.id, CandidateStatus.QUEUED, CandidateStatus.RUNNING),
+    JobKind.FINAL: _WorkTable(FinalModel, FinalModel.run_id, FinalStatus.QUEUED, FinalStatus.RUNNING),
+}
+
+
+def _owned_by(job: Job) -> list[ColumnElement[bool]]:
+    """The row of ``job``, while it is running under that very job id."""
+    table = _TABLES[job.kind]
+    return [table.key == job.target_id, table.model.status == table.running, table.model.job_id == job.job_id]
+
+
+# -- claiming -------------------------------------------------------------------------------
+def claim(session: Session, job: Job, worker: str) -> TrainingTask | None:
+    """queued → running for exactly one job; what to train, or ``None`` when the row is not this job's.
+
+    The run and its search become ``running`` with their first claimed job.
+    """
+    table = _TABLES[job.kind]
+    now = utcnow()
+    won = updated(session, update(table.model).where(
+        table.key == job.target_id, table.model.status == table.queued, table.model.job_id == job.job_id,
+    ).values(status=table.running, worker=worker, started_at=now, heartbeat_at=now, progress_epoch=None,
+             progress_loss=None))
+    if not won:
+        return None
+    if job.kind is JobKind.TRAIN:
+        candidate = session.get_one(Candidate, job.target_id)
+    else:
+        final = session.scalars(select(FinalModel).where(FinalModel.run_id == job.target_id)).one()
+        candidate = session.get_one(Candidate, final.candidate_id)
+    mark_started(session, candidate.run_id)
+    search = session.get_one(Search, candidate.search_id)
+    return TrainingTask(
+        job=job, search_id=search.id, run_id=candidate.run_id, genome=Genome.from_dict(candidate.genome),
+        dataset=session.get_one(Dataset, search.dataset_id).spec(), recipe=Recipe.model_validate(search.recipe),
+    )
+
+
+# -- while it trains --------------------------------------------------------------------------
+def beat(session: Session, job: Job, search_id: int, progress: tuple[int, float] | None = None) -> Liveness:
+    """Refresh the row's heartbeat (and record ``(epoch, loss)`` progress); whether the job should go on."""
+    values: dict[str, Any] = {"heartbeat_at": utcnow()}
+    if progress is not None:
+        values |= {"progress_epoch": progress[0], "progress_loss": float(progress[1])}
+    owned = updated(session, update(_TABLES[job.kind].model).where(*_owned_by(job)).values(**values))
+    status = session.scalar(select(Search.status).where(Search.id == search_id))
+    return Liveness(owned=bool(owned), cancelled=status == SearchStatus.CANCELLED)
+
+
+# -- finishing --------------------------------------------------------------------------------
+def finish_candidate(session: Session, job: Job, outcome: TrainingOutcome) -> list[Job]:
+    """running → succeeded (a result) or failed (an error) for the job that owns the child; then the barrier.
+
+    The one path by which a child ends after it was claimed: its worker reporting back,
+    or the reconciler giving up on a worker that died. Returns the jobs of the next
+    generation (or of the final training) when this child closed its generation.
+    """
+    candidate = session.get(Candidate, job.target_id)
+    if candidate is None:
+        return []
+    generation = session.get_one(Generation, candidate.generation_id, with_for_update=True)
+    values: dict[str, Any] = {"finished_at": utcnow(), "heartbeat_at": None}
+    if isinstance(outcome, EvaluationResult):
+        values |= {"status": CandidateStatus.SUCCEEDED, **result_columns(outcome), "error": None}
+    else:
+        values |= {"status": CandidateStatus.FAILED, "error": outcome.error}
+    if not updated(session, update(Candidate).where(*_owned_by(job)).values(**values)):
+        return []
+    session.expire_all()
+    return settle_generation(session, generation)
+
+
+def finish_final(session: Session, job: Job, outcome: FinalOutcome) -> list[Job]:
+    """running → succeeded (metrics and artifact paths) or failed for the job that owns it; then the run."""
+    run = session.get_one(Run, job.target_id, with_for_update=True)
+    search = session.get_one(Search, run.search_id, with_for_update=True)
+    values: dict[str, Any] = {"finished_at": utcnow(), "heartbeat_at": None}
+    if isinstance(outcome, FinalTrainingResult):
+        values |= {"status": FinalStatus.SUCCEEDED, "error": None, **outcome.model_dump()}
+    else:
+        values |= {"status": FinalStatus.FAILED, "error": outcome.error}
+    if not updated(session, update(FinalModel).where(*_owned_by(job)).values(**values)) or run.status not in ACTIVE:
+        return []
+    if isinstance(outcome, FinalTrainingResult):
+        succeed_run(session, search, run)
+    else:
+        fail_run(session, search, run, f"final training: {outcome.error}")
+    return []
+
+
+def finish(session: Session, job: Job, outcome: TrainingOutcome | FinalOutcome) -> list[Job]:
+    """:func:`finish_candidate` or :func:`finish_final`, by the job's kind."""
+    if job.kind is JobKind.TRAIN:
+        if isinstance(outcome, FinalTrainingResult):
+            raise TypeError(f"{job.job_id}: a child's outcome is an EvaluationResult or a Failure")
+        return finish_candidate(session, job, outcome)
+    if isinstance(outcome, EvaluationResult):
+        raise TypeError(f"{job.job_id}: a final training's outcome is a FinalTrainingResult or a Failure")
+    return finish_final(session, job, outcome)
+
+
+# -- recovery (the reconciler decides when) ---------------------------------------------------
+def unstarted_searches(session: Session, created_before: datetime) -> list[int]:
+    """Searches committed but never started (the API died between its commit and the start)."""
+    no_generation = ~exists().where(Generation.run_id == Run.id)
+    return list(session.scalars(
+        select(Search.id).join(Run, Run.search_id == Search.id)
+        .where(Search.status == SearchStatus.QUEUED, no_generation, Search.created_at < created_before)
+        .distinct()
+    ))
+
+
+def waiting_jobs(session: Session, queued_before: datetime) -> list[Job]:
+    """The jobs of queued rows (of active searches) that have waited since before ``queued_before``.
+
+    A row's wait starts when it is created or re-queued (``heartbeat_at`` is set then).
+    """
+    children = session.execute(
+        select(Candidate.id, Candidate.job_id).join(Search, Search.id == Candidate.search_id)
+        .where(Candidate.status == CandidateStatus.QUEUED, Search.status.in_(ACTIVE),
+               func.coalesce(Candidate.heartbeat_at, Candidate.created_at) < queued_before)
+    ).all()
+    finals = session.execute(
+        select(FinalModel.run_id, FinalModel.job_id)
+        .where(FinalModel.status == FinalStatus.QUEUED,
+               func.coalesce(FinalModel.heartbeat_at, FinalModel.created_at) < queued_before)
+    ).all()
+    return ([Job(JobKind.TRAIN, cid, job_id) for cid, job_id in children if job_id]
+            + [Job(JobKind.FINAL, rid, job_id) for rid, job_id in finals if job_id])
+
+
+def stale_jobs(session: Session, heartbeat_before: datetime) -> list[StaleJob]:
+    """Running jobs whose last heartbeat is older than ``heartbeat_before``: their worker is presumed dead."""
+    found: list[StaleJob] = []
+    for kind, table in _TABLES.items():
+        model = table.model
+        rows = session.execute(
+            select(table.key, model.job_id, model.attempts, model.worker)
+            .where(model.status == table.running, model.heartbeat_at < heartbeat_before)
+        ).all()
+        found += [StaleJob(Job(kind, target, job_id), attempts, worker) for target, job_id, attempts, worker in rows
+                  if job_id]
+    return found
+
+
+def gives_up(stale: StaleJob) -> bool:
+    """Whether the retry of ``stale`` would exceed :data:`~core.jobs.MAX_ATTEMPTS` (it is recorded failed instead)."""
+    return stale.attempts + 1 >= MAX_ATTEMPTS
+
+
+def retry_stale(session: Session, stale: StaleJob) -> list[Job]:
+    """A dead worker's job: back to ``queued`` under a new job id, or, once it has used up its attempts,
+    finished as failed with the reason (and its generation or run goes on).
+    """
+    lost = (f"worker {stale.worker or '?'} stopped sending heartbeats "
+            f"(attempt {stale.attempts + 1} of {MAX_ATTEMPTS})")
+    if gives_up(stale):
+        return finish(session, stale.job, Failure(f"gave up: {lost}"))
+    kind, target = stale.job.kind, stale.job.target_id
+    retry = Job(kind, target, job_id_for(kind, target, stale.attempts + 1))
+    table = _TABLES[kind]
+    won = updated(session, update(table.model).where(*_owned_by(stale.job)).values(
+        status=table.queued, attempts=stale.attempts + 1, job_id=retry.job_id, worker=None, started_at=None,
+        progress_epoch=None, progress_loss=None, error=lost, heartbeat_at=utcnow(),
+    ))
+    return [retry] if won else []

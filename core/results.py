@@ -1,0 +1,77 @@
+"""What training produces: a child's :class:`EvaluationResult`, a run's :class:`FinalTrainingResult`.
+
+The worker builds them, the planner records them (``core.db.models.result_columns``), and
+the API reports the child's figures with the same field types and descriptions.
+Undefined scores (a class absent from the validation split) are ``None``, never ``nan``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Annotated, Any
+
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
+
+
+def _nan_is_none(value: Any) -> Any:
+    return None if isinstance(value, float) and math.isnan(value) else value
+
+
+Score = Annotated[float | None, BeforeValidator(_nan_is_none)]
+"""A score in 0..1 that is ``None`` where it is undefined (``nan`` is taken as undefined)."""
+
+
+class _Frozen(BaseModel):
+    model_config = ConfigDict(frozen=True)
+
+
+class ValAccuracy(_Frozen):
+    """Per-class pixel accuracy on the validation split (the paper's Table I)."""
+
+    background: Score = Field(description="Pixel accuracy of class background on the validation split, 0..1")
+    grasp: Score = Field(description="Pixel accuracy of class grasp on the validation split, 0..1")
+    dont_grasp: Score = Field(description="Pixel accuracy of class dont_grasp on the validation split, 0..1")
+    mean: Score = Field(description="Mean of the per-class accuracies that are defined, 0..1")
+
+    def complete(self) -> bool:
+        """Whether every class was present in the validation split (every score is defined)."""
+        return None not in (self.background, self.grasp, self.dont_grasp, self.mean)
+
+
+
+class EvaluationResult(_Frozen):
+    """A trained child, scored at its best epoch (lowest validation loss)."""
+
+    val_accuracy: ValAccuracy = Field(description="Per-class pixel accuracy on the validation split")
+    val_miou: Score = Field(description="Mean intersection over union on the validation split, 0..1")
+    val_loss: float = Field(description="Validation cross-entropy loss")
+    penalty: float = Field(description="The selection penalty P_f (lower is better)")
+    epochs_run: int = Field(description="Epochs actually trained (early stopping)")
+    train_seconds: float = Field(description="Wall-clock training time, seconds")
+    best_epoch: int = Field(default=0, description="The epoch whose scores these are")
+    data_seconds: float = Field(default=0.0, description="Time to load (or, on a cold cache, decode) the splits, s")
+    skipped: int = Field(default=0, description="Unreadable dataset files skipped")
+    n_train: int = Field(default=0, description="Training crops")
+    n_val: int = Field(default=0, description="Validation crops")
+
+
+class FinalTrainingResult(_Frozen):
+    """A run's best network trained in full: its test metrics and the paths of its artifacts."""
+
+    metrics: dict[str, Any] = Field(description="Test metrics and how they were obtained (metrics.json)")
+    weights_path: str = Field(description="The PyTorch state dict")
+    onnx_path: str = Field(description="The network in ONNX")
+    metrics_path: str = Field(description="The test metrics JSON")
+    overlay_path: str = Field(description="Predicted affordances over test images (PNG)")
+
+
+@dataclass(frozen=True, slots=True)
+class Failure:
+    """Training that ended without a result, and why (the text recorded as the row's ``error``)."""
+
+    error: str
+
+
+TrainingOutcome = EvaluationResult | Failure
+FinalOutcome = FinalTrainingResult | Failure

@@ -1,0 +1,104 @@
+"""Driving the planner as workers would, with stand-in results (no training): for the core's tests.
+
+:func:`make_search` records a small search through the store; :func:`run_child` and
+:func:`run_final` claim a job and finish it as a worker does; :func:`drive` does that for
+every job until the search has nothing left to do.
+"""
+
+from __future__ import annotations
+
+import random
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from sqlalchemy.orm import Session, sessionmaker
+
+from core import planner
+from core.catalog import BUILTIN
+from core.db.models import Candidate
+from core.jobs import Job, JobKind
+from core.orchestrator import in_transaction
+from core.results import EvaluationResult, Failure, FinalTrainingResult
+from search_space.devices import STM32F746G_DISCO
+from server.schemas import SearchRequest
+from server.store import Store
+
+SMALL_SEARCH: dict[str, Any] = {"dataset": "synthetic", "flops_multipliers": [0.25, 1.0], "generations": 2,
+                                "children": 3, "epochs": 1, "seed": 5}
+
+
+def make_search(store: Store, **changes: Any) -> int:
+    """A new team's search of :data:`SMALL_SEARCH` with ``changes``, recorded (``queued``, not started)."""
+    team, _ = store.create_team(f"planner-{random.randrange(1 << 30)}")
+    request = SearchRequest(**{**SMALL_SEARCH, **changes})
+    return store.create_search(team.id, request, BUILTIN["synthetic"], STM32F746G_DISCO, request.resolved_space())
+
+
+def stand_in_result(penalty: float) -> EvaluationResult:
+    """A child's result whose penalty is ``penalty`` (accuracy ``1 - penalty`` on every class)."""
+    acc = 1.0 - penalty
+    return EvaluationResult(val_accuracy={"background": acc, "grasp": acc, "dont_grasp": acc, "mean": acc},
+                            val_miou=acc, val_loss=penalty, penalty=penalty, epochs_run=1, train_seconds=0.5)
+
+
+def stand_in_final(out_dir: Path) -> FinalTrainingResult:
+    """A final training's outcome with fixed metrics; the artifact paths under ``out_dir`` are not written."""
+    return FinalTrainingResult(
+        metrics={"test_accuracy": {"background": 0.9, "grasp": 0.5, "dont_grasp": 0.25, "mean": 0.55}},
+        weights_path=str(out_dir / "weights.pt"), onnx_path=str(out_dir / "model.onnx"),
+        metrics_path=str(out_dir / "metrics.json"), overlay_path=str(out_dir / "overlay.png"),
+    )
+
+
+def claim(factory: sessionmaker[Session], job: Job, worker: str = "test-worker") -> bool:
+    return in_transaction(factory, lambda s: planner.claim(s, job, worker)) is not None
+
+
+def run_child(
+    factory: sessionmaker[Session], job: Job, outcome: float | EvaluationResult | Failure, worker: str = "test-worker"
+) -> list[Job]:
+    """What a worker does for one child: claim, then finish with ``outcome`` (a bare number: that penalty)."""
+    assert claim(factory, job, worker), job
+    result = stand_in_result(outcome) if isinstance(outcome, float | int) else outcome
+    return in_transaction(factory, lambda s: planner.finish(s, job, result))
+
+
+def run_final(
+    factory: sessionmaker[Session], job: Job, out_dir: Path = Path("/nonexistent"), worker: str = "test-worker"
+) -> list[Job]:
+    assert claim(factory, job, worker), job
+    return in_transaction(factory, lambda s: planner.finish(s, job, stand_in_final(out_dir)))
+
+
+def drive(
+    factory: sessionmaker[Session], search_id: int, result: Callable[[Session, int], EvaluationResult],
+    worker: str = "test-worker",
+) -> None:
+    """Start the search, then claim and finish every job it hands out (finals included) until none is left.
+
+    ``result(session, candidate_id)`` is each child's result.
+    """
+    jobs = in_transaction(factory, lambda s: planner.start_search(s, search_id))
+    while jobs:
+        job = jobs.pop(0)
+        if job.kind is JobKind.TRAIN:
+            with factory() as s:
+                outcome = result(s, job.target_id)
+            jobs += run_child(factory, job, outcome, worker)
+        else:
+            jobs += run_final(factory, job, worker=worker)
+
+
+PINNED_WORKER = "pin-worker"
+PINNED_SEARCH: dict[str, Any] = {"dataset": "synthetic", "flops_multipliers": [0.25, 1.0], "generations": 4,
+                                 "children": 4, "epochs": 2, "seed": 11}
+"""The search whose genomes and API answers are pinned (``tests/core/golden``, ``tests/server/api/golden``)."""
+
+
+def hashed_result(session: Session, candidate_id: int) -> EvaluationResult:
+    """A stand-in result that depends on the child's genome only (its penalty is a function of the hash)."""
+    p = int(session.get_one(Candidate, candidate_id).hash[:8], 16) / 2**32
+    acc = {"background": 1 - p / 2, "grasp": 1 - p, "dont_grasp": 1 - 1.5 * p, "mean": 1 - p}
+    return EvaluationResult(val_accuracy=acc, val_miou=1 - p, val_loss=2 * p, penalty=p, epochs_run=2,
+                            train_seconds=1.25)

@@ -1,0 +1,183 @@
+"""The worker's job functions on PostgreSQL and SQLite, with the training step replaced by :class:`StubTrainer`.
+
+These run :func:`worker.tasks.run_job` in-process against the real store and a real Redis
+queue: claim, heartbeat and progress, a claim lost to the reconciler, a cancel seen
+mid-training, a result written once. The end-to-end tests (tests/e2e) run the same
+functions in real worker processes with real training.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from sqlalchemy import select
+
+from core.db.models import Candidate, FinalModel, Search
+from core.jobs import Job, JobKind, StaleJob
+from core.orchestrator import Orchestrator
+from core.queueing import JobQueue, get_queue
+from core.settings import Settings
+from server.store import Store
+from tests.support.doubles import StubTrainer
+from tests.support.planning import make_search
+from worker import tasks
+from worker.context import WorkerContext
+
+HEARTBEAT_S = 0.05
+
+
+@pytest.fixture
+def fast_settings(settings: Settings) -> Settings:
+    return settings.model_copy(update={"heartbeat_s": HEARTBEAT_S})
+
+
+@pytest.fixture
+def orchestrator_real(store: Store, fast_settings: Settings) -> Orchestrator:
+    return Orchestrator(store.session_factory, JobQueue(get_queue(fast_settings)))
+
+
+@pytest.fixture
+def stub() -> StubTrainer:
+    return StubTrainer()
+
+
+@pytest.fixture
+def ctx(fast_settings: Settings, orchestrator_real: Orchestrator, stub: StubTrainer) -> WorkerContext:
+    return WorkerContext(settings=fast_settings, orchestrator=orchestrator_real, worker_name="stub-worker",
+                         threads=1, trainer=stub)
+
+
+@pytest.fixture
+def search_id(store: Store, orchestrator_real: Orchestrator) -> Iterator[int]:
+    sid = make_search(store, flops_multipliers=[1.0], generations=2, children=3)
+    orchestrator_real.start_search(sid)
+    yield sid
+
+
+def queued_jobs(store: Store, search_id: int) -> list[Job]:
+    with store.session_factory() as s:
+        rows = s.scalars(select(Candidate).where(Candidate.search_id == search_id, Candidate.status == "queued")
+                         .order_by(Candidate.id)).all()
+        return [Job(JobKind.TRAIN, c.id, c.job_id) for c in rows if c.job_id]
+
+
+def row(store: Store, candidate_id: int) -> Candidate:
+    with store.session_factory() as s:
+        return s.get_one(Candidate, candidate_id)
+
+
+def test_a_job_claims_trains_and_writes_its_result_once(ctx, store, search_id, stub):
+    job = queued_jobs(store, search_id)[0]
+    assert tasks.run_job(ctx, job) == tasks.RECORDED_RESULT
+    done = row(store, job.target_id)
+    assert (done.status, done.worker, done.penalty, done.val_acc_mean) == ("succeeded", "stub-worker", 0.25, 0.75)
+    assert done.progress_epoch == stub.epochs and done.heartbeat_at is None and done.error is None
+    assert [t.job for t in stub.calls] == [job]
+    assert stub.calls[0].genome.canonical() == done.canonical and stub.calls[0].recipe.epochs == 1
+    assert tasks.run_job(ctx, job) == tasks.NOT_CLAIMED  # the job ran twice: nothing changes
+    assert row(store, job.target_id).finished_at == done.finished_at and len(stub.calls) == 1
+    with store.session_factory() as s:
+        assert s.get_one(Search, search_id).status == "running"
+
+
+def test_the_last_child_of_a_generation_enqueues_the_next(ctx, store, search_id, orchestrator_real):
+    first = queued_jobs(store, search_id)
+    for job in first:
+        assert tasks.run_job(ctx, job) == tasks.RECORDED_RESULT
+    second = queued_jobs(store, search_id)
+    assert len(second) == 3 and not {j.target_id for j in second} & {j.target_id for j in first}
+    assert set(orchestrator_real.queue.queue.get_job_ids()) >= {j.job_id for j in second}
+
+
+def test_heartbeats_refresh_the_row_while_it_trains_and_record_progress(ctx, store, search_id, stub):
+    job = queued_jobs(store, search_id)[0]
+    seen: list[tuple[str, int | None, float, float]] = []
+
+    def heartbeat_at() -> float:
+        at = row(store, job.target_id).heartbeat_at
+        assert at is not None
+        return at.timestamp()
+
+    def look(epoch: int) -> None:  # mid-epoch: only the heartbeat thread writes the row now
+        before = heartbeat_at()
+        time.sleep(HEARTBEAT_S * 6)
+        current = row(store, job.target_id)
+        seen.append((current.status, current.progress_epoch, before, heartbeat_at()))
+
+    stub.during_epoch = look
+    stub.epochs = 3
+    assert tasks.run_job(ctx, job) == tasks.RECORDED_RESULT
+    assert [(status, epoch) for status, epoch, _, _ in seen] == [("running", 1), ("running", 2), ("running", 3)]
+    assert all(after > before for _, _, before, after in seen), seen
+
+
+def test_a_claim_lost_to_the_reconciler_stops_training_and_writes_nothing(ctx, store, search_id, stub,
+                                                                          orchestrator_real):
+    job = queued_jobs(store, search_id)[0]
+
+    def requeued_meanwhile(epoch: int) -> None:
+        if epoch == 1:  # as if the reconciler thought this worker dead
+            orchestrator_real.retry_stale(StaleJob(job, attempts=0, worker="stub-worker"))
+
+    stub.during_epoch = requeued_meanwhile
+    stub.epochs = 5
+    assert tasks.run_job(ctx, job) == tasks.LOST
+    lost = row(store, job.target_id)
+    assert (lost.status, lost.attempts, lost.job_id) == ("queued", 1, f"affnas-cand-{job.target_id}-a1")
+    assert lost.penalty is None and "stopped sending heartbeats" in (lost.error or "")
+    assert tasks.run_job(ctx, Job(JobKind.TRAIN, job.target_id, lost.job_id)) == tasks.RECORDED_RESULT
+
+
+def test_a_cancel_seen_mid_training_is_recorded_and_nothing_follows(ctx, store, search_id, stub,
+                                                                    orchestrator_real):
+    jobs = queued_jobs(store, search_id)
+
+    def cancelled_meanwhile(epoch: int) -> None:
+        if epoch == 1:
+            orchestrator_real.cancel_search(search_id)
+
+    stub.during_epoch = cancelled_meanwhile
+    stub.epochs = 5
+    assert tasks.run_job(ctx, jobs[0]) == tasks.RECORDED_CANCEL
+    assert len(stub.calls) == 1
+    with store.session_factory() as s:
+        rows = {c.id: c for c in s.scalars(select(Candidate).where(Candidate.search_id == search_id))}
+        assert s.get_one(Search, search_id).status == "cancelled"
+    running = rows[jobs[0].target_id]
+    assert (running.status, running.error) == ("failed", "cancelled during training")
+    assert {rows[j.target_id].error for j in jobs[1:]} == {"cancelled before training"}
+    assert tasks.run_job(ctx, jobs[1]) == tasks.NOT_CLAIMED
+    # the queued children's jobs are withdrawn; the one this test ran by hand was never taken off the queue
+    assert orchestrator_real.queue.queue.get_job_ids() == [jobs[0].job_id]
+
+
+def test_a_training_that_raises_is_recorded_failed_with_its_error(ctx, store, search_id, stub):
+    stub.fail_with = RuntimeError("injected failure")
+    job = queued_jobs(store, search_id)[0]
+    assert tasks.run_job(ctx, job) == tasks.RECORDED_ERROR
+    failed = row(store, job.target_id)
+    assert (failed.status, failed.error) == ("failed", "RuntimeError: injected failure")
+
+
+def test_the_final_training_job_writes_its_artifacts_where_the_run_keeps_them(ctx, store, search_id):
+    while jobs := queued_jobs(store, search_id):
+        for job in jobs:
+            tasks.run_job(ctx, job)
+    with store.session_factory() as s:
+        final = s.scalars(select(FinalModel)).one()
+        assert final.status == "queued" and final.job_id
+    assert tasks.run_job(ctx, Job(JobKind.FINAL, final.run_id, final.job_id)) == tasks.RECORDED_RESULT
+    with store.session_factory() as s:
+        final = s.scalars(select(FinalModel)).one()
+        assert s.get_one(Search, search_id).status == "succeeded"
+    expected_dir = ctx.settings.artifacts_dir / f"search-{search_id}" / f"run-{final.run_id}"
+    assert final.status == "succeeded" and Path(final.onnx_path or "").parent == expected_dir
+    assert final.metrics == {"test_accuracy": {"background": 0.9, "grasp": 0.5, "dont_grasp": 0.25, "mean": 0.55}}
+
+
+def test_a_job_function_outside_a_worker_says_where_it_runs(search_id):
+    with pytest.raises(RuntimeError, match="inside an RQ worker"):
+        tasks.train_candidate(1)

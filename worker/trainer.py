@@ -1,0 +1,60 @@
+"""The training step as the job functions see it: a :class:`Trainer`, and the real one, :class:`TorchTrainer`.
+
+The job functions (:mod:`worker.tasks`) claim, beat and report; what trains is a
+``Trainer``. :class:`TorchTrainer` is the real one (PyTorch, imported when it first
+trains); tests of the job functions put a stub in its place. This module is torch-free.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Protocol
+
+from core.jobs import TrainingTask
+from core.results import EvaluationResult, FinalTrainingResult
+
+EpochCallback = Callable[[int, float], None]
+"""Called after every epoch with (epoch, validation loss)."""
+ShouldStop = Callable[[], bool]
+"""Asked after every epoch; when it says True, training raises :class:`TrainingCancelled`."""
+
+
+class TrainingCancelled(Exception):
+    """Raised at an epoch end when ``should_stop()`` says the job was withdrawn or lost its row."""
+
+
+class Trainer(Protocol):
+    def train_child(self, task: TrainingTask, on_epoch: EpochCallback, should_stop: ShouldStop) -> EvaluationResult:
+        """Train ``task.genome`` as a search trains a child and score it on the validation split."""
+        ...
+
+    def train_final(
+        self, task: TrainingTask, out_dir: Path, on_epoch: EpochCallback, should_stop: ShouldStop
+    ) -> FinalTrainingResult:
+        """Train a run's best genome in full, score it on the test split, write its artifacts to ``out_dir``."""
+        ...
+
+
+@dataclass(frozen=True, slots=True)
+class TorchTrainer:
+    """The worker's real training: :func:`worker.training.evaluate` and :func:`worker.final.train_final_model`."""
+
+    cache_dir: Path
+    """Preprocessed dataset arrays (built once per host, memory-mapped by every worker)."""
+    threads: int
+
+    def train_child(self, task: TrainingTask, on_epoch: EpochCallback, should_stop: ShouldStop) -> EvaluationResult:
+        from worker import training
+
+        return training.evaluate(task.genome, task.dataset, task.recipe, cache_dir=self.cache_dir,
+                                 threads=self.threads, progress=on_epoch, should_stop=should_stop)
+
+    def train_final(
+        self, task: TrainingTask, out_dir: Path, on_epoch: EpochCallback, should_stop: ShouldStop
+    ) -> FinalTrainingResult:
+        from worker import final
+
+        return final.train_final_model(task.genome, task.dataset, task.recipe, out_dir, cache_dir=self.cache_dir,
+                                       threads=self.threads, progress=on_epoch, should_stop=should_stop)
