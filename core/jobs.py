@@ -70,6 +70,7 @@ class StaleJob:
     attempts: int
     """Attempts made before this one (0 for the first)."""
     worker: str | None
+    search_id: int
 
 
 def cancelled_during(kind: JobKind) -> str:

@@ -15,7 +15,7 @@ from collections.abc import Callable, Iterable
 from typing import TypeVar
 
 from redis.exceptions import RedisError
-from sqlalchemy.exc import OperationalError
+from sqlalchemy.exc import DBAPIError, DisconnectionError, InterfaceError, OperationalError
 from sqlalchemy.orm import Session, sessionmaker
 
 from core import planner
@@ -30,35 +30,73 @@ T = TypeVar("T")
 
 TRANSACTION_ATTEMPTS = 5
 """A transaction that lost a deadlock (PostgreSQL) or a lock wait (SQLite) is run again this often."""
+OUTAGE_BACKOFF_S = (0.25, 0.5, 1.0, 2.0, 4.0)
+"""Waits between tries while the database is unreachable (the last one repeats)."""
 
 
-def _retryable(exc: OperationalError) -> bool:
+def _lost_a_race(exc: BaseException) -> bool:
+    """A deadlock victim or a serialisation failure (PostgreSQL), or a lock wait that timed out (SQLite)."""
+    if not isinstance(exc, OperationalError):
+        return False
     code = getattr(exc.orig, "sqlstate", None)
     return code in ("40P01", "40001") or "database is locked" in str(exc.orig)
 
 
-def in_transaction(session_factory: sessionmaker[Session], fn: Callable[[Session], T]) -> T:
-    """Run ``fn`` in one transaction, again from the start if the database chose it as a deadlock victim."""
-    for attempt in range(1, TRANSACTION_ATTEMPTS + 1):
+def is_outage(exc: BaseException) -> bool:
+    """Whether ``exc`` says a service is unreachable (not that the work itself is wrong).
+
+    A lost connection or a refused one to the database, or any Redis connection error.
+    Work that fails this way is tried again later; it does not count against its search.
+    """
+    if isinstance(exc, RedisError | ConnectionError | TimeoutError | DisconnectionError | InterfaceError):
+        return True
+    if isinstance(exc, DBAPIError) and exc.connection_invalidated:
+        return True
+    return isinstance(exc, OperationalError) and not _lost_a_race(exc)
+
+
+def in_transaction(session_factory: sessionmaker[Session], fn: Callable[[Session], T], outage_s: float = 0.0) -> T:
+    """Run ``fn`` in one transaction: again from the start if it lost a deadlock or a lock wait, and, for up
+    to ``outage_s`` seconds, again while the database is unreachable."""
+    deadline = time.monotonic() + outage_s
+    attempt = outage = 0
+    while True:
         try:
             with session_factory.begin() as session:
                 return fn(session)
         except OperationalError as exc:
-            if attempt == TRANSACTION_ATTEMPTS or not _retryable(exc):
+            attempt += 1
+            if _lost_a_race(exc) and attempt < TRANSACTION_ATTEMPTS:
+                log.info("transaction retried after %s (attempt %d)", exc.orig, attempt)
+                time.sleep(0.05 * attempt)
+                continue
+            if not is_outage(exc) or time.monotonic() >= deadline:
                 raise
-            log.info("transaction retried after %s (attempt %d)", exc.orig, attempt)
-            time.sleep(0.05 * attempt)
-    raise AssertionError("unreachable")
+            wait = OUTAGE_BACKOFF_S[min(outage, len(OUTAGE_BACKOFF_S) - 1)]
+            outage += 1
+            log.warning("database unreachable (%s); trying again in %.2f s", str(exc.orig).strip()[:200], wait)
+            time.sleep(min(wait, max(0.0, deadline - time.monotonic())))
 
 
 class Orchestrator:
-    def __init__(self, session_factory: sessionmaker[Session], queue: JobQueue) -> None:
+    """Transactions of the planner, then the queue.
+
+    ``outage_s``: how long a transition waits out an unreachable database before it gives
+    up (workers finishing a child should not throw its result away for a short outage).
+    """
+
+    def __init__(self, session_factory: sessionmaker[Session], queue: JobQueue, outage_s: float = 0.0) -> None:
         self.session_factory = session_factory
         self.queue = queue
+        self.outage_s = outage_s
+
+    def run(self, fn: Callable[[Session], T]) -> T:
+        """``fn`` in one transaction (see :func:`in_transaction`)."""
+        return in_transaction(self.session_factory, fn, self.outage_s)
 
     def transact(self, fn: Callable[[Session], list[Job]]) -> list[Job]:
         """Run a planner transition in a transaction, then enqueue the jobs it returned."""
-        jobs = in_transaction(self.session_factory, fn)
+        jobs = self.run(fn)
         self.enqueue(jobs)
         return jobs
 
@@ -77,7 +115,13 @@ class Orchestrator:
 
     def cancel_search(self, search_id: int) -> None:
         """Cancel the search: queued work is withdrawn, running children stop at their next epoch."""
-        job_ids = in_transaction(self.session_factory, lambda s: planner.cancel_search(s, search_id))
+        self._withdraw(search_id, self.run(lambda s: planner.cancel_search(s, search_id)))
+
+    def fail_search(self, search_id: int, reason: str) -> None:
+        """End a search that cannot go on as ``failed`` with ``reason``; its queued work is withdrawn."""
+        self._withdraw(search_id, self.run(lambda s: planner.fail_search(s, search_id, reason)))
+
+    def _withdraw(self, search_id: int, job_ids: list[str]) -> None:
         try:
             self.queue.withdraw(job_ids)
         except RedisError as exc:
@@ -87,15 +131,22 @@ class Orchestrator:
     # -- called by workers ---------------------------------------------------------------
     def claim(self, job: Job, worker: str) -> TrainingTask | None:
         """queued → running for ``job``; what to train, or ``None`` when the row is not (or no longer) this job's."""
-        return in_transaction(self.session_factory, lambda s: planner.claim(s, job, worker))
+        return self.run(lambda s: planner.claim(s, job, worker))
 
     def beat(self, task: TrainingTask, progress: tuple[int, float] | None = None) -> Liveness:
-        """A training job's heartbeat (with its latest ``(epoch, loss)``); whether it should go on."""
+        """A training job's heartbeat (with its latest ``(epoch, loss)``); whether it should go on.
+
+        It does not wait out an outage: a missed heartbeat is simply the next one's to make.
+        """
         return in_transaction(self.session_factory, lambda s: planner.beat(s, task.job, task.search_id, progress))
 
     def finish(self, job: Job, outcome: TrainingOutcome | FinalOutcome) -> None:
         """Record how ``job`` ended and enqueue what comes next (the next generation, a final training)."""
         self.transact(lambda s: planner.finish(s, job, outcome))
+
+    def fail_job(self, job: Job, reason: str) -> None:
+        """``job``'s outcome could not be recorded: the job and its run end ``failed`` with ``reason``."""
+        self.run(lambda s: planner.fail_job(s, job, reason))
 
     # -- called by the reconciler ----------------------------------------------------------
     def retry_stale(self, stale: StaleJob) -> None:
@@ -107,5 +158,5 @@ def build_orchestrator(settings: Settings) -> Orchestrator:
     """The orchestrator for the configured database and queue."""
     from core.db.session import session_factory_for
 
-    return Orchestrator(session_factory_for(settings), JobQueue.from_settings(settings))
+    return Orchestrator(session_factory_for(settings), JobQueue.from_settings(settings), settings.db_outage_s)
 

@@ -26,7 +26,9 @@ BatchSize = Annotated[int, Field(
     ge=2, le=MAX_BATCH_SIZE, strict=True,
     description="Images per batch (at least 2: batch normalisation needs two values per channel)",
 )]
-LearningRate = Annotated[float, Field(gt=0, le=MAX_LR, description="Adam learning rate")]
+LearningRate = Annotated[float, Field(
+    gt=0, le=MAX_LR, strict=True, allow_inf_nan=False, description="Adam learning rate",
+)]
 Patience = Annotated[int, Field(
     ge=1, le=MAX_EPOCHS, strict=True, description="Epochs without validation improvement before training stops early",
 )]
@@ -35,7 +37,8 @@ PenaltyName = Annotated[Penalty, Field(
 )]
 Seed = Annotated[int, Field(ge=0, le=MAX_SEED, strict=True, description="Seed of mutation and training")]
 ValFraction = Annotated[float, Field(
-    gt=0, lt=1, description="Share of the training images held out for validation (the same for every search)",
+    gt=0, lt=1, strict=True, allow_inf_nan=False,
+    description="Share of the training images held out for validation (the same for every search)",
 )]
 FinalEpochs = Annotated[int, Field(
     ge=1, le=MAX_FINAL_EPOCHS, strict=True,

@@ -15,26 +15,35 @@ every change. One pass:
 
 Every change is a conditional update, so reconcilers in several processes and workers
 finishing at the same moment never double a candidate.
+
+No single search can stop the loop: each search's step runs in its own transaction and
+its failure is caught. A search whose step fails on :data:`STRIKES` passes in a row (for
+a reason other than an outage of the database or Redis) is ended ``failed`` with that
+reason, and every other search goes on.
 """
 
 from __future__ import annotations
 
 import logging
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import timedelta
+from functools import partial
 
 from redis.exceptions import RedisError
 
 from core import planner
 from core.db.types import utcnow
-from core.orchestrator import Orchestrator
+from core.orchestrator import Orchestrator, is_outage
 from core.settings import Settings
 
 log = logging.getLogger(__name__)
 
 ENQUEUE_GRACE_S = 5.0
 """A queued row younger than this may still be on its way to Redis."""
+STRIKES = 2
+"""Passes in a row in which a search's step fails before the search is ended ``failed``."""
 
 
 @dataclass
@@ -43,31 +52,61 @@ class PassReport:
     reenqueued: list[str] = field(default_factory=list)
     retried: list[str] = field(default_factory=list)
     gave_up: list[str] = field(default_factory=list)
+    step_failed: list[int] = field(default_factory=list)
+    """Searches whose step failed this pass."""
+    ended: list[int] = field(default_factory=list)
+    """Searches ended ``failed`` this pass, their step having failed :data:`STRIKES` passes in a row."""
 
     def __bool__(self) -> bool:
-        return bool(self.started or self.reenqueued or self.retried or self.gave_up)
+        return bool(self.started or self.reenqueued or self.retried or self.gave_up or self.step_failed)
 
 
 class Reconciler:
     def __init__(self, orchestrator: Orchestrator, stale_after_s: float) -> None:
         self.orchestrator = orchestrator
         self.stale_after_s = stale_after_s
+        self._strikes: dict[int, int] = {}
 
     def run_once(self) -> PassReport:
         report = PassReport()
         self._start_pending_searches(report)
         self._requeue_vanished(report)
         self._retry_stale(report)
+        for search_id in set(self._strikes) - set(report.step_failed):
+            del self._strikes[search_id]  # a strike counts only in consecutive passes
         if report:
             log.info("reconciler: %s", report)
         return report
+
+    def _step(self, search_id: int, what: str, step: Callable[[], None], report: PassReport) -> bool:
+        """Run one search's step on its own; a failure is caught, and the search ended after :data:`STRIKES`."""
+        try:
+            step()
+            return True
+        except Exception as exc:
+            if is_outage(exc):
+                log.warning("reconciler: %s of search %d waits for an outage to end (%s)", what, search_id, exc)
+                return False
+            log.exception("reconciler: %s of search %d failed", what, search_id)
+            if search_id not in report.step_failed:
+                report.step_failed.append(search_id)
+                self._strikes[search_id] = self._strikes.get(search_id, 0) + 1
+            if self._strikes[search_id] >= STRIKES:
+                reason = f"{what} failed {STRIKES} times in a row: {type(exc).__name__}: {exc}"[:2000]
+                try:
+                    self.orchestrator.fail_search(search_id, reason)
+                    report.ended.append(search_id)
+                    del self._strikes[search_id]
+                except Exception:
+                    log.exception("reconciler: could not end search %d", search_id)
+            return False
 
     def _start_pending_searches(self, report: PassReport) -> None:
         with self.orchestrator.session_factory() as session:
             ids = planner.unstarted_searches(session, created_before=utcnow() - _grace())
         for search_id in ids:
-            self.orchestrator.start_search(search_id)
-            report.started.append(search_id)
+            if self._step(search_id, "starting it", partial(self.orchestrator.start_search, search_id), report):
+                report.started.append(search_id)
 
     def _requeue_vanished(self, report: PassReport) -> None:
         with self.orchestrator.session_factory() as session:
@@ -85,8 +124,9 @@ class Reconciler:
         with self.orchestrator.session_factory() as session:
             stale = planner.stale_jobs(session, heartbeat_before=utcnow() - timedelta(seconds=self.stale_after_s))
         for job in stale:
-            (report.gave_up if planner.gives_up(job) else report.retried).append(job.job.job_id)
-            self.orchestrator.retry_stale(job)
+            if self._step(job.search_id, f"retrying {job.job.job_id}", partial(self.orchestrator.retry_stale, job),
+                          report):
+                (report.gave_up if planner.gives_up(job) else report.retried).append(job.job.job_id)
 
 
 def _grace() -> timedelta:

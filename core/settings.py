@@ -28,6 +28,21 @@ class Settings(BaseSettings):
         default=30.0, gt=0, description="seconds without a heartbeat after which running work is retried"
     )
     heartbeat_s: float = Field(default=5.0, gt=0, description="seconds between a worker's heartbeats")
+    db_outage_s: float = Field(
+        default=60.0, ge=0,
+        description="seconds workers and the reconciler wait out an unreachable database before a transition fails",
+    )
+    max_request_bytes: int = Field(
+        default=64 * 1024, ge=1024, description="largest request body the API reads, bytes (larger: 413)"
+    )
+    max_search_children: int = Field(
+        default=100_000, ge=1,
+        description="largest search: thresholds × children × generations (the children it may train)",
+    )
+    max_generation_children: int = Field(
+        default=512, ge=1,
+        description="largest generation of a search: thresholds × children (spawned while its request waits)",
+    )
 
     @property
     def resolved_data_dir(self) -> Path:

@@ -54,7 +54,8 @@ def _input_steps(value: int, space: SearchSpace) -> list[int]:
     return moves
 
 
-Action = Callable[[random.Random], Mutation]
+Outcome = Callable[[], Mutation]
+"""One way an action can turn out (the child it makes, built when drawn)."""
 
 
 def _with_block(parent: Genome, index: int, block: Block) -> Genome:
@@ -63,68 +64,73 @@ def _with_block(parent: Genome, index: int, block: Block) -> Genome:
     return parent.replace(blocks=tuple(blocks))
 
 
-def _actions(parent: Genome, space: SearchSpace) -> list[tuple[str, Action]]:
-    """Every mutation possible from ``parent``, each as a (kind, apply) pair."""
-    actions: list[tuple[str, Action]] = []
+def _actions(parent: Genome, space: SearchSpace) -> list[tuple[str, list[Outcome]]]:
+    """Every action possible from ``parent``: its kind and every outcome it can have, in draw order."""
+    actions: list[tuple[str, list[Outcome]]] = []
+
+    def input_size(new: int) -> Outcome:
+        return lambda: Mutation(parent.replace(input_size=new), f"input_size {parent.input_size}->{new}")
+
+    def head_filters(new: int) -> Outcome:
+        return lambda: Mutation(parent.replace(head_filters=new), f"head_filters {parent.head_filters}->{new}")
 
     sizes = _input_steps(parent.input_size, space)
     if sizes:
-        def change_input(rng: random.Random) -> Mutation:
-            new = rng.choice(sizes)
-            return Mutation(parent.replace(input_size=new), f"input_size {parent.input_size}->{new}")
-        actions.append(("input_size", change_input))
-
+        actions.append(("input_size", [input_size(new) for new in sizes]))
     heads = _steps(parent.head_filters, space.head_filters)
     if heads:
-        def change_head(rng: random.Random) -> Mutation:
-            new = rng.choice(heads)
-            return Mutation(parent.replace(head_filters=new), f"head_filters {parent.head_filters}->{new}")
-        actions.append(("head_filters", change_head))
+        actions.append(("head_filters", [head_filters(new) for new in heads]))
 
     n = len(parent.blocks)
     stride2 = sum(1 for b in parent.blocks if b.stride == 2)
     if n < space.num_blocks.high:
-        def add_block(rng: random.Random) -> Mutation:
-            at = rng.randrange(n)
-            source = parent.blocks[at]
-            stride: Stride = 1 if 1 in space.strides else 2
-            new_block = dataclasses.replace(source, stride=stride, expand_filters=source.expand_filters)
-            blocks = (*parent.blocks[: at + 1], new_block, *parent.blocks[at + 1 :])
-            return Mutation(parent.replace(blocks=blocks), f"add_block at {at + 1}")
-        actions.append(("add_block", add_block))
-
+        actions.append(("add_block", [_add_block(parent, space, at) for at in range(n)]))
     removable = [i for i, b in enumerate(parent.blocks) if b.stride == 1 or stride2 > MIN_STRIDE2_BLOCKS]
     if n > max(space.num_blocks.low, MIN_STRIDE2_BLOCKS) and removable:
-        def remove_block(rng: random.Random) -> Mutation:
-            at = rng.choice(removable)
-            blocks = parent.blocks[:at] + parent.blocks[at + 1 :]
-            return Mutation(parent.replace(blocks=blocks), f"remove_block at {at}")
-        actions.append(("remove_block", remove_block))
+        actions.append(("remove_block", [_remove_block(parent, at) for at in removable]))
 
     for i, block in enumerate(parent.blocks):
         for name in ("kernel_size", "filters", "expand_filters"):
             moves = _steps(getattr(block, name), getattr(space, name))
             if moves:
-                actions.append((f"block.{name}", _block_change(parent, i, name, moves)))
+                actions.append((f"block.{name}", _block_changes(parent, i, name, moves)))
         other_acts = [a for a in space.activations if a != block.activation]
         if other_acts:
-            actions.append(("block.activation", _block_change(parent, i, "activation", other_acts)))
+            actions.append(("block.activation", _block_changes(parent, i, "activation", other_acts)))
         other_strides = [s for s in space.strides if s != block.stride]
         if block.stride == 2 and stride2 <= MIN_STRIDE2_BLOCKS:
             other_strides = []
         if other_strides:
-            actions.append(("block.stride", _block_change(parent, i, "stride", other_strides)))
+            actions.append(("block.stride", _block_changes(parent, i, "stride", other_strides)))
     return actions
 
 
-def _block_change(parent: Genome, index: int, name: str, choices: Sequence[int | str]) -> Action:
-    def apply(rng: random.Random) -> Mutation:
-        old = getattr(parent.blocks[index], name)
-        new = rng.choice(choices)
-        changes: dict[str, Any] = {name: new}
-        child = _with_block(parent, index, dataclasses.replace(parent.blocks[index], **changes))
-        return Mutation(child, f"blocks[{index}].{name} {old}->{new}")
-    return apply
+def _add_block(parent: Genome, space: SearchSpace, at: int) -> Outcome:
+    """A stride-1 copy of block ``at`` inserted after it."""
+    def build() -> Mutation:
+        source = parent.blocks[at]
+        stride: Stride = 1 if 1 in space.strides else 2
+        new_block = dataclasses.replace(source, stride=stride, expand_filters=source.expand_filters)
+        blocks = (*parent.blocks[: at + 1], new_block, *parent.blocks[at + 1 :])
+        return Mutation(parent.replace(blocks=blocks), f"add_block at {at + 1}")
+    return build
+
+
+def _remove_block(parent: Genome, at: int) -> Outcome:
+    def build() -> Mutation:
+        return Mutation(parent.replace(blocks=parent.blocks[:at] + parent.blocks[at + 1 :]), f"remove_block at {at}")
+    return build
+
+
+def _block_changes(parent: Genome, index: int, name: str, choices: Sequence[int | str]) -> list[Outcome]:
+    def change(new: int | str) -> Outcome:
+        def build() -> Mutation:
+            old = getattr(parent.blocks[index], name)
+            changes: dict[str, Any] = {name: new}
+            child = _with_block(parent, index, dataclasses.replace(parent.blocks[index], **changes))
+            return Mutation(child, f"blocks[{index}].{name} {old}->{new}")
+        return build
+    return [change(new) for new in choices]
 
 
 ACTION_KINDS: tuple[str, ...] = (
@@ -147,16 +153,39 @@ def mutate(parent: Genome, space: SearchSpace, rng: random.Random) -> Mutation:
     Actions are grouped by kind and a kind is drawn uniformly, so that a deep network
     does not make block edits crowd out input-size and head changes.
     """
-    problems = space_violations(parent, space)
-    if problems:
-        raise ValueError(f"parent is outside the search space: {problems[0]}")
-    by_kind: dict[str, list[Action]] = {}
-    for kind, action in _actions(parent, space):
-        by_kind.setdefault(kind, []).append(action)
-    if not by_kind:
-        raise ValueError("parent: no mutation is possible inside this search space")
-    kind = rng.choice(sorted(by_kind, key=ACTION_KINDS.index))
-    return rng.choice(by_kind[kind])(rng)
+    return _Mutator(parent, space).draw(rng)
+
+
+class _Mutator:
+    """The actions possible from one parent, worked out once and drawn from many times."""
+
+    def __init__(self, parent: Genome, space: SearchSpace) -> None:
+        problems = space_violations(parent, space)
+        if problems:
+            raise ValueError(f"parent is outside the search space: {problems[0]}")
+        by_kind: dict[str, list[list[Outcome]]] = {}
+        for kind, outcomes in _actions(parent, space):
+            by_kind.setdefault(kind, []).append(outcomes)
+        if not by_kind:
+            raise ValueError("parent: no mutation is possible inside this search space")
+        self.kinds = sorted(by_kind, key=ACTION_KINDS.index)
+        self.by_kind = by_kind
+
+    def draw(self, rng: random.Random) -> Mutation:
+        kind = rng.choice(self.kinds)
+        return rng.choice(rng.choice(self.by_kind[kind]))()
+
+
+def distinct_children(parent: Genome, space: SearchSpace, flops_threshold: int | None = None) -> int:
+    """How many distinct genomes one mutation of ``parent`` can make (at most ``flops_threshold`` Flops).
+
+    :func:`spawn_children` can find at most this many children of ``parent`` for a generation.
+    """
+    children = {outcome().child for _, outcomes in _actions(parent, space) for outcome in outcomes}
+    children.discard(parent)
+    if flops_threshold is not None:
+        children = {child for child in children if genome_flops(child) <= flops_threshold}
+    return len(children)
 
 
 @dataclass(frozen=True, slots=True)
@@ -220,6 +249,7 @@ def spawn_children(
     if n_children < 1:
         raise ValueError(f"n_children: must be at least 1 (got {n_children})")
     limit = max_attempts if max_attempts is not None else 50 * n_children
+    mutator = _Mutator(parent, space)
     children: list[Child] = []
     rejected: list[Rejected] = []
     seen: set[str] = set()
@@ -235,7 +265,7 @@ def spawn_children(
                 attempts=attempts,
             )
         attempts += 1
-        mutation = mutate(parent, space, rng)
+        mutation = mutator.draw(rng)
         key = mutation.child.canonical()
         if key in seen:
             continue

@@ -30,7 +30,7 @@ from search_space.genome import (
 
 # The structural limits of a genome (search_space.genome): a space may narrow them, never
 # widen them, or it could draw genomes that cannot be built.
-_RANGE_LIMITS: dict[str, tuple[int, int]] = {
+RANGE_LIMITS: dict[str, tuple[int, int]] = {
     "input_size": (1, MAX_INPUT_SIZE),
     "num_blocks": (0, MAX_BLOCKS),
     "kernel_size": (1, MAX_KERNEL_SIZE),
@@ -74,7 +74,7 @@ class SearchSpace:
     even_input_size: bool = True
 
     def __post_init__(self) -> None:
-        for name, (low, high) in _RANGE_LIMITS.items():
+        for name, (low, high) in RANGE_LIMITS.items():
             r: IntRange = getattr(self, name)
             if r.low < low or r.high > high:
                 raise ValueError(f"{name}: [{r.low}, {r.high}] must lie within [{low}, {high}]")
@@ -118,9 +118,7 @@ class SearchSpace:
                 except ValueError as exc:
                     raise ValueError(f"search_space.{key}: {str(exc).removeprefix('range: ')}") from None
             elif isinstance(current, tuple):
-                if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple)):
-                    raise ValueError(f"search_space.{key}: must be a list")
-                changes[key] = tuple(value)
+                changes[key] = _choices(key, value)
             else:
                 if not isinstance(value, bool):
                     raise ValueError(f"search_space.{key}: must be true or false")
@@ -141,6 +139,24 @@ class SearchSpace:
 
 
 DEFAULT_SPACE = SearchSpace()
+
+_CHOICES: dict[str, tuple[object, ...]] = {"strides": STRIDES, "activations": ACTIVATIONS}
+"""The values each list field of a space may hold (a space picks a non-empty subset)."""
+
+
+def _choices(key: str, value: object) -> tuple[Any, ...]:
+    """A list override as a tuple of distinct allowed values, exactly typed (no ``2.0`` or ``true`` for 2)."""
+    allowed = _CHOICES[key]
+    if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple)):
+        raise ValueError(f"search_space.{key}: must be a list")
+    if len(value) > len(allowed):
+        raise ValueError(f"search_space.{key}: at most {len(allowed)} values (got {len(value)})")
+    for item in value:
+        if type(item) is not type(allowed[0]) or item not in allowed:
+            raise ValueError(f"search_space.{key}: {item!r} is not one of {list(allowed)}")
+    if len(set(value)) != len(value):
+        raise ValueError(f"search_space.{key}: values must be distinct (got {list(value)})")
+    return tuple(value)
 
 
 def space_violations(genome: Genome, space: SearchSpace = DEFAULT_SPACE) -> list[str]:

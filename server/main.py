@@ -15,7 +15,9 @@ from core.db.session import session_factory_for
 from core.orchestrator import Orchestrator, build_orchestrator
 from core.settings import Settings, get_settings
 from server.api import api_router
+from server.api.errors import install_error_handlers
 from server.deps import SearchControl
+from server.limits import BodyLimit
 from server.store import Store
 
 API_DESCRIPTION = (
@@ -60,4 +62,6 @@ def create_app(
 
         app.state.reconciler = reconciler_for(settings, control)
     app.include_router(api_router())
+    install_error_handlers(app)
+    app.add_middleware(BodyLimit, max_bytes=settings.max_request_bytes)
     return app

@@ -7,11 +7,19 @@ statuses are the enums of :mod:`core.states`; the genome is :class:`search_space
 
 from __future__ import annotations
 
-import math
 from datetime import datetime
 from typing import Annotated, Any, Generic, Literal, TypeVar
 
-from pydantic import BaseModel, ConfigDict, Field, GetJsonSchemaHandler, TypeAdapter, field_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    GetJsonSchemaHandler,
+    StrictBool,
+    TypeAdapter,
+    field_validator,
+    model_validator,
+)
 from pydantic.json_schema import JsonSchemaValue
 from pydantic_core import core_schema
 
@@ -30,8 +38,8 @@ from core.recipe import (
 from core.results import EvaluationResult, ValAccuracy
 from core.states import CandidateStatus, FinalStatus, RunStatus, SearchStatus, spelled
 from search_space.devices import BASE_FLOPS, DEFAULT_DEVICE, DEVICES, MAX_MULTIPLIER, MIN_MULTIPLIER, PAPER_MULTIPLIERS
-from search_space.genome import Genome
-from search_space.space import SearchSpace
+from search_space.genome import ACTIVATIONS, STRIDES, Activation, Genome
+from search_space.space import DEFAULT_SPACE, RANGE_LIMITS, SearchSpace
 
 MAX_GENERATIONS = 1000
 MAX_CHILDREN = 256
@@ -76,13 +84,70 @@ GenomeJSON = Annotated[dict[str, Any], _DocumentedAsGenome()]
 
 
 # -- requests -----------------------------------------------------------------------------
+class _StrictIn(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+_RANGE_BOUND = max(high for _, high in RANGE_LIMITS.values())
+RangeBound = Annotated[int, Field(strict=True, ge=0, le=_RANGE_BOUND)]
+Stride = Annotated[int, Field(strict=True, ge=1, le=2)]
+Multiplier = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=MIN_MULTIPLIER, le=MAX_MULTIPLIER)]
+
+
+class RangeOverride(_StrictIn):
+    """An integer range of the search space; a part left out keeps the default space's value."""
+
+    low: RangeBound | None = Field(default=None, description="Smallest admissible value")
+    high: RangeBound | None = Field(default=None, description="Largest admissible value")
+    step: RangeBound | None = Field(default=None, description="How far one mutation moves the value (at least 1)")
+
+
+def _range_text(name: str) -> str:
+    low, high = RANGE_LIMITS[name]
+    default = getattr(DEFAULT_SPACE, name)
+    return f"within [{low}, {high}]; default {default.low}..{default.high}, step {default.step}"
+
+
+class SearchSpaceOverrides(_StrictIn):
+    """Fields of the default search space to replace; the result must lie within the genome's structural limits."""
+
+    input_size: RangeOverride | None = Field(
+        default=None, description=f"Input side, pixels, {_range_text('input_size')}")
+    num_blocks: RangeOverride | None = Field(default=None, description=f"Backbone blocks, {_range_text('num_blocks')}")
+    kernel_size: RangeOverride | None = Field(
+        default=None, description=f"Depthwise kernel side, pixels, {_range_text('kernel_size')}")
+    expand_filters: RangeOverride | None = Field(
+        default=None, description=f"Channels of a block's expansion, {_range_text('expand_filters')}")
+    filters: RangeOverride | None = Field(
+        default=None, description=f"Output channels of a block, {_range_text('filters')}")
+    head_filters: RangeOverride | None = Field(
+        default=None, description=f"Width of the LR-ASPP head, {_range_text('head_filters')}")
+    strides: list[Stride] | None = Field(
+        default=None, min_length=1, max_length=len(STRIDES),
+        description="Depthwise strides a block may have: distinct values of 1 and 2, 2 included",
+    )
+    activations: list[Activation] | None = Field(
+        default=None, min_length=1, max_length=len(ACTIVATIONS), description="Activations a block may use, distinct",
+    )
+    even_input_size: StrictBool | None = Field(default=None, description="Whether input sizes must be even")
+
+    @model_validator(mode="after")
+    def _a_valid_space(self) -> SearchSpaceOverrides:
+        self.resolve()  # raises ValueError naming the field
+        return self
+
+    def resolve(self) -> SearchSpace:
+        """The default search space with these fields replaced."""
+        return SearchSpace.from_overrides(self.model_dump(exclude_none=True))
+
+
 class SearchRequest(BaseModel):
     """A search to submit: one run per Flops multiplier, each a (1, λ) evolution under its threshold."""
 
     model_config = ConfigDict(extra="forbid")
 
     dataset: str = Field(description="Name of a dataset from GET /datasets", min_length=1, max_length=64)
-    flops_multipliers: list[float] = Field(
+    flops_multipliers: list[Multiplier] = Field(
         default_factory=lambda: list(PAPER_MULTIPLIERS),
         min_length=1,
         max_length=MAX_MULTIPLIERS,
@@ -98,7 +163,7 @@ class SearchRequest(BaseModel):
         description=f"{FLOPS_TEXT} of multiplier 1 (default: about 1 s on the STM32F746G-DISCO)",
     )
     device: str = Field(default=DEFAULT_DEVICE, description="Device profile of the Flops → latency model")
-    search_space: dict[str, Any] | None = Field(
+    search_space: SearchSpaceOverrides | None = Field(
         default=None,
         description='Overrides of the default search space, e.g. {"input_size": {"low": 40, "high": 48}}'
     )
@@ -111,9 +176,6 @@ class SearchRequest(BaseModel):
     @field_validator("flops_multipliers")
     @classmethod
     def _distinct_multipliers(cls, values: list[float]) -> list[float]:
-        for i, value in enumerate(values):
-            if not math.isfinite(value) or not MIN_MULTIPLIER <= value <= MAX_MULTIPLIER:
-                raise ValueError(f"item {i}: {value!r} is not in [{MIN_MULTIPLIER}, {MAX_MULTIPLIER}]")
         duplicates = sorted({v for v in values if values.count(v) > 1})
         if duplicates:
             raise ValueError(f"duplicate multipliers: {duplicates}")
@@ -126,17 +188,8 @@ class SearchRequest(BaseModel):
             raise ValueError(f"unknown device {value!r}; known: {', '.join(sorted(DEVICES))}")
         return value
 
-    @field_validator("search_space")
-    @classmethod
-    def _valid_space(cls, value: dict[str, Any] | None) -> dict[str, Any] | None:
-        try:
-            SearchSpace.from_overrides(value)
-        except (TypeError, KeyError) as exc:
-            raise ValueError(f"search_space: {exc}") from None
-        return value
-
     def resolved_space(self) -> SearchSpace:
-        return SearchSpace.from_overrides(self.search_space)
+        return self.search_space.resolve() if self.search_space is not None else DEFAULT_SPACE
 
     def recipe(self) -> Recipe:
         """The training recipe of the request (``val_fraction`` is the same for every search)."""

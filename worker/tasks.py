@@ -18,7 +18,7 @@ from pathlib import Path
 from types import TracebackType
 
 from core.jobs import Job, JobKind, TrainingTask, cancelled_during
-from core.orchestrator import Orchestrator
+from core.orchestrator import Orchestrator, is_outage
 from core.results import EvaluationResult, Failure, FinalTrainingResult
 from worker.context import WorkerContext, get_context
 from worker.trainer import TrainingCancelled
@@ -31,6 +31,7 @@ LOST = "stopped: the row was re-queued under another job"
 RECORDED_RESULT = "result recorded"
 RECORDED_ERROR = "error recorded"
 RECORDED_CANCEL = "stopped by the search's cancel"
+RECORDING_FAILED = "its outcome could not be recorded: the job and its run are failed with the reason"
 
 
 def train_candidate(candidate_id: int) -> str:
@@ -60,7 +61,14 @@ def run_job(ctx: WorkerContext, job: Job) -> str:
     except Exception as exc:
         log.exception("%s failed", job.job_id)
         outcome = Failure(_error_text(exc))
-    ctx.orchestrator.finish(job, outcome)
+    try:
+        ctx.orchestrator.finish(job, outcome)
+    except Exception as exc:
+        if is_outage(exc):
+            raise  # still unreachable after the orchestrator's wait: the reconciler retries the job later
+        log.exception("recording the outcome of %s failed", job.job_id)
+        ctx.orchestrator.fail_job(job, f"recording its outcome failed: {_error_text(exc)}")
+        return RECORDING_FAILED
     if isinstance(outcome, Failure):
         return RECORDED_CANCEL if heartbeat.cancelled else RECORDED_ERROR
     return RECORDED_RESULT

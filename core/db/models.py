@@ -40,6 +40,9 @@ from core.results import EvaluationResult, ValAccuracy
 from core.states import CandidateStatus, FinalStatus, GenerationStatus, RunStatus, SearchStatus
 from search_space.devices import DeviceProfile
 
+ID_MAX = 2**31 - 1
+"""The largest id (ids are 32-bit integer columns on PostgreSQL)."""
+
 NAMING_CONVENTION: dict[str, str] = {
     "ix": "ix_%(table_name)s_%(column_0_N_name)s",
     "uq": "uq_%(table_name)s_%(column_0_N_name)s",
@@ -227,7 +230,7 @@ class Candidate(Base):
     mutation: Mapped[str | None] = mapped_column(Text, default=None)
     status: Mapped[CandidateStatus] = mapped_column(StatusType(CandidateStatus), default=CandidateStatus.QUEUED)
     flops: Mapped[int] = mapped_column(BigInteger)
-    params: Mapped[int] = mapped_column(Integer)
+    params: Mapped[int] = mapped_column(BigInteger)
     predicted_latency_s: Mapped[float] = mapped_column(Float)
     flash_bytes: Mapped[int] = mapped_column(BigInteger)
     peak_ram_bytes: Mapped[int] = mapped_column(BigInteger)

@@ -22,10 +22,18 @@ and a conditional update, selects A_b and spawns the next generation in that tra
 """
 
 from core.planner.generations import result_cache_key, run_rng, select_best
-from core.planner.searches import CANCELLED_BEFORE_TRAINING, NewSearch, cancel_search, create_search, start_search
+from core.planner.searches import (
+    CANCELLED_BEFORE_TRAINING,
+    NewSearch,
+    cancel_search,
+    create_search,
+    fail_search,
+    start_search,
+)
 from core.planner.work import (
     beat,
     claim,
+    fail_job,
     finish,
     finish_candidate,
     finish_final,
@@ -43,6 +51,8 @@ __all__ = [
     "cancel_search",
     "claim",
     "create_search",
+    "fail_job",
+    "fail_search",
     "finish",
     "finish_candidate",
     "finish_final",

@@ -136,15 +136,13 @@ def _spawn_generation(
     _add_rejected(session, search, run, generation, offspring.rejected, device, now)
     child_training = Recipe.model_validate(search.recipe).child_training()
     dataset = session.get_one(Dataset, search.dataset_id).spec().to_dict()
+    keys = [result_cache_key(child.genome.hash(), dataset, child_training) for child in offspring.children]
+    sources = _trained_with(session, keys)
     queued: list[Candidate] = []
-    for slot, child in enumerate(offspring.children):
-        key = result_cache_key(child.genome.hash(), dataset, child_training)
+    for slot, (child, key) in enumerate(zip(offspring.children, keys, strict=True)):
         row = _candidate_row(search, run, generation, slot, child.genome, child.action, device, now,
                              status=CandidateStatus.QUEUED, cache_key=key)
-        source = session.scalars(
-            select(Candidate).where(Candidate.cache_key == key, Candidate.status == CandidateStatus.SUCCEEDED)
-            .order_by(Candidate.id).limit(1)
-        ).first()
+        source = sources.get(key)
         if source is not None:
             for column in RESULT_COLUMNS:
                 setattr(row, column, getattr(source, column))
@@ -159,6 +157,22 @@ def _spawn_generation(
     for row, job in zip(queued, jobs, strict=True):
         row.job_id = job.job_id
     return generation, jobs
+
+
+def _trained_with(session: Session, keys: list[str]) -> dict[str, Candidate]:
+    """For each dedup key, the first ``succeeded`` candidate trained under it (one query for a generation)."""
+    if not keys:
+        return {}
+    first = session.execute(
+        select(Candidate.cache_key, func.min(Candidate.id))
+        .where(Candidate.cache_key.in_(set(keys)), Candidate.status == CandidateStatus.SUCCEEDED)
+        .group_by(Candidate.cache_key)
+    ).all()
+    ids = {candidate_id: key for key, candidate_id in first if key is not None}
+    if not ids:
+        return {}
+    rows = session.scalars(select(Candidate).where(Candidate.id.in_(ids))).all()
+    return {ids[row.id]: row for row in rows}
 
 
 def _add_rejected(

@@ -95,23 +95,37 @@ def cancel_search(session: Session, search_id: int, reason: str = "cancelled by 
     trainings ``cancelled``. Running ones stop at their next epoch (their heartbeat sees the
     search cancelled) and are recorded by their worker.
     """
+    return _end_search(session, search_id, SearchStatus.CANCELLED, reason, CANCELLED_BEFORE_TRAINING)
+
+
+def fail_search(session: Session, search_id: int, reason: str) -> list[str]:
+    """End a search that cannot go on: ``failed`` with ``reason``, as :func:`cancel_search` ends one cancelled.
+
+    Its unfinished runs fail with the same reason, its queued children fail with
+    ``search failed: <reason>``; running children stop at their next epoch.
+    """
+    return _end_search(session, search_id, SearchStatus.FAILED, reason, f"search failed: {reason}"[:2000])
+
+
+def _end_search(session: Session, search_id: int, status: SearchStatus, reason: str, child_error: str) -> list[str]:
     search = session.get(Search, search_id, with_for_update=True)
     if search is None or search.status not in ACTIVE:
         return []
     now = utcnow()
-    search.status = SearchStatus.CANCELLED
+    search.status = status
     search.status_reason = reason
     search.finished_at = now
+    run_error = reason if status == SearchStatus.FAILED else None
     session.execute(
         update(Run).where(Run.search_id == search_id, Run.status.in_(ACTIVE))
-        .values(status=RunStatus.CANCELLED, finished_at=now).execution_options(synchronize_session=False)
+        .values(status=status, error=run_error, finished_at=now).execution_options(synchronize_session=False)
     )
     job_ids = [j for j in session.scalars(
         select(Candidate.job_id).where(Candidate.search_id == search_id, Candidate.status == CandidateStatus.QUEUED)
     ) if j]
     session.execute(
         update(Candidate).where(Candidate.search_id == search_id, Candidate.status == CandidateStatus.QUEUED)
-        .values(status=CandidateStatus.FAILED, error=CANCELLED_BEFORE_TRAINING, finished_at=now)
+        .values(status=CandidateStatus.FAILED, error=child_error, finished_at=now)
         .execution_options(synchronize_session=False)
     )
     finals = session.scalars(
@@ -119,7 +133,8 @@ def cancel_search(session: Session, search_id: int, reason: str = "cancelled by 
         .where(Run.search_id == search_id, FinalModel.status == FinalStatus.QUEUED)
     ).all()
     for final in finals:
-        final.status = FinalStatus.CANCELLED
+        final.status = status
+        final.error = run_error
         final.finished_at = now
         if final.job_id:
             job_ids.append(final.job_id)

@@ -130,6 +130,25 @@ def finish_final(session: Session, job: Job, outcome: FinalOutcome) -> list[Job]
     return []
 
 
+def fail_job(session: Session, job: Job, reason: str) -> list[Job]:
+    """``job``'s outcome could not be recorded (that transaction failed): the job's row and its run fail.
+
+    The row is marked ``failed`` with ``reason`` without settling its generation (settling is
+    what failed), and the run stops with the same reason; the search goes on with its other
+    runs. Nothing when the row is no longer the job's.
+    """
+    table = _TABLES[job.kind]
+    if not updated(session, update(table.model).where(*_owned_by(job)).values(
+            status=CandidateStatus.FAILED if job.kind is JobKind.TRAIN else FinalStatus.FAILED, error=reason,
+            finished_at=utcnow(), heartbeat_at=None)):
+        return []
+    run_id = job.target_id if job.kind is JobKind.FINAL else session.get_one(Candidate, job.target_id).run_id
+    run = session.get_one(Run, run_id, with_for_update=True)
+    if run.status in ACTIVE:
+        fail_run(session, session.get_one(Search, run.search_id), run, reason)
+    return []
+
+
 def finish(session: Session, job: Job, outcome: TrainingOutcome | FinalOutcome) -> list[Job]:
     """:func:`finish_candidate` or :func:`finish_final`, by the job's kind."""
     if job.kind is JobKind.TRAIN:
@@ -173,16 +192,19 @@ def waiting_jobs(session: Session, queued_before: datetime) -> list[Job]:
 
 def stale_jobs(session: Session, heartbeat_before: datetime) -> list[StaleJob]:
     """Running jobs whose last heartbeat is older than ``heartbeat_before``: their worker is presumed dead."""
-    found: list[StaleJob] = []
-    for kind, table in _TABLES.items():
-        model = table.model
-        rows = session.execute(
-            select(table.key, model.job_id, model.attempts, model.worker)
-            .where(model.status == table.running, model.heartbeat_at < heartbeat_before)
-        ).all()
-        found += [StaleJob(Job(kind, target, job_id), attempts, worker) for target, job_id, attempts, worker in rows
-                  if job_id]
-    return found
+    children = session.execute(
+        select(Candidate.id, Candidate.job_id, Candidate.attempts, Candidate.worker, Candidate.search_id)
+        .where(Candidate.status == CandidateStatus.RUNNING, Candidate.heartbeat_at < heartbeat_before)
+    ).all()
+    finals = session.execute(
+        select(FinalModel.run_id, FinalModel.job_id, FinalModel.attempts, FinalModel.worker, Run.search_id)
+        .join(Run, Run.id == FinalModel.run_id)
+        .where(FinalModel.status == FinalStatus.RUNNING, FinalModel.heartbeat_at < heartbeat_before)
+    ).all()
+    return ([StaleJob(Job(JobKind.TRAIN, target, job_id), attempts, worker, search_id)
+             for target, job_id, attempts, worker, search_id in children if job_id]
+            + [StaleJob(Job(JobKind.FINAL, target, job_id), attempts, worker, search_id)
+               for target, job_id, attempts, worker, search_id in finals if job_id])
 
 
 def gives_up(stale: StaleJob) -> bool:

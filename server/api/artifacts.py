@@ -10,6 +10,7 @@ from fastapi.responses import FileResponse
 
 from core.states import FinalStatus
 from server.api.errors import AUTH_RESPONSES, NOT_FOUND_RESPONSE, not_found
+from server.api.params import RunId, SearchId
 from server.deps import CurrentTeam, StoreDep
 from server.store import Store
 from server.urls import ARTIFACT_FILES
@@ -32,7 +33,7 @@ def _serve(store: Store, team_id: int, search_id: int, run_id: int, kind: str) -
 
 
 def _route(kind: str) -> Callable[..., FileResponse]:
-    def serve(search_id: int, run_id: int, team: CurrentTeam, store: StoreDep) -> FileResponse:
+    def serve(search_id: SearchId, run_id: RunId, team: CurrentTeam, store: StoreDep) -> FileResponse:
         return _serve(store, team.id, search_id, run_id, kind)
 
     return serve

@@ -6,8 +6,10 @@ from typing import Annotated
 
 from fastapi import APIRouter, Query, Response
 
+from core.db.models import ID_MAX
 from core.states import CandidateStatus
 from server.api.errors import AUTH_RESPONSES, NOT_FOUND_RESPONSE, invalid, not_found
+from server.api.params import Offset, SearchId
 from server.deps import CurrentTeam, StoreDep
 from server.schemas import CandidateOut, Page
 from server.store import SORT_COLUMNS, CandidateQuery
@@ -15,6 +17,7 @@ from server.store import SORT_COLUMNS, CandidateQuery
 router = APIRouter(prefix="/searches", tags=["candidates"], responses=AUTH_RESPONSES)
 
 MAX_LIMIT = 500
+SORT_VALUES = [sign + key for key in SORT_COLUMNS for sign in ("", "-")]
 SORT_HELP = (
     "Field to sort by, `-` prefix for descending, ties broken by id; one of: " + ", ".join(SORT_COLUMNS)
     + ". Missing values sort last."
@@ -23,15 +26,16 @@ SORT_HELP = (
 
 @router.get("/{search_id}/candidates", response_model=Page[CandidateOut], responses=NOT_FOUND_RESPONSE)
 def list_candidates(
-    search_id: int,
+    search_id: SearchId,
     team: CurrentTeam,
     store: StoreDep,
-    run: Annotated[int | None, Query(description="Only this run's candidates (run id)")] = None,
-    status: Annotated[list[CandidateStatus] | None, Query(description="Only these statuses (repeatable)")] = None,
-    generation: Annotated[int | None, Query(ge=0, description="Only this generation (1-based)")] = None,
-    sort: Annotated[str, Query(description=SORT_HELP)] = "id",
+    run: Annotated[int | None, Query(ge=1, le=ID_MAX, description="Only this run's candidates (run id)")] = None,
+    status: Annotated[list[CandidateStatus] | None, Query(
+        max_length=len(CandidateStatus), description="Only these statuses (repeatable)")] = None,
+    generation: Annotated[int | None, Query(ge=0, le=ID_MAX, description="Only this generation (1-based)")] = None,
+    sort: Annotated[str, Query(description=SORT_HELP, json_schema_extra={"enum": SORT_VALUES})] = "id",
     limit: Annotated[int, Query(ge=1, le=MAX_LIMIT, description="Page size")] = 50,
-    offset: Annotated[int, Query(ge=0, description="Candidates to skip")] = 0,
+    offset: Offset = 0,
 ) -> Response:
     """The search's candidates, filterable by run, status and generation, sortable, paginated."""
     if sort.removeprefix("-") not in SORT_COLUMNS:

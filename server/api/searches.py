@@ -2,32 +2,57 @@
 
 from __future__ import annotations
 
+import logging
 from typing import Annotated
 
 from fastapi import APIRouter, Query, status
 
 from core.catalog import CatalogError, UnknownDatasetError, get_dataset
 from search_space.devices import get_device
-from server.api.errors import AUTH_RESPONSES, NOT_FOUND_RESPONSE, conflict, invalid, not_found
+from server.admission import admission_problems
+from server.api.errors import (
+    AUTH_RESPONSES,
+    CONFLICT_RESPONSE,
+    NOT_FOUND_RESPONSE,
+    TOO_LARGE_RESPONSE,
+    conflict,
+    invalid,
+    invalid_many,
+    not_found,
+)
+from server.api.params import Offset, SearchId
 from server.deps import CurrentTeam, SearchControlDep, SettingsDep, StoreDep
 from server.schemas import Page, SearchOut, SearchRequest, SearchSummary
 
+log = logging.getLogger(__name__)
 router = APIRouter(prefix="/searches", tags=["searches"], responses=AUTH_RESPONSES)
 
 MAX_PAGE = 500
 
 
-@router.post("", status_code=status.HTTP_201_CREATED, response_model=SearchOut)
+@router.post("", status_code=status.HTTP_201_CREATED, response_model=SearchOut, responses=TOO_LARGE_RESPONSE)
 def submit_search(
     body: SearchRequest, team: CurrentTeam, store: StoreDep, settings: SettingsDep, control: SearchControlDep
 ) -> SearchOut:
-    """Submit a search (one run per Flops multiplier); answers with the queued search."""
+    """Submit a search (one run per Flops multiplier); answers with the queued search.
+
+    Refused with a 422 naming the cause: an unknown dataset, a search over the size caps
+    (thresholds × children × generations, and thresholds × children), or one whose first
+    generation cannot be spawned (fewer distinct mutations of the start genome under a
+    threshold than children asked for).
+    """
     try:
         dataset = get_dataset(body.dataset, settings.datasets_dir)
     except (UnknownDatasetError, CatalogError) as exc:
         raise invalid(("body", "dataset"), str(exc), body.dataset) from None
+    problems = admission_problems(body, settings)
+    if problems:
+        raise invalid_many(problems)
     search_id = store.create_search(team.id, body, dataset, get_device(body.device), body.resolved_space())
-    control.start_search(search_id)
+    try:
+        control.start_search(search_id)
+    except Exception:  # committed and queued: the reconciler starts it, or ends it failed with the reason
+        log.exception("search %d was recorded but could not be started now; the reconciler will", search_id)
     search = store.get_search(team.id, search_id)
     if search is None:  # deleted between commit and read: nothing sensible to answer
         raise not_found(f"search {search_id} not found")
@@ -39,14 +64,14 @@ def list_searches(
     team: CurrentTeam,
     store: StoreDep,
     limit: Annotated[int, Query(ge=1, le=MAX_PAGE, description="Page size")] = 50,
-    offset: Annotated[int, Query(ge=0, description="Searches to skip")] = 0,
+    offset: Offset = 0,
 ) -> Page[SearchSummary]:
     """The team's searches, newest first, paginated (runs are in GET /searches/{id})."""
     return store.list_searches(team.id, limit, offset)
 
 
 @router.get("/{search_id}", response_model=SearchOut, responses=NOT_FOUND_RESPONSE)
-def get_search(search_id: int, team: CurrentTeam, store: StoreDep) -> SearchOut:
+def get_search(search_id: SearchId, team: CurrentTeam, store: StoreDep) -> SearchOut:
     """The search with every submitted parameter and its runs: best candidate, counts, final model."""
     search = store.get_search(team.id, search_id)
     if search is None:
@@ -56,9 +81,9 @@ def get_search(search_id: int, team: CurrentTeam, store: StoreDep) -> SearchOut:
 
 @router.post(
     "/{search_id}/cancel", response_model=SearchOut,
-    responses={**NOT_FOUND_RESPONSE, 409: {"description": "The search has already finished"}},
+    responses={**NOT_FOUND_RESPONSE, **CONFLICT_RESPONSE},
 )
-def cancel_search(search_id: int, team: CurrentTeam, store: StoreDep, control: SearchControlDep) -> SearchOut:
+def cancel_search(search_id: SearchId, team: CurrentTeam, store: StoreDep, control: SearchControlDep) -> SearchOut:
     """Stop the search: queued work is withdrawn, running children stop; 409 if already finished."""
     current = store.search_status(team.id, search_id)
     if current is None:

@@ -155,3 +155,55 @@ def age_final(store: Store, seconds: float) -> None:
         for final in s.scalars(select(FinalModel)):
             if final.heartbeat_at is not None:
                 final.heartbeat_at -= timedelta(seconds=seconds)
+
+
+def poison(store: Store, search_id: int) -> None:
+    """Store a search space no version of the API would accept, as a bug or an old release might have."""
+    with store.session_factory.begin() as s:
+        s.get_one(Search, search_id).search_space = {"strides": [1, 3]}
+
+
+def test_a_poisoned_search_is_failed_in_two_passes_and_the_others_go_on(
+    store: Store, orchestrator_real: Orchestrator, settings: Settings
+) -> None:
+    healthy = make_search(store, flops_multipliers=[1.0])
+    orchestrator_real.start_search(healthy)
+    poisoned = make_search(store, flops_multipliers=[1.0])
+    poison(store, poisoned)
+    age(store, 60)
+    with store.session_factory() as s:
+        lost = s.scalars(select(Candidate.job_id).where(Candidate.search_id == healthy)).first()
+    orchestrator_real.queue.withdraw([lost])  # a job removed from Redis meanwhile
+    reconciler = Reconciler(orchestrator_real, STALE_S)
+    first = reconciler.run_once()
+    assert first.step_failed == [poisoned] and first.ended == [] and first.started == []
+    assert first.reenqueued == [lost]
+    with store.session_factory() as s:
+        assert s.get_one(Search, poisoned).status == "queued"
+    second = reconciler.run_once()
+    assert second.ended == [poisoned]
+    with store.session_factory() as s:
+        search = s.get_one(Search, poisoned)
+        runs = s.scalars(select(Run).where(Run.search_id == poisoned)).all()
+        assert s.get_one(Search, healthy).status == "queued"
+    assert search.status == "failed" and "starting it failed 2 times in a row" in (search.status_reason or "")
+    assert "strides" in (search.status_reason or "")
+    assert {r.status for r in runs} == {"failed"}
+    assert not reconciler.run_once()  # nothing left to do, for either search
+    assert lost in queued_ids(orchestrator_real)
+
+
+def test_an_outage_does_not_count_against_a_search(store: Store, orchestrator_real: Orchestrator) -> None:
+    from sqlalchemy.exc import OperationalError
+
+    from core.reconciler import PassReport
+
+    reconciler = Reconciler(orchestrator_real, STALE_S)
+
+    def unreachable() -> None:
+        raise OperationalError("SELECT 1", {}, ConnectionRefusedError("connection refused"))
+
+    for _ in range(3):
+        report = PassReport()
+        assert reconciler._step(7, "starting it", unreachable, report) is False
+        assert report.step_failed == [] and report.ended == []

@@ -18,6 +18,7 @@ from search_space.mutation import (
     REJECTED_OVER_THRESHOLD,
     ChildGenerationError,
     Mutation,
+    distinct_children,
     mutate,
     spawn_children,
 )
@@ -518,3 +519,26 @@ def test_a_genome_rejected_again_is_recorded_once() -> None:
         (larger, genome_flops(larger), "flops_over_threshold")
     ]
     assert [r.action for r in err.rejected] == ["head_filters 8->10"]
+
+
+def test_distinct_children_counts_what_spawning_can_find():
+    space = SearchSpace()
+    parent = minimal_parent(space)
+    n = distinct_children(parent, space)
+    assert n == 14
+    offspring = spawn_children(parent, space, n, 10**12, random.Random(0), max_attempts=10_000)
+    assert len({c.genome for c in offspring.children}) == n
+    with pytest.raises(ChildGenerationError):
+        spawn_children(parent, space, n + 1, 10**12, random.Random(0), max_attempts=10_000)
+
+
+def test_distinct_children_under_a_threshold():
+    space = SearchSpace()
+    parent = minimal_parent(space)
+    fits = distinct_children(parent, space, 200_000)
+    assert 0 < fits < distinct_children(parent, space)
+    offspring = spawn_children(parent, space, fits, 200_000, random.Random(1), max_attempts=10_000)
+    assert all(c.flops <= 200_000 for c in offspring.children)
+    with pytest.raises(ChildGenerationError):
+        spawn_children(parent, space, fits + 1, 200_000, random.Random(1), max_attempts=10_000)
+    assert distinct_children(parent, space, 100_000) == 0  # below the parent, nothing one step away fits

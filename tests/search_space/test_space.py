@@ -142,10 +142,10 @@ def test_to_dict_round_trips_through_from_overrides() -> None:
         ({"num_blocks": {"high": 300}}, "search_space.num_blocks: [2, 300] must lie within"),
         ({"input_size": {"low": 33, "high": 33}}, "search_space.input_size: the range holds no even size"),
         ({"strides": [1]}, "search_space.strides: must include 2"),
-        ({"strides": [2, 3]}, "search_space.strides: only 1 and 2 are supported"),
+        ({"strides": [2, 3]}, "search_space.strides: 3 is not one of [1, 2]"),
         ({"strides": "12"}, "search_space.strides: must be a list"),
         ({"activations": []}, "search_space.activations: must be a non-empty subset"),
-        ({"activations": ["relu6", "gelu"]}, "search_space.activations: must be a non-empty subset"),
+        ({"activations": ["relu6", "gelu"]}, "search_space.activations: 'gelu' is not one of ['relu6', 'hard_swish']"),
         ({"even_input_size": "yes"}, "search_space.even_input_size: must be true or false"),
     ],
 )
@@ -240,3 +240,15 @@ def test_strategy_draws_genomes_inside_the_default_space(g: Genome) -> None:
 def test_search_space_is_frozen() -> None:
     with pytest.raises(dataclasses.FrozenInstanceError):
         DEFAULT_SPACE.strides = (1,)  # type: ignore[misc]
+
+
+@pytest.mark.parametrize(("overrides", "message"), [
+    ({"strides": [1, 2.0]}, r"strides: 2\.0 is not one of \[1, 2\]"),
+    ({"strides": [1, True]}, r"strides: True is not one of"),
+    ({"strides": [2, 2]}, r"strides: values must be distinct"),
+    ({"strides": [1, 2] * 3}, r"strides: at most 2 values \(got 6\)"),
+    ({"activations": ["relu6", 1]}, r"activations: 1 is not one of"),
+])
+def test_list_overrides_are_exactly_typed_and_bounded(overrides, message):
+    with pytest.raises(ValueError, match=message):
+        SearchSpace.from_overrides(overrides)

@@ -120,7 +120,7 @@ def test_a_claim_lost_to_the_reconciler_stops_training_and_writes_nothing(ctx, s
 
     def requeued_meanwhile(epoch: int) -> None:
         if epoch == 1:  # as if the reconciler thought this worker dead
-            orchestrator_real.retry_stale(StaleJob(job, attempts=0, worker="stub-worker"))
+            orchestrator_real.retry_stale(StaleJob(job, attempts=0, worker="stub-worker", search_id=search_id))
 
     stub.during_epoch = requeued_meanwhile
     stub.epochs = 5

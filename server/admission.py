@@ -1,0 +1,62 @@
+"""What a search must satisfy before it is recorded, beyond its schema.
+
+- **Size**: thresholds × children × generations (the children it may train) is at most
+  ``AFFNAS_MAX_SEARCH_CHILDREN``, and thresholds × children (one generation, spawned
+  while the submitting request waits) at most ``AFFNAS_MAX_GENERATION_CHILDREN``.
+- **Feasibility**: every run can spawn its first generation: the start genome has at least
+  ``children`` distinct mutations under the run's Flops threshold. Otherwise the search
+  would fail the moment it started; it is refused with the reason instead.
+
+Each problem comes back as ``(loc, message)`` for a 422 naming the field.
+"""
+
+from __future__ import annotations
+
+from core.settings import Settings
+from search_space.devices import flops_threshold
+from search_space.mutation import distinct_children
+from search_space.space import minimal_parent
+from server.schemas import SearchRequest
+
+Problem = tuple[tuple[str | int, ...], str]
+
+
+def size_problems(request: SearchRequest, settings: Settings) -> list[Problem]:
+    thresholds, children, generations = len(request.flops_multipliers), request.children, request.generations
+    problems: list[Problem] = []
+    total = thresholds * children * generations
+    if total > settings.max_search_children:
+        problems.append((("body",), f"{thresholds} thresholds × {children} children × {generations} generations = "
+                         f"{total:,} children to train, over the cap of {settings.max_search_children:,} per search "
+                         "(AFFNAS_MAX_SEARCH_CHILDREN)"))
+    per_generation = thresholds * children
+    if per_generation > settings.max_generation_children:
+        problems.append((("body",), f"{thresholds} thresholds × {children} children = {per_generation:,} children "
+                         f"per generation, over the cap of {settings.max_generation_children:,} "
+                         "(AFFNAS_MAX_GENERATION_CHILDREN)"))
+    return problems
+
+
+def feasibility_problems(request: SearchRequest) -> list[Problem]:
+    space = request.resolved_space()
+    start = minimal_parent(space)
+    problems: list[Problem] = []
+    everywhere = distinct_children(start, space)
+    if everywhere < request.children:
+        problems.append((("body", "children"), f"{request.children} children per generation, but the start genome "
+                         f"{start.canonical()} has only {everywhere} distinct mutations in this search space"))
+        return problems
+    for i, multiplier in enumerate(request.flops_multipliers):
+        threshold = flops_threshold(multiplier, request.base_flops)
+        fits = distinct_children(start, space, threshold)
+        if fits < request.children:
+            problems.append((("body", "flops_multipliers", i),
+                             f"multiplier {multiplier}: only {fits} distinct mutations of the start genome "
+                             f"{start.canonical()} fit under its threshold of {threshold:,} flops "
+                             f"({request.children} children asked for)"))
+    return problems
+
+
+def admission_problems(request: SearchRequest, settings: Settings) -> list[Problem]:
+    """Every reason ``request`` cannot be recorded; empty when it can."""
+    return size_problems(request, settings) or feasibility_problems(request)
