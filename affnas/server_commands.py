@@ -26,6 +26,8 @@ def add_parser(sub: Any) -> None:
     serve = sub.add_parser("serve", help="serve the HTTP API (uvicorn)")
     serve.add_argument("--host", default=DEFAULT_HOST, help="interface to listen on (default: %(default)s)")
     serve.add_argument("--port", type=int, default=DEFAULT_PORT, help="TCP port (default: %(default)s)")
+    serve.add_argument("--processes", type=int, default=1,
+                       help="API processes sharing the port (default: %(default)s; each runs the reconciler)")
     serve.set_defaults(handler=run_serve)
 
     db = sub.add_parser("db", help="database migrations (Alembic)")
@@ -84,7 +86,10 @@ def run_serve(args: argparse.Namespace) -> int:
 
     if not 0 < args.port < 65536:
         raise CommandError(f"--port: {args.port} is not a TCP port")
-    uvicorn.run("server.main:create_app", factory=True, host=args.host, port=args.port)
+    if not 1 <= args.processes <= 64:
+        raise CommandError(f"--processes: {args.processes} is not between 1 and 64")
+    uvicorn.run("server.main:create_app", factory=True, host=args.host, port=args.port,
+                workers=args.processes if args.processes > 1 else None)
     return 0
 
 

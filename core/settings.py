@@ -28,6 +28,10 @@ class Settings(BaseSettings):
         default=30.0, gt=0, description="seconds without a heartbeat after which running work is retried"
     )
     heartbeat_s: float = Field(default=5.0, gt=0, description="seconds between a worker's heartbeats")
+    worker_nice: int = Field(
+        default=10, ge=0, le=19,
+        description="CPU niceness of a worker process: training yields the CPU to the API on a shared machine",
+    )
     db_outage_s: float = Field(
         default=60.0, ge=0,
         description="seconds workers and the reconciler wait out an unreachable database before a transition fails",

@@ -6,11 +6,15 @@ process never imports torch: Flops and latency come from :mod:`search_space`.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from functools import partial
+from typing import Any
 
 from fastapi import FastAPI
 
+from core.catalog import CatalogError, list_datasets
 from core.db.session import session_factory_for
 from core.orchestrator import Orchestrator, build_orchestrator
 from core.settings import Settings, get_settings
@@ -39,6 +43,17 @@ async def _lifespan(app: FastAPI) -> AsyncIterator[None]:
             thread.stop()
 
 
+def _openapi_with_the_catalog(app: FastAPI, settings: Settings) -> dict[str, Any]:
+    """The OpenAPI document, with the names a search's ``dataset`` may take as they are now in the catalog."""
+    document = copy.deepcopy(FastAPI.openapi(app))  # FastAPI builds it once and keeps it
+    try:
+        names = [spec.name for spec in list_datasets(settings.datasets_dir)]
+    except CatalogError:
+        return document  # a broken manifest is reported by GET /datasets, not here
+    document["components"]["schemas"]["SearchRequest"]["properties"]["dataset"]["enum"] = names
+    return document
+
+
 def create_app(
     settings: Settings | None = None, orchestrator: SearchControl | None = None, reconcile: bool | None = None
 ) -> FastAPI:
@@ -62,6 +77,7 @@ def create_app(
 
         app.state.reconciler = reconciler_for(settings, control)
     app.include_router(api_router())
+    app.openapi = partial(_openapi_with_the_catalog, app, settings)  # type: ignore[method-assign]
     install_error_handlers(app)
     app.add_middleware(BodyLimit, max_bytes=settings.max_request_bytes)
     return app

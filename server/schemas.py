@@ -309,6 +309,11 @@ class SearchOut(SearchSummary):
     runs: list[RunOut] = Field(description="One per multiplier, in the order submitted")
 
 
+CandidatePage = Page[CandidateOut]
+SearchPage = Page[SearchSummary]
+"""The pages the API answers with (parametrized once: pydantic would build the class again on every use)."""
+
+
 class DatasetOut(_Out):
     name: str = Field(description="Name a search request gives as dataset")
     kind: str = Field(description="synthetic, umd, iit_aff or folder")

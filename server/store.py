@@ -25,7 +25,7 @@ from core.states import RANKED, CandidateStatus, FinalStatus, SearchStatus
 from search_space.devices import DeviceProfile
 from search_space.space import SearchSpace
 from server import views
-from server.schemas import CandidateOut, Page, SearchOut, SearchRequest, SearchSummary
+from server.schemas import CandidatePage, SearchOut, SearchPage, SearchRequest
 
 KEY_PREFIX = "affnas_"
 KEY_PREFIX_CHARS = len(KEY_PREFIX) + 8
@@ -181,7 +181,7 @@ class Store:
         with self.session_factory.begin() as session:
             return planner.create_search(session, new)
 
-    def list_searches(self, team_id: int, limit: int, offset: int) -> Page[SearchSummary]:
+    def list_searches(self, team_id: int, limit: int, offset: int) -> SearchPage:
         """The team's searches, newest first."""
         with self.session_factory() as session:
             total = session.scalar(select(func.count()).select_from(Search).where(Search.team_id == team_id)) or 0
@@ -190,7 +190,7 @@ class Store:
                 .order_by(Search.created_at.desc(), Search.id.desc()).limit(limit).offset(offset)
             ).all()
             items = [views.search_summary(s, dataset, device.name) for s, dataset, device in rows]
-            return Page[SearchSummary](items=items, total=total, limit=limit, offset=offset)
+            return SearchPage(items=items, total=total, limit=limit, offset=offset)
 
     def search_status(self, team_id: int, search_id: int) -> SearchStatus | None:
         """The status of the team's search (None when it has no such search)."""
@@ -211,15 +211,15 @@ class Store:
             finals = {f.run_id: f for f in session.scalars(
                 select(FinalModel).join(Run, FinalModel.run_id == Run.id).where(Run.search_id == search_id)
             )}
+            bests = _best_candidates(session, runs)
             run_views = [
-                views.run_out(run, device, _best_candidate(session, run), counts.get(run.id, _zero_counts()),
-                                  finals.get(run.id))
+                views.run_out(run, device, bests.get(run.id), counts.get(run.id, _zero_counts()), finals.get(run.id))
                 for run in runs
             ]
             summary = views.search_summary(search, dataset, device.name)
             return SearchOut(**dict(summary), runs=run_views)
 
-    def list_candidates(self, team_id: int, search_id: int, query: CandidateQuery) -> Page[CandidateOut] | None:
+    def list_candidates(self, team_id: int, search_id: int, query: CandidateQuery) -> CandidatePage | None:
         """One page of the search's candidates (None when the team has no such search)."""
         with self.session_factory() as session:
             owned = session.scalar(select(Search.id).where(Search.id == search_id, Search.team_id == team_id))
@@ -240,7 +240,7 @@ class Store:
                 total = query.offset + len(items)  # a partial page is the last one: no need to count
             else:
                 total = session.scalar(select(func.count()).select_from(Candidate).where(*where)) or 0
-            return Page[CandidateOut](items=items, total=total, limit=query.limit, offset=query.offset)
+            return CandidatePage(items=items, total=total, limit=query.limit, offset=query.offset)
 
     def final_files(self, team_id: int, search_id: int, run_id: int) -> FinalFiles | None:
         """The final model of the team's run (None when there is no such run or no final model yet)."""
@@ -294,15 +294,21 @@ def _candidate_counts(session: Session, search_id: int) -> dict[int, dict[str, i
     return counts
 
 
-def _best_candidate(session: Session, run: Run) -> Candidate | None:
-    """``runs.best_candidate_id`` if the orchestrator set it, else the lowest penalty (then id) with a result."""
-    if run.best_candidate_id is not None:
-        return session.get(Candidate, run.best_candidate_id)
-    return session.scalar(
-        select(Candidate)
-        .where(Candidate.run_id == run.id, Candidate.status.in_(RANKED), Candidate.penalty.is_not(None))
-        .order_by(Candidate.penalty, Candidate.id).limit(1)
-    )
+def _best_candidates(session: Session, runs: Sequence[Run]) -> dict[int, Candidate]:
+    """Each run's best: ``runs.best_candidate_id`` once the planner set it (one query for all), else the
+    lowest penalty (then id) with a result."""
+    chosen = [run.best_candidate_id for run in runs if run.best_candidate_id is not None]
+    found = {c.run_id: c for c in session.scalars(select(Candidate).where(Candidate.id.in_(chosen)))} if chosen else {}
+    for run in runs:
+        if run.best_candidate_id is None:
+            best = session.scalar(
+                select(Candidate)
+                .where(Candidate.run_id == run.id, Candidate.status.in_(RANKED), Candidate.penalty.is_not(None))
+                .order_by(Candidate.penalty, Candidate.id).limit(1)
+            )
+            if best is not None:
+                found[run.id] = best
+    return found
 
 
 def _candidate_filters(search_id: int, query: CandidateQuery) -> list[ColumnElement[bool]]:

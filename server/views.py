@@ -20,8 +20,12 @@ def progress(epoch: int | None, loss: float | None) -> Progress | None:
 
 
 def candidate_out(row: CandidateLike) -> CandidateOut:
-    """The API view of a candidate row (an ORM object or a Core row of the candidates table)."""
-    return CandidateOut(
+    """The API view of a candidate row (an ORM object or a Core row of the candidates table).
+
+    Built without validating it again: every value comes from a typed column the planner
+    wrote, and a page of 500 candidates would spend milliseconds checking them.
+    """
+    return CandidateOut.model_construct(
         id=row.id, run=row.run_id, generation=row.generation, slot=row.slot, genome=row.genome,
         canonical=row.canonical, hash=row.hash, status=row.status,
         mutation=row.mutation, flops=row.flops, params=row.params, predicted_latency_s=row.predicted_latency_s,

@@ -26,3 +26,11 @@ def test_relative_links_name_files_that_exist(doc):
 def test_the_design_notes_link_every_package():
     links = {t.rstrip("/") for t in relative_links(ROOT / "docs" / "DESIGN.md")}
     assert {f"../{package}" for package in ("core", "server", "worker", "search_space", "affnas")} <= links
+
+
+def test_every_setting_is_documented_for_deployment():
+    from core.settings import Settings
+
+    text = (ROOT / "docs" / "deploy.md").read_text(encoding="utf-8")
+    missing = [name for name in Settings.model_fields if f"`AFFNAS_{name.upper()}`" not in text]
+    assert missing == []

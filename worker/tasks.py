@@ -125,7 +125,12 @@ class Heartbeat:
         self._thread.join(timeout=self.interval_s * 2)
 
     def beat(self, progress: tuple[int, float] | None = None) -> None:
-        liveness = self.orchestrator.beat(self.task, progress)
+        """One heartbeat; a failed one (the database unreachable) is logged and left to the next."""
+        try:
+            liveness = self.orchestrator.beat(self.task, progress)
+        except Exception:
+            log.exception("heartbeat of %s failed", self.task.job.job_id)
+            return
         self.lost = self.lost or not liveness.owned
         self.cancelled = liveness.cancelled
 
@@ -137,7 +142,4 @@ class Heartbeat:
 
     def _run(self) -> None:
         while not self._stop.wait(self.interval_s):
-            try:
-                self.beat()
-            except Exception:  # a missed beat is retried; the reconciler tolerates several
-                log.exception("heartbeat of %s failed", self.task.job.job_id)
+            self.beat()  # a missed beat is the next one's to make; the reconciler tolerates several

@@ -306,6 +306,6 @@ def result_columns(result: EvaluationResult) -> dict[str, Any]:
 
 def val_accuracy_of(row: Any) -> ValAccuracy | None:
     """The per-class validation accuracy of a candidate row, or ``None`` unless every class is scored."""
-    acc = ValAccuracy(background=row.val_acc_background, grasp=row.val_acc_grasp, dont_grasp=row.val_acc_dont_grasp,
-                      mean=row.val_acc_mean)
-    return acc if acc.complete() else None
+    acc = ValAccuracy.model_construct(background=row.val_acc_background, grasp=row.val_acc_grasp,
+                                      dont_grasp=row.val_acc_dont_grasp, mean=row.val_acc_mean)
+    return acc if acc.complete() else None  # columns written from a validated result: no need to check again

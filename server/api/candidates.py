@@ -11,7 +11,7 @@ from core.states import CandidateStatus
 from server.api.errors import AUTH_RESPONSES, NOT_FOUND_RESPONSE, invalid, not_found
 from server.api.params import Offset, SearchId
 from server.deps import CurrentTeam, StoreDep
-from server.schemas import CandidateOut, Page
+from server.schemas import CandidatePage
 from server.store import SORT_COLUMNS, CandidateQuery
 
 router = APIRouter(prefix="/searches", tags=["candidates"], responses=AUTH_RESPONSES)
@@ -24,7 +24,7 @@ SORT_HELP = (
 )
 
 
-@router.get("/{search_id}/candidates", response_model=Page[CandidateOut], responses=NOT_FOUND_RESPONSE)
+@router.get("/{search_id}/candidates", response_model=CandidatePage, responses=NOT_FOUND_RESPONSE)
 def list_candidates(
     search_id: SearchId,
     team: CurrentTeam,

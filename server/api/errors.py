@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import logging
+import re
 from typing import Any
 
 from fastapi import FastAPI, HTTPException, Request, status
@@ -122,7 +123,19 @@ async def _on_http_error(request: Request, exc: Exception) -> JSONResponse:
                   else "nests too deeply" if isinstance(cause, RecursionError) else "is not valid JSON")
         error = {"type": "json_invalid", "loc": ["body"], "msg": f"the request body {reason}"}
         return JSONResponse({"detail": [error]}, status_code=422)
-    return JSONResponse({"detail": exc.detail}, status_code=exc.status_code, headers=exc.headers)
+    headers = dict(exc.headers or {})
+    if exc.status_code == status.HTTP_405_METHOD_NOT_ALLOWED:
+        headers["Allow"] = ", ".join(_allowed_methods(request))
+    return JSONResponse({"detail": exc.detail}, status_code=exc.status_code, headers=headers or None)
+
+
+def _allowed_methods(request: Request) -> list[str]:
+    """The methods the OpenAPI document gives the request's path (Starlette would name only one route's)."""
+    for template, operations in request.app.openapi()["paths"].items():
+        pattern = "/".join("[^/]+" if part.startswith("{") else re.escape(part) for part in template.split("/"))
+        if re.fullmatch(pattern, request.url.path):
+            return sorted(method.upper() for method in operations)
+    return []
 
 
 async def _on_unexpected_error(request: Request, exc: Exception) -> JSONResponse:

@@ -22,7 +22,7 @@ from server.api.errors import (
 )
 from server.api.params import Offset, SearchId
 from server.deps import CurrentTeam, SearchControlDep, SettingsDep, StoreDep
-from server.schemas import Page, SearchOut, SearchRequest, SearchSummary
+from server.schemas import SearchOut, SearchPage, SearchRequest
 
 log = logging.getLogger(__name__)
 router = APIRouter(prefix="/searches", tags=["searches"], responses=AUTH_RESPONSES)
@@ -59,13 +59,13 @@ def submit_search(
     return search
 
 
-@router.get("", response_model=Page[SearchSummary])
+@router.get("", response_model=SearchPage)
 def list_searches(
     team: CurrentTeam,
     store: StoreDep,
     limit: Annotated[int, Query(ge=1, le=MAX_PAGE, description="Page size")] = 50,
     offset: Offset = 0,
-) -> Page[SearchSummary]:
+) -> SearchPage:
     """The team's searches, newest first, paginated (runs are in GET /searches/{id})."""
     return store.list_searches(team.id, limit, offset)
 

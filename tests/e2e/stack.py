@@ -9,6 +9,7 @@ small synthetic dataset, the API (`affnas serve`, with its reconciler) and worke
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -22,6 +23,7 @@ from typing import Any
 
 import httpx
 import redis
+from sqlalchemy.engine import make_url
 
 from core.catalog import register_dataset
 from core.db.session import normalize_url
@@ -45,12 +47,17 @@ SMALL_SEARCH: dict[str, Any] = {
 @dataclass
 class Stack:
     env: dict[str, str]
-    base_url: str
+    port: int
     data_dir: Path
-    redis_db: int
+    redis_url: str
     database_url: str
+    """The database as the test reaches it directly (the stack's processes may go through a proxy)."""
     key: str = ""
     procs: dict[str, subprocess.Popen[bytes]] = field(default_factory=dict)
+
+    @property
+    def base_url(self) -> str:
+        return f"http://127.0.0.1:{self.port}"
 
     def affnas(self, *args: str, check: bool = True) -> subprocess.CompletedProcess[str]:
         return subprocess.run([sys.executable, "-m", "affnas", *args], env=self.env, capture_output=True, text=True,
@@ -91,7 +98,21 @@ class Stack:
                             timeout=30)
 
     def redis(self) -> redis.Redis:
-        return redis.Redis.from_url(services.redis_url(self.redis_db))
+        return redis.Redis.from_url(self.redis_url)
+
+    def start_api(self, timeout_s: float = 60.0, processes: int = 1) -> None:
+        """`affnas serve` on the stack's port, once it answers its health check."""
+        self.start("api", "serve", "--host", "127.0.0.1", "--port", str(self.port), "--processes", str(processes))
+        deadline = time.monotonic() + timeout_s
+        while True:
+            try:
+                if httpx.get(f"{self.base_url}/api/v1/health", timeout=2).status_code == 200:
+                    return
+            except httpx.HTTPError:
+                pass
+            if time.monotonic() > deadline or self.procs["api"].poll() is not None:
+                raise AssertionError(f"the API did not start:\n{self.log('api')[-3000:]}")
+            time.sleep(0.2)
 
     def submit(self, **overrides: Any) -> dict[str, Any]:
         with self.client as c:
@@ -151,48 +172,49 @@ class Stack:
 
 
 @contextmanager
-def open_stack(tmp_path: Path, n_images: int = SMALL_DATASET_IMAGES) -> Iterator[Stack]:
-    """A migrated database, an empty Redis database, the API and a team; no workers yet."""
+def open_stack(tmp_path: Path, n_images: int = SMALL_DATASET_IMAGES, *, redis_url: str | None = None,
+               database_port: int | None = None, env: dict[str, str] | None = None) -> Iterator[Stack]:
+    """A migrated database, an empty Redis database, the API and a team; no workers yet.
+
+    ``redis_url``: a Redis of the test's own instead of a claimed database number of the
+    shared one; ``database_port``: the processes reach PostgreSQL on this port (a proxy);
+    ``env``: settings to override (``AFFNAS_STALE_AFTER_S`` ...).
+    """
     db_name, database_url = services.create_database("e2e")
     try:
-        with services.claimed_redis_db() as redis_db:
-            yield from _serve(tmp_path, n_images, normalize_url(database_url), redis_db)
+        with contextlib.ExitStack() as resources:
+            if redis_url is None:
+                redis_url = services.redis_url(resources.enter_context(services.claimed_redis_db()))
+            yield from _serve(tmp_path, n_images, normalize_url(database_url), redis_url, database_port, env or {})
     finally:
         services.drop_database(db_name)
 
 
-def _serve(tmp_path: Path, n_images: int, database_url: str, redis_db: int) -> Iterator[Stack]:
+def _serve(tmp_path: Path, n_images: int, database_url: str, redis_url: str, database_port: int | None,
+           overrides: dict[str, str]) -> Iterator[Stack]:
     data_dir = tmp_path / "data"
     data_dir.mkdir(parents=True)
-    port = services.free_port()
+    processes_url = database_url
+    if database_port is not None:
+        processes_url = make_url(database_url).set(port=database_port).render_as_string(hide_password=False)
     env = {
         **os.environ,
         "AFFNAS_DATA_DIR": str(data_dir),
-        "AFFNAS_DATABASE_URL": database_url,
-        "AFFNAS_REDIS_URL": services.redis_url(redis_db),
+        "AFFNAS_DATABASE_URL": processes_url,
+        "AFFNAS_REDIS_URL": redis_url,
         "AFFNAS_HEARTBEAT_S": "1",
         "AFFNAS_STALE_AFTER_S": "6",
         "AFFNAS_RECONCILE_INTERVAL_S": "1",
         "PYTHONUNBUFFERED": "1",
+        **overrides,
     }
     register_dataset(SMALL_DATASET, "synthetic", None, data_dir / "datasets",
                      options={"n_images": n_images, "seed": 3})
-    s = Stack(env=env, base_url=f"http://127.0.0.1:{port}", data_dir=data_dir, redis_db=redis_db,
-              database_url=database_url)
+    s = Stack(env=env, port=services.free_port(), data_dir=data_dir, redis_url=redis_url, database_url=database_url)
     try:
         s.affnas("db", "upgrade")
         s.key = s.affnas("team", "create", "e2e").stdout.strip().splitlines()[-1]
-        s.start("api", "serve", "--host", "127.0.0.1", "--port", str(port))
-        deadline = time.monotonic() + 60
-        while True:
-            try:
-                if httpx.get(f"{s.base_url}/api/v1/health", timeout=2).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                pass
-            if time.monotonic() > deadline or s.procs["api"].poll() is not None:
-                raise AssertionError(f"the API did not start:\n{s.log('api')[-3000:]}")
-            time.sleep(0.2)
+        s.start_api()
         yield s
     finally:
         s.stop()

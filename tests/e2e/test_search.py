@@ -1,9 +1,6 @@
 """End-to-end: real PostgreSQL, Redis, API and worker processes run searches.
 
-Every test checks the same invariants at the end (:func:`assert_consistent`): each
-generation holds exactly ``children`` slotted candidates, none left queued or running;
-trained candidates are under their run's Flops threshold, rejected ones over it; the
-predicted latency follows eq. 4; ``best`` is the run's lowest penalty.
+Every test checks the same invariants at the end (:func:`tests.e2e.checks.assert_consistent`).
 """
 
 from __future__ import annotations
@@ -11,75 +8,17 @@ from __future__ import annotations
 import signal
 import sys
 import time
-from collections import defaultdict
 from pathlib import Path
-from typing import Any
 
 import onnx as onnx_lib
-import psycopg
 import pytest
 
+from tests.e2e.checks import assert_consistent, db_rows, wait_for_progress, wait_for_running
 from tests.e2e.stack import SMALL_SEARCH, Stack
 
 pytestmark = pytest.mark.slow
 
 FAULTY_WORKER = Path(__file__).with_name("faulty_worker.py")
-
-
-def assert_consistent(stack: Stack, search: dict[str, Any], *, children: int, generations: int,
-                      allow_failed: bool = False) -> list[dict[str, Any]]:
-    candidates = stack.candidates(search["id"])
-    by_run: dict[int, list[dict[str, Any]]] = defaultdict(list)
-    for c in candidates:
-        by_run[c["run"]].append(c)
-    done = {"succeeded", "cached"} | ({"failed"} if allow_failed else set())
-    for run in search["runs"]:
-        rows = by_run[run["id"]]
-        threshold = run["flops_threshold"]
-        for generation in range(1, generations + 1):
-            slotted = [c for c in rows if c["generation"] == generation and c["slot"] is not None]
-            assert sorted(c["slot"] for c in slotted) == list(range(children)), (run["id"], generation, slotted)
-            assert {c["status"] for c in slotted} <= done, [(c["id"], c["status"], c["error"]) for c in slotted]
-        for c in rows:
-            if c["status"] == "rejected":
-                assert c["flops"] > threshold and c["slot"] is None
-            else:
-                assert c["flops"] <= threshold
-            assert c["predicted_latency_s"] == pytest.approx(c["flops"] / 1e6 * 0.054 + 0.2648, rel=1e-9)
-        ranked = [c for c in rows if c["status"] in ("succeeded", "cached")]
-        best = min(ranked, key=lambda c: c["penalty"])
-        assert run["best"] is not None
-        assert run["best"]["penalty"] == pytest.approx(best["penalty"])
-        assert run["generation"] == generations
-    assert not [c for c in candidates if c["status"] in ("queued", "running")]
-    return candidates
-
-
-def db_rows(stack: Stack, sql: str) -> list[tuple[Any, ...]]:
-    with psycopg.connect(stack.database_url.replace("postgresql+psycopg", "postgresql")) as conn:
-        return conn.execute(sql).fetchall()
-
-
-def wait_for_running(stack: Stack, search_id: int, worker: str | None = None, timeout_s: float = 120) -> dict[str, Any]:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        for c in stack.candidates(search_id, status="running"):
-            if worker is None or c["worker"] == worker:
-                return c
-        time.sleep(0.2)
-    pytest.fail(f"no candidate of search {search_id} started running on {worker or 'any worker'}")
-
-
-def wait_for_progress(stack: Stack, search_id: int, candidate_id: int, timeout_s: float = 120) -> dict[str, Any]:
-    """Until the running candidate reports a finished epoch (its progress in the API)."""
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        [c] = [c for c in stack.candidates(search_id) if c["id"] == candidate_id]
-        if c["status"] == "running" and c["progress"] is not None:
-            return dict(c["progress"])
-        assert c["status"] in ("queued", "running"), c
-        time.sleep(0.1)
-    pytest.fail(f"candidate {candidate_id} reported no progress")
 
 
 def test_two_threshold_search_completes_with_two_workers(stack: Stack) -> None:

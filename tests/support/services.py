@@ -11,10 +11,14 @@ from __future__ import annotations
 
 import os
 import secrets
+import shutil
 import socket
+import subprocess
+import time
 import uuid
 from collections.abc import Iterator
 from contextlib import contextmanager
+from pathlib import Path
 
 PG_ADMIN_URL = os.environ.get("AFFNAS_TEST_PG_ADMIN_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/postgres")
 """A URL with the right to create and drop databases."""
@@ -102,3 +106,54 @@ def redis_claim(db: int) -> str:
     with Redis.from_url(redis_url(db)) as client:
         value = client.get(REDIS_CLAIM_KEY)
     return value.decode() if value else "claimed"
+
+
+class RedisProcess:
+    """A Redis server of a test's own on a free loopback port, with no persistence: killed, its data is gone."""
+
+    def __init__(self, directory: Path) -> None:
+        self.directory = directory
+        self.port = free_port()
+        self.proc: subprocess.Popen[bytes] | None = None
+
+    @property
+    def url(self) -> str:
+        return f"redis://127.0.0.1:{self.port}/0"
+
+    def start(self, timeout_s: float = 20.0) -> None:
+        from redis import Redis
+        from redis.exceptions import ConnectionError as RedisConnectionError
+
+        binary = shutil.which("redis-server")
+        if binary is None:
+            raise RuntimeError("redis-server is not installed (scripts/services needs it too)")
+        self.directory.mkdir(parents=True, exist_ok=True)
+        self.proc = subprocess.Popen(
+            [binary, "--port", str(self.port), "--bind", "127.0.0.1", "--save", "", "--appendonly", "no",
+             "--dir", str(self.directory)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        deadline = time.monotonic() + timeout_s
+        while True:
+            try:
+                with Redis.from_url(self.url) as client:
+                    client.ping()
+                return
+            except RedisConnectionError:
+                if time.monotonic() > deadline or self.proc.poll() is not None:
+                    raise RuntimeError(f"redis-server on port {self.port} did not start") from None
+                time.sleep(0.1)
+
+    def kill(self) -> None:
+        """SIGKILL: the server and everything it held are gone."""
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait(timeout=20)
+
+
+@contextmanager
+def redis_process(directory: Path) -> Iterator[RedisProcess]:
+    server = RedisProcess(directory)
+    server.start()
+    try:
+        yield server
+    finally:
+        server.kill()

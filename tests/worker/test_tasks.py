@@ -181,3 +181,33 @@ def test_the_final_training_job_writes_its_artifacts_where_the_run_keeps_them(ct
 def test_a_job_function_outside_a_worker_says_where_it_runs(search_id):
     with pytest.raises(RuntimeError, match="inside an RQ worker"):
         tasks.train_candidate(1)
+
+
+def test_a_heartbeat_that_cannot_reach_the_database_does_not_stop_training(ctx, store, search_id, monkeypatch):
+    from sqlalchemy.exc import OperationalError
+
+    def unreachable(*args, **kwargs):
+        raise OperationalError("UPDATE candidates", {}, ConnectionRefusedError("connection refused"))
+
+    monkeypatch.setattr(ctx.orchestrator, "beat", unreachable)
+    job = queued_jobs(store, search_id)[0]
+    assert tasks.run_job(ctx, job) == tasks.RECORDED_RESULT
+    assert row(store, job.target_id).status == "succeeded"
+
+
+def test_an_outcome_that_cannot_be_recorded_fails_the_job_and_its_run(ctx, store, search_id, monkeypatch):
+    from sqlalchemy.exc import DataError
+
+    def broken(job, outcome):
+        raise DataError("INSERT INTO candidates", {}, ValueError("integer out of range"))
+
+    monkeypatch.setattr(ctx.orchestrator, "finish", broken)
+    job = queued_jobs(store, search_id)[0]
+    assert tasks.run_job(ctx, job) == tasks.RECORDING_FAILED
+    failed = row(store, job.target_id)
+    assert failed.status == "failed" and "recording its outcome failed" in (failed.error or "")
+    with store.session_factory() as s:
+        from core.db.models import Run
+
+        run = s.get_one(Run, failed.run_id)
+    assert run.status == "failed" and "integer out of range" in (run.error or "")

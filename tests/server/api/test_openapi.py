@@ -62,3 +62,38 @@ def test_statuses_are_the_contracts(api_client):
     assert schemas["CandidateStatus"]["enum"] == ["queued", "running", "succeeded", "failed", "rejected", "cached"]
     for name in ("SearchSummary", "RunOut", "FinalOut", "CandidateOut"):
         assert schemas[name]["properties"]["status"]["description"]
+
+
+def test_the_dataset_names_are_the_catalogs_as_it_is_now(api_client, settings, tmp_path):
+    from core.catalog import register_dataset
+
+    def names():
+        doc = api_client.get("/openapi.json").json()
+        return doc["components"]["schemas"]["SearchRequest"]["properties"]["dataset"]["enum"]
+
+    assert names() == ["synthetic"]
+    (tmp_path / "umd").mkdir()
+    register_dataset("umd-small", "umd", tmp_path / "umd", settings.datasets_dir)
+    assert names() == ["synthetic", "umd-small"]
+
+
+def test_a_wrong_method_names_every_method_of_the_path(api_client, auth):
+    for method, path, allowed in [("OPTIONS", "/searches", "GET, POST"), ("DELETE", "/searches/1", "GET"),
+                                  ("GET", "/searches/1/cancel", "POST")]:
+        response = api_client.request(method, f"{API}{path}", headers=auth)
+        assert response.status_code == 405 and response.headers["allow"] == allowed
+        assert response.json() == {"detail": "Method Not Allowed"}
+
+
+def test_every_route_documents_its_errors(api_client):
+    paths = api_client.get("/openapi.json").json()["paths"]
+    for path, operations in paths.items():
+        for method, operation in operations.items():
+            documented = set(operation["responses"])
+            if path != f"{API}/health":
+                assert {"401", "503"} <= documented, (method, path)
+            if "{search_id}" in path:
+                assert {"404", "422"} <= documented, (method, path)
+    assert "413" in paths[f"{API}/searches"]["post"]["responses"]
+    assert "409" in paths[f"{API}/searches/{{search_id}}/cancel"]["post"]["responses"]
+    assert "503" in paths[f"{API}/health"]["get"]["responses"]

@@ -1,0 +1,92 @@
+"""What every end-to-end test checks at its end, and how it waits for a search to get somewhere.
+
+:func:`assert_consistent`: each generation holds exactly ``children`` slotted candidates,
+none left queued or running; trained candidates are under their run's Flops threshold,
+rejected ones over it; the predicted latency follows eq. 4; ``best`` is the run's lowest
+penalty. :func:`assert_nothing_lost`: no candidate is duplicated in its slot, left queued or
+running, or claimed by a job that no longer names it.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+from typing import Any
+
+import psycopg
+import pytest
+
+from tests.e2e.stack import Stack
+
+
+def assert_consistent(stack: Stack, search: dict[str, Any], *, children: int, generations: int,
+                      allow_failed: bool = False) -> list[dict[str, Any]]:
+    candidates = stack.candidates(search["id"])
+    by_run: dict[int, list[dict[str, Any]]] = defaultdict(list)
+    for c in candidates:
+        by_run[c["run"]].append(c)
+    done = {"succeeded", "cached"} | ({"failed"} if allow_failed else set())
+    for run in search["runs"]:
+        rows = by_run[run["id"]]
+        threshold = run["flops_threshold"]
+        for generation in range(1, generations + 1):
+            slotted = [c for c in rows if c["generation"] == generation and c["slot"] is not None]
+            assert sorted(c["slot"] for c in slotted) == list(range(children)), (run["id"], generation, slotted)
+            assert {c["status"] for c in slotted} <= done, [(c["id"], c["status"], c["error"]) for c in slotted]
+        for c in rows:
+            if c["status"] == "rejected":
+                assert c["flops"] > threshold and c["slot"] is None
+            else:
+                assert c["flops"] <= threshold
+            assert c["predicted_latency_s"] == pytest.approx(c["flops"] / 1e6 * 0.054 + 0.2648, rel=1e-9)
+        ranked = [c for c in rows if c["status"] in ("succeeded", "cached")]
+        best = min(ranked, key=lambda c: c["penalty"])
+        assert run["best"] is not None
+        assert run["best"]["penalty"] == pytest.approx(best["penalty"])
+        assert run["generation"] == generations
+    assert not [c for c in candidates if c["status"] in ("queued", "running")]
+    return candidates
+
+
+def db_rows(stack: Stack, sql: str) -> list[tuple[Any, ...]]:
+    with psycopg.connect(stack.database_url.replace("postgresql+psycopg", "postgresql")) as conn:
+        return conn.execute(sql).fetchall()
+
+
+def wait_for_running(stack: Stack, search_id: int, worker: str | None = None, timeout_s: float = 120) -> dict[str, Any]:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        for c in stack.candidates(search_id, status="running"):
+            if worker is None or c["worker"] == worker:
+                return c
+        time.sleep(0.2)
+    pytest.fail(f"no candidate of search {search_id} started running on {worker or 'any worker'}")
+
+
+def wait_for_progress(stack: Stack, search_id: int, candidate_id: int, timeout_s: float = 120) -> dict[str, Any]:
+    """Until the running candidate reports a finished epoch (its progress in the API)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        [c] = [c for c in stack.candidates(search_id) if c["id"] == candidate_id]
+        if c["status"] == "running" and c["progress"] is not None:
+            return dict(c["progress"])
+        assert c["status"] in ("queued", "running"), c
+        time.sleep(0.1)
+    pytest.fail(f"candidate {candidate_id} reported no progress")
+
+
+def assert_nothing_lost(stack: Stack, search_id: int, generations: int, children: int) -> None:
+    """Straight from SQL: every (run, generation) holds its slots once each, and nothing is still pending."""
+    duplicated = db_rows(stack, f"SELECT generation_id, slot, count(*) FROM candidates WHERE search_id = {search_id} "
+                                "AND slot IS NOT NULL GROUP BY generation_id, slot HAVING count(*) > 1")
+    assert duplicated == []
+    stuck = db_rows(stack, f"SELECT id, status FROM candidates WHERE search_id = {search_id} "
+                           "AND status IN ('queued', 'running')")
+    assert stuck == []
+    slots = db_rows(stack, f"SELECT run_id, generation, count(*) FROM candidates WHERE search_id = {search_id} "
+                           "AND slot IS NOT NULL GROUP BY run_id, generation ORDER BY run_id, generation")
+    runs = {r for r, _, _ in slots}
+    assert slots == [(r, g, children) for r in sorted(runs) for g in range(1, generations + 1)]
+    stuck_finals = db_rows(stack, "SELECT f.id, f.status FROM final_models f JOIN runs r ON r.id = f.run_id "
+                                  f"WHERE r.search_id = {search_id} AND f.status IN ('queued', 'running')")
+    assert stuck_finals == []

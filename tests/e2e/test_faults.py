@@ -1,0 +1,105 @@
+"""Faults on a real stack (PostgreSQL, Redis, the API and worker processes, loopback only).
+
+Each scenario ends with the search completed, or failed with a clear reason where nothing
+else is honest, and with :func:`assert_nothing_lost`: no candidate lost, duplicated or
+stuck. (A worker killed with SIGKILL mid-training is in ``test_search.py``.)
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from pathlib import Path
+
+import httpx
+import pytest
+
+from tests.e2e.checks import assert_consistent, assert_nothing_lost, wait_for_progress, wait_for_running
+from tests.e2e.stack import SMALL_SEARCH, Stack, open_stack
+from tests.support.services import redis_process
+from tests.support.tcpproxy import tcp_proxy
+
+pytestmark = pytest.mark.slow
+
+FAULTY_WORKER = Path(__file__).with_name("faulty_worker.py")
+GENERATIONS, CHILDREN = SMALL_SEARCH["generations"], SMALL_SEARCH["children"]
+
+
+def finish(stack: Stack, search_id: int, generations: int = GENERATIONS, children: int = CHILDREN,
+           allow_failed: bool = False) -> dict:
+    search = stack.wait(search_id, timeout_s=300)
+    assert search["status"] == "succeeded", search
+    assert_consistent(stack, search, children=children, generations=generations, allow_failed=allow_failed)
+    assert_nothing_lost(stack, search_id, generations, children)
+    return search
+
+
+def test_the_api_restarted_mid_search(stack: Stack) -> None:
+    stack.start_worker("w1")
+    submitted = stack.submit(generations=3, epochs=3, patience=3)
+    wait_for_running(stack, submitted["id"])
+    stack.kill("api", signal.SIGKILL)
+    time.sleep(3)  # the workers go on without the API (and its reconciler)
+    stack.start_api()
+    finish(stack, submitted["id"], generations=3)
+
+
+def test_redis_restarted_with_its_data_gone(tmp_path: Path) -> None:
+    with redis_process(tmp_path / "redis") as redis_server, open_stack(tmp_path, redis_url=redis_server.url) as stack:
+        stack.start_worker("w1")
+        submitted = stack.submit(generations=3, epochs=10, patience=10)
+        wait_for_running(stack, submitted["id"])
+        redis_server.kill()
+        time.sleep(2)
+        with stack.client as c:  # the API says what is down instead of failing
+            assert c.get("/health").status_code == 503
+        redis_server.start()  # same port, nothing in it
+        finish(stack, submitted["id"], generations=3)
+        assert stack.procs["w1"].poll() is None, stack.log("w1")[-3000:]  # the worker outlived its Redis
+
+
+def test_postgresql_unreachable_for_ten_seconds_while_children_finish(tmp_path: Path) -> None:
+    with tcp_proxy(("127.0.0.1", 5432)) as proxy, open_stack(
+        tmp_path, n_images=640, database_port=proxy.port,
+        env={"AFFNAS_STALE_AFTER_S": "30", "AFFNAS_DB_OUTAGE_S": "60"},
+    ) as stack:
+        stack.start_worker("w1")
+        stack.start_worker("w2")
+        submitted = stack.submit(generations=2, epochs=12, patience=12)  # children of a few seconds each
+        running = wait_for_running(stack, submitted["id"])
+        wait_for_progress(stack, submitted["id"], running["id"])
+        proxy.cut(10)  # the running children finish during the outage
+        with httpx.Client(base_url=f"{stack.base_url}/api/v1", headers={"Authorization": f"Bearer {stack.key}"},
+                          timeout=30) as c:
+            during = c.get(f"/searches/{submitted['id']}")
+        assert during.status_code == 503 and "unreachable" in during.json()["detail"]
+        while proxy.is_cut():
+            time.sleep(0.5)
+        finish(stack, submitted["id"], generations=2)
+        assert proxy.refused > 0
+        log = stack.log("w1") + stack.log("w2")
+        assert "database unreachable" in log  # a worker waited it out rather than losing a result
+
+
+def test_children_whose_training_diverges_are_failed_and_the_search_goes_on(stack: Stack) -> None:
+    env = {**stack.env, "AFFNAS_TEST_FAULT": "nan"}
+    stack.start("nan-worker", env=env, argv=[sys.executable, str(FAULTY_WORKER), "--name", "nan-worker"])
+    submitted = stack.submit(flops_multipliers=[1.0], generations=3)
+    search = finish(stack, submitted["id"], generations=3, allow_failed=True)
+    failed = [c for c in stack.candidates(search["id"]) if c["status"] == "failed"]
+    assert failed and all("training diverged" in c["error"] for c in failed)
+
+
+def test_a_full_artifact_disk_fails_the_final_training_with_the_reason(stack: Stack) -> None:
+    env = {**stack.env, "AFFNAS_TEST_FAULT": "disk_full"}
+    stack.start("full-disk", env=env, argv=[sys.executable, str(FAULTY_WORKER), "--name", "full-disk"])
+    submitted = stack.submit(flops_multipliers=[1.0])
+    search = stack.wait(submitted["id"], timeout_s=300)
+    assert search["status"] == "failed"
+    [run] = search["runs"]
+    assert run["status"] == "failed" and run["final"]["status"] == "failed"
+    assert "No space left on device" in run["final"]["error"]
+    assert "final training" in (search["status_reason"] or "") and "No space left" in search["status_reason"]
+    assert_consistent(stack, search, children=CHILDREN, generations=GENERATIONS)
+    assert_nothing_lost(stack, submitted["id"], GENERATIONS, CHILDREN)

@@ -1,0 +1,58 @@
+"""Fuzzing: schemathesis against the live OpenAPI document of a real `affnas serve`, with a team key.
+
+Every check schemathesis has runs (server errors, undocumented statuses, response schemas,
+content types, headers, methods, auth, negative data...) but ``positive_data_acceptance``:
+the API refuses schema-valid searches that could not run (an unknown dataset, more children
+than the start genome has mutations under a threshold) with a 422 by design (CONTRACT §4),
+which no JSON Schema can express. The run is bounded in time and seeded, so a failure
+replays; ``AFFNAS_FUZZ_SECONDS`` and ``AFFNAS_FUZZ_SEED`` change both.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tests.server.livehttp import wait_for
+from tests.support.services import free_port
+
+pytestmark = pytest.mark.slow
+
+AFFNAS = Path(sys.executable).parent / "affnas"
+SCHEMATHESIS = Path(sys.executable).parent / "schemathesis"
+SECONDS = os.environ.get("AFFNAS_FUZZ_SECONDS", "90")
+SEED = os.environ.get("AFFNAS_FUZZ_SEED", "20261214")
+
+
+@pytest.mark.parametrize("db_url", ["postgresql"], indirect=True)
+def test_no_server_error_and_no_undocumented_answer(settings, tmp_path):
+    env = {**os.environ, "AFFNAS_DATABASE_URL": settings.resolved_database_url,
+           "AFFNAS_REDIS_URL": str(settings.redis_url), "AFFNAS_DATA_DIR": str(settings.data_dir)}
+    key = subprocess.run([str(AFFNAS), "team", "create", "fuzzers"], env=env, capture_output=True, text=True,
+                         check=True).stdout.splitlines()[-1]
+    port = free_port()
+    log = (tmp_path / "serve.log").open("w")
+    server = subprocess.Popen([str(AFFNAS), "serve", "--port", str(port)], env=env, stdout=log,
+                              stderr=subprocess.STDOUT)
+    try:
+        wait_for(f"http://127.0.0.1:{port}/api/v1/health")
+        run = subprocess.run(
+            [str(SCHEMATHESIS), "run", f"http://127.0.0.1:{port}/openapi.json", "--header",
+             f"Authorization: Bearer {key}", "--checks", "all", "--exclude-checks", "positive_data_acceptance",
+             "--max-time", SECONDS, "--workers", "1", "--seed", SEED, "--no-color"],
+            capture_output=True, text=True, timeout=int(SECONDS) * 3 + 120, cwd=tmp_path,
+        )
+    finally:
+        server.terminate()
+        server.wait(timeout=20)
+        log.close()
+    output = run.stdout + run.stderr
+    print(output[-3000:])
+    assert run.returncode == 0, output[-6000:]
+    assert " 5xx" not in output.replace("Expected: 2xx, 3xx, 401, 403, 404, 409, 429, 5xx", "")
+    server_log = (tmp_path / "serve.log").read_text()
+    assert "Traceback" not in server_log, server_log[-4000:]
