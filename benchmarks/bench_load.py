@@ -1,16 +1,18 @@
 """Load: many concurrent clients on a real stack while its workers train.
 
 What it does (``tests/e2e/stack.py``: a fresh PostgreSQL database, its own Redis database
-number, `affnas serve` and `affnas worker` processes, a registered synthetic dataset):
+number, `affnas serve` and `affnas worker` processes, a registered synthetic dataset; the
+deployment defaults of heartbeats and reconciler passes, every 5 s):
 
 1. starts ``--workers`` workers and, for each of 5 teams, a search long enough to keep
    them training for the whole run;
 2. runs ``--clients`` concurrent clients (asyncio, one keep-alive connection each, 10 per
-   team) for ``--seconds``; each loops over: a page of its team's candidates (a random
-   sort and offset, 45 %), one of its searches (25 %), its searches list (20 %), submitting
-   a small search (10 %), and waits a think time drawn uniformly from 0 to twice
-   ``--think-s`` after each answer (a dashboard polling about once a second; ``--think-s 0``
-   is a closed loop that measures the API's capacity instead);
+   team) for ``--seconds``; each loops over: a page of its team's candidates (the API's
+   default page of 50, a random sort and offset, 45 %), one of its searches (25 %), its
+   searches list (20 %), submitting a small search (10 %), and waits a think time drawn
+   uniformly from 0 to twice ``--think-s`` before its first request and after each answer
+   (a dashboard polling about once a second; ``--think-s 0`` is a closed loop that
+   measures the API's capacity instead);
 3. prints, per kind of request, how many were sent, the errors (any answer but 2xx, or no
    answer) and the client-side latency percentiles (send → body read), and the same for
    every GET together, with the goal (zero errors, GET p95 ≤ 250 ms).
@@ -47,6 +49,8 @@ BACKGROUND = {"dataset": SMALL_DATASET, "flops_multipliers": [0.5, 1.0], "genera
 SMALL = {"dataset": SMALL_DATASET, "flops_multipliers": [1.0], "generations": 1, "children": 2, "epochs": 1,
          "final_epochs": 1}
 GET_P95_GOAL_MS = 250.0
+PRODUCTION_TIMING = {"AFFNAS_HEARTBEAT_S": "5", "AFFNAS_STALE_AFTER_S": "30", "AFFNAS_RECONCILE_INTERVAL_S": "5"}
+"""The defaults of a deployment (the end-to-end stack beats and reconciles every second to be quick)."""
 
 
 def process_cpu_s(pid: int) -> float:
@@ -63,6 +67,8 @@ def percentile(values: list[float], q: float) -> float:
 async def client_loop(base: str, key: str, search_ids: list[int], deadline: float, rng: random.Random,
                       think_s: float, samples: dict[str, list[float]], errors: dict[str, list[str]]) -> None:
     headers = {"Authorization": f"Bearer {key}"}
+    if think_s:
+        await asyncio.sleep(rng.uniform(0, 2 * think_s))  # clients arrive over a think time, not all at once
     async with httpx.AsyncClient(base_url=f"{base}/api/v1", headers=headers, timeout=60) as client:
         while time.monotonic() < deadline:
             roll = rng.random()
@@ -70,7 +76,7 @@ async def client_loop(base: str, key: str, search_ids: list[int], deadline: floa
             if roll < 0.45:
                 kind, request = "GET candidates", client.get(
                     f"/searches/{sid}/candidates",
-                    params={"sort": rng.choice(SORTS), "offset": rng.choice((0, 0, 20, 100)), "limit": 100})
+                    params={"sort": rng.choice(SORTS), "offset": rng.choice((0, 0, 20, 100))})
             elif roll < 0.70:
                 kind, request = "GET search", client.get(f"/searches/{sid}")
             elif roll < 0.90:
@@ -141,7 +147,7 @@ def summary(samples: dict[str, list[float]], errors: dict[str, list[str]], secon
 
 
 def run(clients: int, seconds: float, workers: int, think_s: float, api_processes: int = 1) -> dict[str, Any]:
-    with tempfile.TemporaryDirectory() as tmp, open_stack(Path(tmp), n_images=320) as stack:
+    with tempfile.TemporaryDirectory() as tmp, open_stack(Path(tmp), n_images=320, env=PRODUCTION_TIMING) as stack:
         teams = prepare(stack, workers, api_processes)
         time.sleep(3)  # the workers are training before the clients start
         pids = {name: proc.pid for name, proc in stack.procs.items()}

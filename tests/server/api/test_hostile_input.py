@@ -173,3 +173,13 @@ def test_a_search_of_very_wide_blocks_is_recorded_whole(settings, store, auth):
     assert search["status"] == "queued" and search["runs"][0]["candidate_counts"]["queued"] == 2
     with store.session_factory() as s:
         assert s.scalar(select(func.max(Candidate.params))) > 2**31
+
+
+def test_a_generation_over_the_cap_is_422_before_any_work(api_client, auth, store):
+    """32 thresholds × 256 children once cost 12-15 s of CPU inside the request; now it is refused at once."""
+    before = row_counts(store.session_factory)
+    body = search_body(flops_multipliers=[0.25 + i * 0.15 for i in range(32)], children=256, generations=1,
+                       search_space={"num_blocks": {"low": 20, "high": 20}})
+    errors = _assert_422_naming(api_client.post(f"{API}/searches", json=body, headers=auth), ("body",))
+    assert any("per generation" in e["msg"] and "AFFNAS_MAX_GENERATION_CHILDREN" in e["msg"] for e in errors)
+    assert row_counts(store.session_factory) == before

@@ -97,3 +97,18 @@ def test_every_route_documents_its_errors(api_client):
     assert "413" in paths[f"{API}/searches"]["post"]["responses"]
     assert "409" in paths[f"{API}/searches/{{search_id}}/cancel"]["post"]["responses"]
     assert "503" in paths[f"{API}/health"]["get"]["responses"]
+
+
+def test_the_enforced_limits_are_in_the_document(api_client):
+    schemas = api_client.get("/openapi.json").json()["components"]["schemas"]
+    multipliers = schemas["SearchRequest"]["properties"]["flops_multipliers"]
+    assert (multipliers["items"]["minimum"], multipliers["items"]["maximum"]) == (0.25, 6.0)
+    assert multipliers["maxItems"] == 32 and multipliers["minItems"] == 1
+    space = schemas["SearchSpaceOverrides"]["properties"]
+    assert space["strides"]["anyOf"][0]["maxItems"] == 2
+    assert "within [1, 1024]" in space["input_size"]["description"]
+    parameters = {p["name"]: p for p in api_client.get("/openapi.json").json()["paths"][
+        f"{API}/searches/{{search_id}}/candidates"]["get"]["parameters"]}
+    assert "-penalty" in parameters["sort"]["schema"]["enum"] and "val_accuracy.mean" in parameters["sort"]["schema"]["enum"]
+    assert parameters["offset"]["schema"]["maximum"] == 2**31 - 1
+    assert parameters["search_id"]["schema"]["maximum"] == 2**31 - 1
