@@ -109,6 +109,6 @@ def test_the_enforced_limits_are_in_the_document(api_client):
     assert "within [1, 1024]" in space["input_size"]["description"]
     parameters = {p["name"]: p for p in api_client.get("/openapi.json").json()["paths"][
         f"{API}/searches/{{search_id}}/candidates"]["get"]["parameters"]}
-    assert "-penalty" in parameters["sort"]["schema"]["enum"] and "val_accuracy.mean" in parameters["sort"]["schema"]["enum"]
+    assert {"-penalty", "val_accuracy.mean"} <= set(parameters["sort"]["schema"]["enum"])
     assert parameters["offset"]["schema"]["maximum"] == 2**31 - 1
     assert parameters["search_id"]["schema"]["maximum"] == 2**31 - 1
