@@ -23,6 +23,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "affnas.worker_commands",
     "affnas.server_commands",
     "affnas.demo",
+    "affnas.client_commands",
 )
 
 
@@ -41,7 +42,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         status: int = args.handler(args)
     except CommandError as exc:
         print(f"affnas {args.command}: error: {exc}", file=sys.stderr)
-        return CommandError.exit_status
+        return exc.exit_status
     except KeyboardInterrupt:
         return 130
     return status

@@ -146,6 +146,8 @@ def run_demo(args: argparse.Namespace) -> int:
         report_path = data_dir / f"demo-report-search-{search['id']}.md"
         report_path.write_text(report, encoding="utf-8")
         print(f"report written to {report_path}")
+        html_path = _write_html_report(client, search["id"], data_dir)
+        print(f"HTML report (plots and tables, opens offline) written to {html_path}")
         _next_steps(base, key, search["id"], args.serve)
         if args.serve:
             print("serving until Ctrl-C ...")
@@ -264,12 +266,32 @@ def _report(client: httpx.Client, search: dict[str, Any], data_dir: Path) -> str
     return "\n".join(lines)
 
 
+def _write_html_report(client: httpx.Client, search_id: int, data_dir: Path) -> Path:
+    """The search's self-contained HTML report, as ``affnas report`` writes it."""
+    response = client.get(f"/searches/{search_id}/report.html")
+    if response.status_code != 200:
+        raise CommandError(f"the API did not give the report: {response.status_code} {response.text[:500]}")
+    path = data_dir / f"demo-report-search-{search_id}.html"
+    tmp = path.with_suffix(".html.tmp")
+    tmp.write_bytes(response.content)
+    tmp.replace(path)
+    return path
+
+
 def _next_steps(base: str, key: str, search_id: int, serving: bool) -> None:
+    print("\nthe dashboard:")
+    if serving:
+        print(f"  open {base}/searches/{search_id} and sign in with the key {key}")
+    else:
+        print(f"  affnas serve --port {base.rsplit(':', 1)[1]}    # the API and dashboard on the demo's stores, then")
+        print(f"  open {base}/searches/{search_id} and sign in with the key {key}")
+        print("  (or run `affnas demo --serve`, which keeps the API and workers up after the search)")
     print("\nwhat to try next:")
     if not serving:
-        print("  affnas demo --serve             # the same, keeping the API up afterwards")
         print("  affnas serve & affnas worker &  # the API and a worker on the same embedded stores")
-    print(f"  export AFFNAS_KEY={key}")
+    print(f"  export AFFNAS_URL={base} AFFNAS_KEY={key}")
+    print(f"  affnas status {search_id}; affnas results {search_id} --format csv")
+    print(f"  affnas report {search_id} -o search-{search_id}.html")
     print(f"  curl -H \"Authorization: Bearer $AFFNAS_KEY\" {base}/api/v1/searches/{search_id}")
     print(f"  curl -H \"Authorization: Bearer $AFFNAS_KEY\" '{base}/api/v1/searches/{search_id}/candidates"
           "?sort=penalty&limit=5'")

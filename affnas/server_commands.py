@@ -88,8 +88,10 @@ def run_serve(args: argparse.Namespace) -> int:
         raise CommandError(f"--port: {args.port} is not a TCP port")
     if not 1 <= args.processes <= 64:
         raise CommandError(f"--processes: {args.processes} is not between 1 and 64")
+    from core.logs import uvicorn_log_config
+
     uvicorn.run("server.main:create_app", factory=True, host=args.host, port=args.port,
-                workers=args.processes if args.processes > 1 else None)
+                workers=args.processes if args.processes > 1 else None, log_config=uvicorn_log_config())
     return 0
 
 

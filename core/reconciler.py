@@ -35,6 +35,7 @@ from redis.exceptions import RedisError
 
 from core import planner
 from core.db.types import utcnow
+from core.logs import log_context
 from core.orchestrator import Orchestrator, is_outage
 from core.settings import Settings
 
@@ -80,6 +81,10 @@ class Reconciler:
 
     def _step(self, search_id: int, what: str, step: Callable[[], None], report: PassReport) -> bool:
         """Run one search's step on its own; a failure is caught, and the search ended after :data:`STRIKES`."""
+        with log_context(search_id=search_id):
+            return self._step_of_search(search_id, what, step, report)
+
+    def _step_of_search(self, search_id: int, what: str, step: Callable[[], None], report: PassReport) -> bool:
         try:
             step()
             return True

@@ -20,6 +20,8 @@ def _nan_is_none(value: Any) -> Any:
 
 Score = Annotated[float | None, BeforeValidator(_nan_is_none)]
 """A score in 0..1 that is ``None`` where it is undefined (``nan`` is taken as undefined)."""
+Loss = Annotated[float | None, BeforeValidator(_nan_is_none)]
+"""A cross-entropy loss, ``None`` where it was not finite (a diverging epoch)."""
 
 
 class _Frozen(BaseModel):
@@ -40,6 +42,15 @@ class ValAccuracy(_Frozen):
 
 
 
+class EpochRecord(_Frozen):
+    """One epoch of a training run: the learning curve's point."""
+
+    epoch: int = Field(description="Epoch, 1-based")
+    train_loss: Loss = Field(description="Mean cross-entropy of the epoch's training batches")
+    val_loss: Loss = Field(description="Cross-entropy on the validation split after the epoch")
+    val_accuracy_mean: Score = Field(description="Mean per-class pixel accuracy on the validation split, 0..1")
+
+
 class EvaluationResult(_Frozen):
     """A trained child, scored at its best epoch (lowest validation loss)."""
 
@@ -54,6 +65,7 @@ class EvaluationResult(_Frozen):
     skipped: int = Field(default=0, description="Unreadable dataset files skipped")
     n_train: int = Field(default=0, description="Training crops")
     n_val: int = Field(default=0, description="Validation crops")
+    history: list[EpochRecord] = Field(default_factory=list, description="Every epoch trained, in order")
 
 
 class FinalTrainingResult(_Frozen):

@@ -20,8 +20,11 @@ from core.orchestrator import Orchestrator, build_orchestrator
 from core.settings import Settings, get_settings
 from server.api import api_router
 from server.api.errors import install_error_handlers
+from server.dashboard import dashboard_router
+from server.dashboard.assets import plotly_js_path
 from server.deps import SearchControl
 from server.limits import BodyLimit
+from server.metrics import install_metrics
 from server.store import Store
 
 API_DESCRIPTION = (
@@ -77,7 +80,10 @@ def create_app(
 
         app.state.reconciler = reconciler_for(settings, control)
     app.include_router(api_router())
+    plotly_js_path()  # the dashboard's charts need it: a server without it fails here, not in a browser
+    app.include_router(dashboard_router())
     app.openapi = partial(_openapi_with_the_catalog, app, settings)  # type: ignore[method-assign]
     install_error_handlers(app)
     app.add_middleware(BodyLimit, max_bytes=settings.max_request_bytes)
+    install_metrics(app)  # last, so that its timing wraps every answer (413s included)
     return app

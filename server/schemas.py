@@ -35,7 +35,7 @@ from core.recipe import (
     Recipe,
     Seed,
 )
-from core.results import EvaluationResult, ValAccuracy
+from core.results import EpochRecord, EvaluationResult, ValAccuracy
 from core.states import CandidateStatus, FinalStatus, RunStatus, SearchStatus, spelled
 from search_space.devices import BASE_FLOPS, DEFAULT_DEVICE, DEVICES, MAX_MULTIPLIER, MIN_MULTIPLIER, PAPER_MULTIPLIERS
 from search_space.genome import ACTIVATIONS, STRIDES, Activation, Genome
@@ -282,6 +282,23 @@ class RunOut(_Out):
     finished_at: datetime | None = Field(description="UTC")
 
 
+class DeviceOut(_Out):
+    name: str = Field(description="Device profile name")
+    seconds_per_mflop: float = Field(description="Slope of the Flops → latency model, seconds per MFlop")
+    intercept_s: float = Field(description="Fixed cost of an inference, seconds")
+    sram_bytes: int = Field(description="SRAM for activations, bytes")
+    flash_bytes: int = Field(description="Flash for weights, bytes")
+
+
+class SearchProgress(_Out):
+    """How far a search has got: its children trained (or cached, or failed) and its final trainings ended."""
+
+    children_done: int = Field(description="Children of every run that are trained, cached or failed")
+    children_planned: int = Field(description="Children the search trains at most: runs × generations × children")
+    finals_done: int = Field(description="Final trainings that have ended (succeeded, failed or cancelled)")
+    finals_planned: int = Field(description="Final trainings the search holds: one per run")
+
+
 class SearchSummary(_Out):
     id: int = Field(description="Search id")
     status: SearchStatus = Field(description=spelled(SearchStatus))
@@ -300,13 +317,66 @@ class SearchSummary(_Out):
     penalty: Penalty = Field(description=_recipe_text("penalty"))
     recipe: Recipe = Field(description="The full training recipe the workers use")
     search_space: dict[str, Any] = Field(description="The resolved search space")
+    progress: SearchProgress = Field(description="Children and final trainings done, against those planned")
     created_at: datetime = Field(description="UTC")
     started_at: datetime | None = Field(description="UTC")
     finished_at: datetime | None = Field(description="UTC")
 
 
 class SearchOut(SearchSummary):
+    device_profile: DeviceOut = Field(description="The device profile the search's latencies and limits are of")
     runs: list[RunOut] = Field(description="One per multiplier, in the order submitted")
+
+
+class CandidateColumns(_Out):
+    """Every candidate of a search, one list per field (index i of every list is one candidate), for plotting."""
+
+    id: list[int] = Field(description="Candidate ids, ascending")
+    run: list[int] = Field(description="Run id of each candidate")
+    generation: list[int] = Field(description="Generation of each candidate, 1-based")
+    status: list[CandidateStatus] = Field(description="Status of each candidate")
+    flops: list[int] = Field(description=FLOPS_TEXT)
+    predicted_latency_s: list[float] = Field(description="Predicted latency on the search's device, seconds")
+    val_accuracy_mean: list[float | None] = Field(description="Mean per-class validation accuracy (null untrained)")
+    penalty: list[float | None] = Field(description="Selection penalty (null untrained)")
+    fits_device: list[bool] = Field(description="Whether each network fits the device's SRAM and flash")
+    canonical: list[str] = Field(description="Canonical string of each genome")
+
+
+class ResolvedBlockOut(_Out):
+    """One block as built: its channels and spatial sizes."""
+
+    index: int = Field(description="Block index, 0 first")
+    in_channels: int = Field(description="Input channels")
+    expand_filters: int = Field(description="Channels of the expansion")
+    out_channels: int = Field(description="Output channels")
+    kernel_size: int = Field(description="Depthwise kernel side, pixels")
+    stride: int = Field(description="Depthwise stride")
+    activation: str = Field(description="Activation")
+    in_size: int = Field(description="Side of the block's input, pixels")
+    out_size: int = Field(description="Side of the block's output, pixels")
+    residual: bool = Field(description="Whether an identity shortcut adds the input to the output")
+
+
+class NetworkOut(_Out):
+    """A genome resolved into the network it builds, with the LR-ASPP head's two taps."""
+
+    input_size: int = Field(description="Side of the square RGB input, pixels")
+    head_filters: int = Field(description="Width of the LR-ASPP head")
+    low_tap: int = Field(description="Index of the block whose output is the head's low tap (1/2 resolution)")
+    high_tap: int = Field(description="Index of the block whose output is the head's high tap (the last)")
+    mask_size: int = Field(description="Side of the output logits, pixels")
+    blocks: list[ResolvedBlockOut] = Field(description="The blocks, input first")
+
+
+class CandidateDetail(CandidateOut):
+    """One candidate with what its page shows: its parent, learning curve, network and the device's limits."""
+
+    parent: int | None = Field(description="Id of the candidate it was mutated from (null: the start genome)")
+    parent_canonical: str = Field(description="Canonical string of the parent genome")
+    history: list[EpochRecord] = Field(description="Its learning curve, one record per epoch trained")
+    network: NetworkOut = Field(description="The network its genome builds")
+    device: DeviceOut = Field(description="The search's device profile")
 
 
 CandidatePage = Page[CandidateOut]
@@ -319,6 +389,11 @@ class DatasetOut(_Out):
     kind: str = Field(description="synthetic, umd, iit_aff or folder")
     path: str | None = Field(description="Root directory of the files (null for synthetic)")
     options: dict[str, Any] = Field(description="Loader options of the manifest")
+
+
+class TeamOut(_Out):
+    id: int = Field(description="Team id")
+    name: str = Field(description="Team name")
 
 
 class HealthOut(_Out):

@@ -19,13 +19,21 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from core import planner
 from core.catalog import DatasetSpec
-from core.db.models import ApiKey, Candidate, Dataset, DeviceProfileRow, FinalModel, Run, Search, Team
+from core.db.models import ApiKey, Candidate, Dataset, DeviceProfileRow, FinalModel, Generation, Run, Search, Team
 from core.db.types import utcnow
-from core.states import RANKED, CandidateStatus, FinalStatus, SearchStatus
+from core.states import BARRIER_DONE, FINISHED, RANKED, CandidateStatus, FinalStatus, SearchStatus
 from search_space.devices import DeviceProfile
-from search_space.space import SearchSpace
+from search_space.space import SearchSpace, minimal_parent
 from server import views
-from server.schemas import CandidatePage, SearchOut, SearchPage, SearchRequest
+from server.schemas import (
+    CandidateColumns,
+    CandidateDetail,
+    CandidatePage,
+    SearchOut,
+    SearchPage,
+    SearchProgress,
+    SearchRequest,
+)
 
 KEY_PREFIX = "affnas_"
 KEY_PREFIX_CHARS = len(KEY_PREFIX) + 8
@@ -189,7 +197,8 @@ class Store:
                 _search_select().where(Search.team_id == team_id)
                 .order_by(Search.created_at.desc(), Search.id.desc()).limit(limit).offset(offset)
             ).all()
-            items = [views.search_summary(s, dataset, device.name) for s, dataset, device in rows]
+            progress = _progress(session, [s for s, _, _ in rows])
+            items = [views.search_summary(s, dataset, device.name, progress[s.id]) for s, dataset, device in rows]
             return SearchPage(items=items, total=total, limit=limit, offset=offset)
 
     def search_status(self, team_id: int, search_id: int) -> SearchStatus | None:
@@ -216,8 +225,48 @@ class Store:
                 views.run_out(run, device, bests.get(run.id), counts.get(run.id, _zero_counts()), finals.get(run.id))
                 for run in runs
             ]
-            summary = views.search_summary(search, dataset, device.name)
-            return SearchOut(**dict(summary), runs=run_views)
+            summary = views.search_summary(search, dataset, device.name, _progress(session, [search])[search.id])
+            return SearchOut(**dict(summary), device_profile=views.device_out(device), runs=run_views)
+
+    def candidate_columns(self, team_id: int, search_id: int) -> CandidateColumns | None:
+        """Every candidate of the team's search as columns (one query, narrow rows), for plotting."""
+        with self.session_factory() as session:
+            if not self._owns(session, team_id, search_id):
+                return None
+            rows = session.execute(
+                select(Candidate.id, Candidate.run_id, Candidate.generation, Candidate.status, Candidate.flops,
+                       Candidate.predicted_latency_s, Candidate.val_acc_mean, Candidate.penalty,
+                       Candidate.fits_device, Candidate.canonical)
+                .where(Candidate.search_id == search_id).order_by(Candidate.id)
+            ).all()
+            ids, runs, generations, statuses, flops, latencies, accuracies, penalties, fits, canonicals = (
+                [list(column) for column in zip(*rows, strict=True)] if rows else [[] for _ in range(10)])
+            return CandidateColumns.model_construct(
+                id=ids, run=runs, generation=generations, status=statuses, flops=flops,
+                predicted_latency_s=latencies, val_accuracy_mean=accuracies, penalty=penalties, fits_device=fits,
+                canonical=canonicals,
+            )
+
+    def candidate_detail(self, team_id: int, search_id: int, candidate_id: int) -> CandidateDetail | None:
+        """One candidate of the team's search with its parent, learning curve, network and the device."""
+        with self.session_factory() as session:
+            row = session.execute(
+                select(Candidate, Search, DeviceProfileRow).join(Search, Search.id == Candidate.search_id)
+                .join(DeviceProfileRow, DeviceProfileRow.id == Search.device_id)
+                .where(Candidate.id == candidate_id, Candidate.search_id == search_id, Search.team_id == team_id)
+            ).first()
+            if row is None:
+                return None
+            candidate, search, device = row
+            parent_id = session.scalar(
+                select(Generation.parent_candidate_id).where(Generation.id == candidate.generation_id))
+            parent = session.get(Candidate, parent_id) if parent_id is not None else None
+            start = minimal_parent(SearchSpace.from_overrides(search.search_space))
+            return views.candidate_detail(candidate, parent, start, device)
+
+    @staticmethod
+    def _owns(session: Session, team_id: int, search_id: int) -> bool:
+        return session.scalar(select(Search.id).where(Search.id == search_id, Search.team_id == team_id)) is not None
 
     def list_candidates(self, team_id: int, search_id: int, query: CandidateQuery) -> CandidatePage | None:
         """One page of the search's candidates (None when the team has no such search)."""
@@ -292,6 +341,24 @@ def _candidate_counts(session: Session, search_id: int) -> dict[int, dict[str, i
     for run_id, status, n in rows:
         counts.setdefault(run_id, _zero_counts())[status] = n
     return counts
+
+
+def _progress(session: Session, searches: Sequence[Search]) -> dict[int, SearchProgress]:
+    """For each search: children done (trained, cached or failed) and final trainings ended, against planned."""
+    ids = [s.id for s in searches]
+    done: dict[int, int] = {search_id: n for search_id, n in session.execute(
+        select(Candidate.search_id, func.count()).where(
+            Candidate.search_id.in_(ids), Candidate.slot.is_not(None), Candidate.status.in_(BARRIER_DONE))
+        .group_by(Candidate.search_id)
+    )}
+    finals: dict[int, int] = {search_id: n for search_id, n in session.execute(
+        select(Run.search_id, func.count()).join(FinalModel, FinalModel.run_id == Run.id)
+        .where(Run.search_id.in_(ids), FinalModel.status.in_(FINISHED)).group_by(Run.search_id)
+    )}
+    return {s.id: SearchProgress(children_done=done.get(s.id, 0),
+                                 children_planned=len(s.flops_multipliers) * s.generations * s.children,
+                                 finals_done=finals.get(s.id, 0), finals_planned=len(s.flops_multipliers))
+            for s in searches}
 
 
 def _best_candidates(session: Session, runs: Sequence[Run]) -> dict[int, Candidate]:

@@ -8,8 +8,23 @@ from sqlalchemy import Row
 
 from core.db.models import Candidate, DeviceProfileRow, FinalModel, Run, Search, val_accuracy_of
 from core.recipe import Recipe
+from core.results import EpochRecord
 from core.states import FinalStatus
-from server.schemas import Artifacts, CandidateOut, FinalOut, Progress, RunOut, SearchSummary
+from search_space.genome import Genome
+from search_space.resolve import resolve
+from server.schemas import (
+    Artifacts,
+    CandidateDetail,
+    CandidateOut,
+    DeviceOut,
+    FinalOut,
+    NetworkOut,
+    Progress,
+    ResolvedBlockOut,
+    RunOut,
+    SearchProgress,
+    SearchSummary,
+)
 from server.urls import ARTIFACT_FILES, artifact_url
 
 CandidateLike = Candidate | Row[Any]
@@ -71,7 +86,7 @@ def run_out(
     )
 
 
-def search_summary(row: Search, dataset_name: str, device_name: str) -> SearchSummary:
+def search_summary(row: Search, dataset_name: str, device_name: str, progress: SearchProgress) -> SearchSummary:
     recipe = Recipe.model_validate(row.recipe)
     return SearchSummary(
         id=row.id, status=row.status,
@@ -79,5 +94,37 @@ def search_summary(row: Search, dataset_name: str, device_name: str) -> SearchSu
         flops_multipliers=list(row.flops_multipliers), base_flops=row.base_flops, generations=row.generations,
         children=row.children, epochs=row.epochs, seed=row.seed, batch_size=recipe.batch_size, lr=recipe.lr,
         patience=recipe.patience, penalty=recipe.penalty, recipe=recipe, search_space=row.search_space,
-        created_at=row.created_at, started_at=row.started_at, finished_at=row.finished_at,
+        progress=progress, created_at=row.created_at, started_at=row.started_at, finished_at=row.finished_at,
+    )
+
+
+def network_out(genome: Genome) -> NetworkOut:
+    """The network ``genome`` builds, as :func:`search_space.resolve.resolve` decides its shapes."""
+    net = resolve(genome)
+    blocks = [ResolvedBlockOut(index=b.index, in_channels=b.in_channels, expand_filters=b.expand_filters,
+                               out_channels=b.out_channels, kernel_size=b.kernel_size, stride=b.stride,
+                               activation=b.activation, in_size=b.in_size, out_size=b.out_size, residual=b.residual)
+              for b in net.blocks]
+    return NetworkOut(input_size=net.input_size, head_filters=net.head_filters, low_tap=net.low_tap,
+                      high_tap=len(net.blocks) - 1, mask_size=net.mask_size, blocks=blocks)
+
+
+def device_out(row: DeviceProfileRow) -> DeviceOut:
+    return DeviceOut(name=row.name, seconds_per_mflop=row.seconds_per_mflop, intercept_s=row.intercept_s,
+                     sram_bytes=row.sram_bytes, flash_bytes=row.flash_bytes)
+
+
+def candidate_detail(
+    row: Candidate, parent: Candidate | None, start: Genome, device: DeviceProfileRow
+) -> CandidateDetail:
+    """A candidate's page: its row, its parent (``None``: a child of the search's ``start`` genome), its network."""
+    genome = Genome.from_dict(row.genome)
+    parent_genome = Genome.from_dict(parent.genome) if parent is not None else start
+    base = candidate_out(row)
+    return CandidateDetail(
+        **{name: getattr(base, name) for name in CandidateOut.model_fields},
+        parent=parent.id if parent is not None else None,
+        parent_canonical=parent_genome.canonical(),
+        history=[EpochRecord.model_validate(record) for record in row.history or []],
+        network=network_out(genome), device=device_out(device),
     )

@@ -115,6 +115,7 @@ def train_final_model(
         "epochs_run": state.epochs_run,
         "best_epoch": state.best_epoch,
         "best_val_loss": state.best_loss,
+        "history": [record.model_dump() for record in state.history],
         "train_seconds": train_seconds,
         "n_train": len(train), "n_val": len(val), "n_test": len(test),
         "skipped": splits.skipped,

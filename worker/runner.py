@@ -20,6 +20,7 @@ from typing import Any
 from redis.exceptions import RedisError
 from rq import SimpleWorker
 
+from core.logs import configure_logging
 from core.queueing import get_queue, get_redis
 from core.settings import get_settings
 
@@ -55,7 +56,7 @@ def work(*, threads: int, name: str | None, burst: bool) -> int:
     torch.set_num_threads(threads)
     context.configure(name=name, threads=threads)
     ctx = context.get_context()
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    configure_logging()  # JSON lines; RQ finds the root handler and adds none of its own
     connection = get_redis(settings)
     stopping = threading.Event()
     # RQ worker names must be unique among live workers; the host:pid default already is. A loop started

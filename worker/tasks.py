@@ -11,6 +11,7 @@ planner's (through :class:`core.orchestrator.Orchestrator`).
 
 from __future__ import annotations
 
+import contextvars
 import logging
 import threading
 import traceback
@@ -18,6 +19,7 @@ from pathlib import Path
 from types import TracebackType
 
 from core.jobs import Job, JobKind, TrainingTask, cancelled_during
+from core.logs import log_context
 from core.orchestrator import Orchestrator, is_outage
 from core.results import EvaluationResult, Failure, FinalTrainingResult
 from worker.context import WorkerContext, get_context
@@ -45,10 +47,24 @@ def final_train(run_id: int) -> str:
 
 
 def run_job(ctx: WorkerContext, job: Job) -> str:
-    """Claim ``job``'s row, train with ``ctx.trainer``, report the outcome once; a word on how it went."""
-    task = ctx.orchestrator.claim(job, ctx.worker_name)
-    if task is None:
-        return NOT_CLAIMED
+    """Claim ``job``'s row, train with ``ctx.trainer``, report the outcome once; a word on how it went.
+
+    Every line logged meanwhile carries the job's ids (:func:`core.logs.log_context`).
+    """
+    candidate_id = job.target_id if job.kind is JobKind.TRAIN else None
+    with log_context(job_id=job.job_id, candidate_id=candidate_id):
+        task = ctx.orchestrator.claim(job, ctx.worker_name)
+        if task is None:
+            log.info("%s: not claimed (another worker has it, or it is no longer wanted)", job.job_id)
+            return NOT_CLAIMED
+        with log_context(search_id=task.search_id, run_id=task.run_id):
+            log.info("%s: claimed by %s", job.job_id, ctx.worker_name)
+            word = _run_claimed(ctx, job, task)
+            log.info("%s: %s", job.job_id, word)
+            return word
+
+
+def _run_claimed(ctx: WorkerContext, job: Job, task: TrainingTask) -> str:
     heartbeat = Heartbeat(ctx.orchestrator, task, ctx.settings.heartbeat_s)
     outcome: EvaluationResult | FinalTrainingResult | Failure
     try:
@@ -114,7 +130,9 @@ class Heartbeat:
         self.lost = False
         self.cancelled = False
         self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="affnas-heartbeat", daemon=True)
+        context = contextvars.copy_context()  # the thread's lines carry the job's ids too
+        self._thread = threading.Thread(target=context.run, args=(self._run,), name="affnas-heartbeat",
+                                        daemon=True)
 
     def __enter__(self) -> Heartbeat:
         self._thread.start()

@@ -16,7 +16,7 @@ import math
 import time
 from collections import OrderedDict
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +26,7 @@ from torch import nn
 
 from core.catalog import DatasetSpec
 from core.recipe import Recipe
-from core.results import EvaluationResult, ValAccuracy
+from core.results import EpochRecord, EvaluationResult, ValAccuracy
 from search_space.build import build_model
 from search_space.genome import Genome
 from worker.datasets import SplitArrays, load_splits
@@ -123,6 +123,8 @@ class FitState:
     best_weights: dict[str, torch.Tensor] | None = None
     epochs_run: int = 0
     train_loss: float = math.nan
+    history: list[EpochRecord] = field(default_factory=list)
+    """Every epoch's losses and validation accuracy (the learning curve)."""
 
     def best_confusion_matrix(self) -> np.ndarray:
         """The validation confusion matrix of the best epoch; raises when no epoch had a finite loss."""
@@ -160,11 +162,14 @@ def fit(
         state.train_loss = train_epoch(step, train, batch_size, generator)
         val_loss, preds = predict(model, val)
         state.epochs_run = epoch
+        confusion = confusion_matrix(val.masks.numpy(), preds)
+        state.history.append(EpochRecord(epoch=epoch, train_loss=state.train_loss, val_loss=val_loss,
+                                         val_accuracy_mean=per_class_accuracy(confusion)["mean"]))
         if scheduler is not None:
             scheduler.step(val_loss)
         if val_loss < state.best_loss:
             state.best_loss, state.best_epoch = val_loss, epoch
-            state.best_confusion = confusion_matrix(val.masks.numpy(), preds)
+            state.best_confusion = confusion
             if keep_weights:
                 state.best_weights = copy.deepcopy(model.state_dict())
         if progress is not None:
@@ -249,4 +254,5 @@ def evaluate(
         skipped=skipped,
         n_train=len(train),
         n_val=len(val),
+        history=state.history,
     )

@@ -247,6 +247,8 @@ class Candidate(Base):
     penalty: Mapped[float | None] = mapped_column(Float, default=None)
     epochs_run: Mapped[int | None] = mapped_column(Integer, default=None)
     train_seconds: Mapped[float | None] = mapped_column(Float, default=None)
+    history: Mapped[list[Any] | None] = mapped_column(default=None)
+    """The learning curve: one :class:`~core.results.EpochRecord` (as JSON) per epoch trained."""
     worker: Mapped[str | None] = mapped_column(Text, default=None)
     job_id: Mapped[str | None] = mapped_column(Text, default=None)
     attempts: Mapped[int] = mapped_column(Integer, default=0)
@@ -289,7 +291,7 @@ class FinalModel(Base):
 # -- a child's result in its columns -------------------------------------------------------
 RESULT_COLUMNS: tuple[str, ...] = (
     "val_acc_background", "val_acc_grasp", "val_acc_dont_grasp", "val_acc_mean", "val_miou", "val_loss",
-    "penalty", "epochs_run", "train_seconds",
+    "penalty", "epochs_run", "train_seconds", "history",
 )
 """The candidate columns that hold an :class:`~core.results.EvaluationResult` (a cached child copies them)."""
 
@@ -301,6 +303,7 @@ def result_columns(result: EvaluationResult) -> dict[str, Any]:
         "val_acc_background": acc.background, "val_acc_grasp": acc.grasp, "val_acc_dont_grasp": acc.dont_grasp,
         "val_acc_mean": acc.mean, "val_miou": result.val_miou, "val_loss": result.val_loss,
         "penalty": result.penalty, "epochs_run": result.epochs_run, "train_seconds": result.train_seconds,
+        "history": [record.model_dump() for record in result.history],
     }
 
 

@@ -1,4 +1,4 @@
-"""``GET /searches/{id}/candidates``: every candidate of a search, filtered, sorted, paginated."""
+"""A search's candidates: pages of them (filtered, sorted), all of them as columns, and one in full."""
 
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ from fastapi import APIRouter, Query, Response
 from core.db.models import ID_MAX
 from core.states import CandidateStatus
 from server.api.errors import AUTH_RESPONSES, NOT_FOUND_RESPONSE, invalid, not_found
-from server.api.params import Offset, SearchId
+from server.api.params import CandidateId, Offset, SearchId
 from server.deps import CurrentTeam, StoreDep
-from server.schemas import CandidatePage
+from server.schemas import CandidateColumns, CandidateDetail, CandidatePage
 from server.store import SORT_COLUMNS, CandidateQuery
 
 router = APIRouter(prefix="/searches", tags=["candidates"], responses=AUTH_RESPONSES)
@@ -47,3 +47,21 @@ def list_candidates(
         raise not_found(f"search {search_id} not found")
     # The page is already a validated model: serialise it once, straight to JSON.
     return Response(page.model_dump_json(), media_type="application/json")
+
+
+@router.get("/{search_id}/columns", response_model=CandidateColumns, responses=NOT_FOUND_RESPONSE)
+def candidate_columns(search_id: SearchId, team: CurrentTeam, store: StoreDep) -> Response:
+    """Every candidate of the search in one answer, one list per field: what a plot of the whole search needs."""
+    columns = store.candidate_columns(team.id, search_id)
+    if columns is None:
+        raise not_found(f"search {search_id} not found")
+    return Response(columns.model_dump_json(), media_type="application/json")
+
+
+@router.get("/{search_id}/candidates/{candidate_id}", response_model=CandidateDetail, responses=NOT_FOUND_RESPONSE)
+def candidate_detail(search_id: SearchId, candidate_id: CandidateId, team: CurrentTeam, store: StoreDep) -> Response:
+    """One candidate: its genome resolved into the network it builds, its learning curve, parent and device."""
+    detail = store.candidate_detail(team.id, search_id, candidate_id)
+    if detail is None:
+        raise not_found(f"candidate {candidate_id} of search {search_id} not found")
+    return Response(detail.model_dump_json(), media_type="application/json")

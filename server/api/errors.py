@@ -124,8 +124,8 @@ async def _on_http_error(request: Request, exc: Exception) -> JSONResponse:
         error = {"type": "json_invalid", "loc": ["body"], "msg": f"the request body {reason}"}
         return JSONResponse({"detail": [error]}, status_code=422)
     headers = dict(exc.headers or {})
-    if exc.status_code == status.HTTP_405_METHOD_NOT_ALLOWED:
-        headers["Allow"] = ", ".join(_allowed_methods(request))
+    if exc.status_code == status.HTTP_405_METHOD_NOT_ALLOWED and (allowed := _allowed_methods(request)):
+        headers["Allow"] = ", ".join(allowed)  # else (a dashboard page): Starlette's, from its one route
     return JSONResponse({"detail": exc.detail}, status_code=exc.status_code, headers=headers or None)
 
 

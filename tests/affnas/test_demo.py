@@ -31,4 +31,9 @@ def test_demo_runs_a_search_and_writes_its_report(tmp_path: Path) -> None:
     rows = [line for line in report.splitlines() if re.match(r"\| (0\.5|1\.0) \|", line)]
     assert len(rows) == 2 and all("`i" in row for row in rows)  # a best genome per threshold
     assert "curl -H" in out and "/api/v1/searches/1" in out
+    assert re.search(r"open http://127\.0\.0\.1:\d+/searches/1 and sign in with the key \S+", out), out[-2000:]
+    [html_path] = data_dir.glob("demo-report-search-*.html")
+    html = html_path.read_text()
+    assert f"HTML report (plots and tables, opens offline) written to {html_path}" in out
+    assert html.startswith("<!doctype html>") and 'id="affnas-report"' in html and "Plotly" in html
     assert sorted(p.name for p in (data_dir / "artifacts").glob("search-1/run-*/model.onnx")) == ["model.onnx"] * 2

@@ -200,6 +200,7 @@ def test_identical_children_reuse_a_finished_result(store: Store, factory: sessi
         for c in cached:
             assert c.cached_from_id in sources and sources[c.cached_from_id].hash == c.hash
             assert c.penalty == pytest.approx(0.25) and c.job_id is None
+            assert c.history == sources[c.cached_from_id].history and len(c.history) == 1
     assert claim(factory, jobs[0])
     with factory() as s:  # a search of cached children starts running with its final training
         assert s.get_one(Search, second).status == "running"

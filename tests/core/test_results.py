@@ -10,7 +10,9 @@ from core.results import EvaluationResult, ValAccuracy
 
 def _result(grasp: float) -> EvaluationResult:
     return EvaluationResult(val_accuracy={"background": 1.0, "grasp": grasp, "dont_grasp": 0.5, "mean": 0.75},
-                            val_miou=float("nan"), val_loss=0.1, penalty=0.25, epochs_run=1, train_seconds=0.1)
+                            val_miou=float("nan"), val_loss=0.1, penalty=0.25, epochs_run=1, train_seconds=0.1,
+                            history=[{"epoch": 1, "train_loss": 0.9, "val_loss": float("nan"),
+                                      "val_accuracy_mean": 0.75}])
 
 
 def test_nan_scores_are_none_and_serialise_as_null():
@@ -24,6 +26,7 @@ def test_a_result_fills_exactly_the_result_columns():
     columns = result_columns(_result(0.5))
     assert tuple(columns) == RESULT_COLUMNS
     assert columns["val_acc_grasp"] == 0.5 and columns["penalty"] == 0.25 and columns["val_miou"] is None
+    assert columns["history"] == [{"epoch": 1, "train_loss": 0.9, "val_loss": None, "val_accuracy_mean": 0.75}]
 
 
 class _Row:

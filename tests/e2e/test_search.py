@@ -5,13 +5,17 @@ Every test checks the same invariants at the end (:func:`tests.e2e.checks.assert
 
 from __future__ import annotations
 
+import json
 import signal
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
+import httpx
 import onnx as onnx_lib
 import pytest
+from prometheus_client.parser import text_string_to_metric_families
 
 from tests.e2e.checks import assert_consistent, db_rows, wait_for_progress, wait_for_running
 from tests.e2e.stack import SMALL_SEARCH, Stack
@@ -42,6 +46,35 @@ def test_two_threshold_search_completes_with_two_workers(stack: Stack) -> None:
         graph = onnx_lib.load_model_from_string(onnx.content).graph
         dims = [d.dim_value for d in graph.input[0].type.tensor_type.shape.dim]
         assert dims[1:] == [3, run["best"]["genome"]["input_size"], run["best"]["genome"]["input_size"]]
+    assert_metrics_match_the_database(stack)
+    assert_logs_are_json_lines_with_ids(stack, search["id"], candidates)
+
+
+def assert_metrics_match_the_database(stack: Stack) -> None:
+    """The live API's /metrics says what SQL holds (candidates, searches, final trainings by status)."""
+    text = httpx.get(f"{stack.base_url}/metrics", timeout=10).text
+    families = {f.name: f for f in text_string_to_metric_families(text)}
+    for metric, table in (("affnas_candidates", "candidates"), ("affnas_searches", "searches"),
+                          ("affnas_final_trainings", "final_models")):
+        counted = {status: float(n) for status, n in db_rows(stack, f"SELECT status, count(*) FROM {table} "
+                                                                     "GROUP BY status")}
+        scraped = {s.labels["status"]: s.value for s in families[metric].samples if s.value}
+        assert scraped == counted, (metric, scraped, counted)
+    assert families["affnas_queue_jobs"].samples[0].value == 0.0
+
+
+def assert_logs_are_json_lines_with_ids(stack: Stack, search_id: int, candidates: list[dict[str, Any]]) -> None:
+    """Every process logs JSON lines; a worker's lines about a child carry the child's, run's and search's ids."""
+    for name in ("api", "w1", "w2"):
+        lines = [json.loads(line) for line in stack.log(name).splitlines() if line.strip()]
+        assert lines and all({"time", "level", "logger", "message"} <= set(line) for line in lines), name
+    worker_lines = [json.loads(line) for name in ("w1", "w2") for line in stack.log(name).splitlines()
+                    if line.strip()]
+    trained = {c["id"]: c["run"] for c in candidates if c["status"] == "succeeded"}
+    about_children = [line for line in worker_lines if line.get("candidate_id") in trained]
+    assert {line["candidate_id"] for line in about_children} == set(trained)
+    assert all(line["search_id"] == search_id and line["run_id"] == trained[line["candidate_id"]]
+               for line in about_children if "search_id" in line)
 
 
 def test_killed_worker_child_is_retried_and_nothing_is_lost(stack: Stack) -> None:

@@ -39,7 +39,9 @@ def stand_in_result(penalty: float) -> EvaluationResult:
     """A child's result whose penalty is ``penalty`` (accuracy ``1 - penalty`` on every class)."""
     acc = 1.0 - penalty
     return EvaluationResult(val_accuracy={"background": acc, "grasp": acc, "dont_grasp": acc, "mean": acc},
-                            val_miou=acc, val_loss=penalty, penalty=penalty, epochs_run=1, train_seconds=0.5)
+                            val_miou=acc, val_loss=penalty, penalty=penalty, epochs_run=1, train_seconds=0.5,
+                            history=[{"epoch": 1, "train_loss": 2 * penalty, "val_loss": penalty,
+                                      "val_accuracy_mean": acc}])
 
 
 def stand_in_final(out_dir: Path) -> FinalTrainingResult:

@@ -211,3 +211,37 @@ def test_an_outcome_that_cannot_be_recorded_fails_the_job_and_its_run(ctx, store
 
         run = s.get_one(Run, failed.run_id)
     assert run.status == "failed" and "integer out of range" in (run.error or "")
+
+
+def test_every_line_a_job_logs_carries_its_ids(ctx, store, search_id, monkeypatch):
+    import io
+    import json
+    import logging
+
+    from core.logs import JsonFormatter
+
+    stream = io.StringIO()
+    handler = logging.StreamHandler(stream)
+    handler.setFormatter(JsonFormatter())
+    logger = logging.getLogger("worker.tasks")
+    logger.addHandler(handler)
+    level = logger.level
+    logger.setLevel(logging.INFO)
+
+    def broken_beat(*args: object) -> None:
+        raise RuntimeError("database away")
+
+    monkeypatch.setattr(ctx.orchestrator, "beat", broken_beat)  # the heartbeat thread logs its failure
+    job = queued_jobs(store, search_id)[0]
+    try:
+        assert tasks.run_job(ctx, job) == tasks.RECORDED_RESULT
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(level)
+    lines = [json.loads(line) for line in stream.getvalue().splitlines()]
+    run_id = row(store, job.target_id).run_id
+    assert any("heartbeat" in line["message"] for line in lines), lines
+    assert any(line["message"].endswith(tasks.RECORDED_RESULT) for line in lines), lines
+    for line in lines:
+        assert (line["job_id"], line["candidate_id"], line["search_id"], line["run_id"]) == (
+            job.job_id, job.target_id, search_id, run_id), line

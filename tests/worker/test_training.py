@@ -46,6 +46,11 @@ def test_evaluate_reports_progress_and_the_contract_fields(tmp_path):
     assert result.val_accuracy.complete()
     assert result.penalty == pytest.approx(1 - (result.val_accuracy.mean or 0.0))
     assert result.val_loss == min(loss for _, loss in seen)
+    assert [r.epoch for r in result.history] == [1, 2]
+    assert [r.val_loss for r in result.history] == [loss for _, loss in seen]
+    assert all(r.train_loss and r.train_loss > 0 and 0 <= (r.val_accuracy_mean or 0) <= 1 for r in result.history)
+    best = result.history[result.best_epoch - 1]
+    assert best.val_accuracy_mean == pytest.approx(result.val_accuracy.mean)
     json.dumps(result.model_dump())
 
 

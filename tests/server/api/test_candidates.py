@@ -118,3 +118,55 @@ def test_unknown_search_is_404(api_client, auth):
     response = api_client.get(f"{API}/searches/12345/candidates", headers=auth)
     assert response.status_code == 404
     assert response.json() == {"detail": "search 12345 not found"}
+
+
+def test_columns_hold_every_candidate_of_the_search_in_one_answer(api_client, auth, seeded, store):
+    search_id, run_a, run_b = seeded
+    columns = api_client.get(f"{API}/searches/{search_id}/columns", headers=auth).json()
+    assert set(columns) == {"id", "run", "generation", "status", "flops", "predicted_latency_s",
+                            "val_accuracy_mean", "penalty", "fits_device", "canonical"}
+    assert {len(values) for values in columns.values()} == {28}
+    assert columns["id"] == sorted(columns["id"])
+    page = _page(api_client, auth, search_id, limit=500)["items"]
+    by_id = {c["id"]: c for c in page}
+    for i, cid in enumerate(columns["id"]):
+        c = by_id[cid]
+        assert (columns["run"][i], columns["status"][i], columns["flops"][i], columns["canonical"][i]) == (
+            c["run"], c["status"], c["flops"], c["canonical"])
+        mean = (c["val_accuracy"] or {}).get("mean")
+        assert columns["val_accuracy_mean"][i] == (pytest.approx(mean) if mean is not None else None)
+    assert "rejected" in columns["status"] and set(columns["run"]) == {run_a, run_b}
+
+
+def test_columns_and_a_candidate_of_another_team_are_404(api_client, auth, seeded, store):
+    search_id = seeded[0]
+    _, other_key = store.create_team("peekers")
+    other = {"Authorization": f"Bearer {other_key}"}
+    first = _page(api_client, auth, search_id)["items"][0]["id"]
+    assert api_client.get(f"{API}/searches/{search_id}/columns", headers=other).status_code == 404
+    assert api_client.get(f"{API}/searches/{search_id}/candidates/{first}", headers=other).status_code == 404
+    assert api_client.get(f"{API}/searches/{search_id}/candidates/{10**6}", headers=auth).status_code == 404
+
+
+def test_a_candidate_in_full_names_its_parent_network_and_device(api_client, auth, store):
+    from tests.support.planning import PINNED_SEARCH, drive, hashed_result
+
+    search_id = api_client.post(f"{API}/searches", json=PINNED_SEARCH, headers=auth).json()["id"]
+    drive(store.session_factory, search_id, hashed_result)
+    search = api_client.get(f"{API}/searches/{search_id}", headers=auth).json()
+    run = search["runs"][0]
+    second = _page(api_client, auth, search_id, run=run["id"], generation=2)["items"][0]
+    detail = api_client.get(f"{API}/searches/{search_id}/candidates/{second['id']}", headers=auth).json()
+    assert {k: detail[k] for k in second} == second  # every field of the list item, the same
+    first_generation = _page(api_client, auth, search_id, run=run["id"], generation=1, limit=50)["items"]
+    parent = next(c for c in first_generation if c["id"] == detail["parent"])
+    assert detail["parent_canonical"] == parent["canonical"]
+    net = detail["network"]
+    assert net["input_size"] == second["genome"]["input_size"] and len(net["blocks"]) == len(second["genome"]["blocks"])
+    assert net["blocks"][net["low_tap"] + 1]["stride"] == 2 and net["high_tap"] == len(net["blocks"]) - 1
+    assert net["mask_size"] == -(-net["input_size"] // 2)
+    assert detail["device"] == {"name": "stm32f746g-disco", "seconds_per_mflop": 0.054, "intercept_s": 0.2648,
+                                "sram_bytes": 320 * 1024, "flash_bytes": 1024 * 1024}
+    start = _page(api_client, auth, search_id, run=run["id"], generation=1)["items"][0]
+    start_detail = api_client.get(f"{API}/searches/{search_id}/candidates/{start['id']}", headers=auth).json()
+    assert start_detail["parent"] is None and start_detail["parent_canonical"].startswith("i32_h4/")

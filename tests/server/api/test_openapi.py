@@ -11,6 +11,8 @@ ROUTES = {
     ("get", "/searches/{search_id}/runs/{run_id}/overlay.png"),
     ("get", "/searches/{search_id}/runs/{run_id}/metrics.json"),
     ("get", "/searches/{search_id}/runs/{run_id}/weights.pt"),
+    ("get", "/searches/{search_id}/columns"), ("get", "/searches/{search_id}/candidates/{candidate_id}"),
+    ("get", "/searches/{search_id}/report.html"), ("get", "/team"),
     ("get", "/datasets"), ("get", "/health"),
 }
 

@@ -1,0 +1,100 @@
+/* affnas dashboard, page "Final model": a run's best network trained in full: test metrics per class,
+ * grasp-descriptor errors, its learning curve, example overlays and its files. */
+"use strict";
+
+(function (affnas) {
+  const {h, api, fmt, charts} = affnas;
+  const V = affnas.vocabulary;
+  const POLL_MS = 3000;
+  const DESCRIPTORS = [
+    ["barycenter_x", "barycenter x", "% of the mask side", 100],
+    ["barycenter_y", "barycenter y", "% of the mask side", 100],
+    ["width", "width W", "% of the mask side", 100],
+    ["height", "height H", "% of the mask side", 100],
+    ["orientation_degrees", "orientation", "degrees", 1],
+  ];
+  const DOWNLOADS = [["onnx", "ONNX network", "model.onnx"], ["weights", "PyTorch weights", "weights.pt"],
+                     ["metrics", "metrics (JSON)", "metrics.json"]];
+
+  function metricsTable(metrics) {
+    const names = [...V.classes, "mean"];
+    const row = (label, values) => [label, ...names.map((n) => h("td", {class: "num"},
+      fmt.acc(values ? values[n] : null)))];
+    const iou = Object.assign({}, metrics.test_iou || {}, {mean: metrics.test_miou});
+    return affnas.table(["", ...names.map((n) => V.class_names[n] || n)], [
+      row("pixel accuracy", metrics.test_accuracy),
+      row("IoU", iou),
+      row(`weighted F (β² = ${metrics.weighted_f_beta2})`, metrics.test_weighted_f),
+    ], {id: "test-metrics", class: "data compact"});
+  }
+
+  function descriptorTable(descriptors) {
+    const rows = DESCRIPTORS.map(([key, label, unit, scale]) => {
+      const d = descriptors[key] || {};
+      const value = (x) => (x === null || x === undefined ? fmt.DASH : (x * scale).toFixed(2));
+      return [label, h("td", {class: "num"}, value(d.mean)), h("td", {class: "num"}, value(d.standard_error)), unit,
+              h("td", {class: "num"}, String(d.count ?? 0))];
+    });
+    return h("div", {},
+      affnas.table(["error", "mean", "standard error", "unit", "images"], rows, {id: "descriptors", class: "data compact"}),
+      h("p", {class: "muted small"}, `${descriptors.grasp_missed ?? 0} test images had grasp pixels none of which was `
+        + `predicted; orientation is scored for elongated grasp masks only (variance ratio ≥ ${descriptors.elongation_min}).`));
+  }
+
+  async function draw(main, search, run) {
+    const final = run.final;
+    const title = h("div", {class: "title-row"},
+      h("h1", {}, `Final model of run ${fmt.multiplier(run.multiplier)} `, final ? affnas.badge(final.status) : null));
+    const back = h("p", {}, h("a", {href: affnas.links.search(search.id)}, `← search #${search.id}`));
+    if (!final) {
+      affnas.clear(main, title, back, h("p", {class: "muted"}, "The final training is queued once the run's "
+        + "evolution has ended."));
+      return;
+    }
+    const metrics = final.metrics;
+    const entries = [
+      ["Network", h("span", {}, h("a", {href: affnas.links.candidate(search.id, final.candidate)}, `#${final.candidate}`),
+        run.best ? h("code", {class: "small"}, " " + run.best.canonical) : null)],
+      ["Threshold", `${fmt.mflops(run.flops_threshold)} (${fmt.seconds(run.predicted_latency_budget_s)})`],
+    ];
+    if (run.best) entries.push(["Predicted latency", fmt.seconds(run.best.predicted_latency_s)]);
+    if (final.progress) entries.push(["Progress", `epoch ${final.progress.epoch}, loss ${fmt.num(final.progress.loss, 4)}`]);
+    if (final.error) entries.push(["Error", h("span", {class: "error"}, final.error)]);
+    if (metrics) {
+      entries.push(["Dataset", `${metrics.dataset}: ${metrics.n_train} training, ${metrics.n_val} validation, `
+        + `${metrics.n_test} test crops`], ["Epochs", `${metrics.epochs_run} (best: ${metrics.best_epoch})`],
+      ["Training time", fmt.seconds(metrics.train_seconds)]);
+    }
+    affnas.clear(main, title, back,
+      h("dl", {class: "facts"}, entries.flatMap(([term, value]) => [h("dt", {}, term), h("dd", {}, value)])));
+    if (!metrics) return;
+    const curve = h("div", {id: "final-curve", class: "chart"});
+    const overlay = h("img", {id: "overlay", alt: "predicted affordances over test images", class: "overlay"});
+    const downloads = h("p", {class: "downloads"}, DOWNLOADS.map(([kind, label, name]) =>
+      h("button", {type: "button", class: "download", dataset: {kind}, onclick: () =>
+        api.download(final.artifacts[kind].replace(/^\/api\/v1/, ""), `run-${run.id}-${name}`)}, label)));
+    main.append(
+      h("section", {class: "card"}, h("h2", {}, "Test metrics per class"), metricsTable(metrics)),
+      h("section", {class: "card"}, h("h2", {}, "Grasp-descriptor errors"), descriptorTable(metrics.grasp_descriptors || {})),
+      h("section", {class: "card"}, h("h2", {}, "Training curve"), curve),
+      h("section", {class: "card"}, h("h2", {}, "Examples: test images, truth and prediction"), overlay),
+      h("section", {class: "card"}, h("h2", {}, "Files"), downloads));
+    const plots = [];
+    if ((metrics.history || []).length) plots.push(affnas.plot(curve, charts.trainingCurve(metrics.history)));
+    if (final.artifacts) overlay.src = await api.imageUrl(final.artifacts.overlay.replace(/^\/api\/v1/, ""));
+    await Promise.all(plots);
+  }
+
+  affnas.page(async (main) => {
+    const ids = affnas.ids();
+    const load = async () => {
+      const search = await api.get(`/searches/${ids.search}`);
+      const run = search.runs.find((r) => r.id === ids.run);
+      if (!run) throw new Error(`search ${ids.search} has no run ${ids.run}`);
+      document.title = `Final model, run ×${run.multiplier} · affnas`;
+      await draw(main, search, run);
+      return affnas.isActive(run.status) || Boolean(run.final && affnas.isActive(run.final.status));
+    };
+    if (await load()) affnas.poll(load, POLL_MS);
+  });
+})(window.affnas);

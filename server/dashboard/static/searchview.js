@@ -1,0 +1,194 @@
+/* affnas dashboard and report: the body of a search page (what the report also holds).
+ *
+ * affnas.searchView(main, options) builds the sections once and returns update(search, columns),
+ * which redraws them in place (charts keep the reader's zoom). options:
+ *   href(path)  → the URL of a dashboard page (the report makes them absolute links to the server);
+ *   open(path)  → opens one (a click on a scatter point);
+ *   controls    → a node put beside the title (the dashboard's cancel and report buttons).
+ */
+"use strict";
+
+(function (affnas) {
+  const {h, fmt, charts} = affnas;
+  const V = affnas.vocabulary;
+  const C = V.candidate;
+  const COUNT_ORDER = [C.succeeded, C.cached, C.failed, C.running, C.queued, C.rejected];
+
+  function facts(entries) {
+    return h("dl", {class: "facts"}, entries.flatMap(([term, value]) => [h("dt", {}, term), h("dd", {}, value)]));
+  }
+
+  function summary(search) {
+    const p = search.progress;
+    return [
+      search.status_reason ? h("p", {class: "reason"}, search.status_reason) : null,
+      facts([
+        ["Dataset", search.dataset],
+        ["Device", `${search.device} (${fmt.kib(search.device_profile.sram_bytes)} SRAM, ${fmt.kib(search.device_profile.flash_bytes)} flash)`],
+        ["Thresholds", search.flops_multipliers.map(fmt.multiplier).join(" ") + ` of ${fmt.mflops(search.base_flops)}`],
+        ["Evolution", `${search.generations} generations × ${search.children} children per run`],
+        ["Training", `${search.epochs} epoch${search.epochs === 1 ? "" : "s"} per child, batch ${search.batch_size}, lr ${search.lr}, seed ${search.seed}; `
+                     + `final training up to ${search.recipe.final_epochs} epochs`],
+        ["Children trained", affnas.progressBar(p.children_done, p.children_planned, "children trained")],
+        ["Final trainings", affnas.progressBar(p.finals_done, p.finals_planned, "final trainings")],
+        ["Created", fmt.date(search.created_at)],
+        ["Duration", fmt.duration(search.started_at, search.finished_at)],
+      ]),
+    ];
+  }
+
+  /** The run's candidates by status, as one stacked bar. */
+  function statusBar(run, planned) {
+    const counts = run.candidate_counts;
+    const total = Math.max(planned, COUNT_ORDER.reduce((n, s) => n + (counts[s] || 0), 0));
+    const bar = h("span", {class: "stack", title: COUNT_ORDER.map((s) => `${counts[s] || 0} ${s}`).join(", ")});
+    for (const status of COUNT_ORDER) {
+      if (!counts[status]) continue;
+      bar.append(h("span", {class: "segment status-" + status, style: `width: ${(100 * counts[status]) / total}%`}));
+    }
+    const text = COUNT_ORDER.filter((s) => counts[s]).map((s) => `${counts[s]} ${s}`).join(" · ") || "none yet";
+    return h("div", {}, bar, h("div", {class: "small muted"}, text));
+  }
+
+  function candidateLink(search, candidate, href, text) {
+    return h("a", {href: href(affnas.links.candidate(search.id, candidate.id)), class: "candidate-link"},
+      text || `#${candidate.id}`);
+  }
+
+  function runsTable(search, href) {
+    const planned = search.generations * search.children;
+    const rows = search.runs.map((run) => [
+      h("td", {}, h("strong", {}, fmt.multiplier(run.multiplier)), h("div", {class: "small muted"},
+        `≤ ${fmt.mflops(run.flops_threshold)}, ${fmt.seconds(run.predicted_latency_budget_s)}`)),
+      h("td", {}, affnas.badge(run.status), run.error ? h("div", {class: "small error"}, run.error) : null),
+      `${run.generation} of ${search.generations}`,
+      h("td", {class: "wide"}, statusBar(run, planned)),
+      run.best ? h("td", {}, fmt.acc(run.best.val_accuracy && run.best.val_accuracy.mean), " ",
+        candidateLink(search, run.best, href)) : fmt.DASH,
+      run.final ? h("td", {}, h("a", {href: href(affnas.links.final(search.id, run.id)), class: "final-link"},
+        run.final.status)) : fmt.DASH,
+    ]);
+    return affnas.table(["Threshold", "Status", "Generation", "Children by status", "Best so far (mean accuracy)",
+                         "Final model"], rows, {id: "runs", class: "data"});
+  }
+
+  function accuracyCells(accuracy) {
+    return [...V.classes, "mean"].map((name) => h("td", {class: "num"}, fmt.acc(accuracy ? accuracy[name] : null)));
+  }
+
+  /** The best network per threshold, laid out like the paper's Table I. */
+  function tableI(search, href) {
+    const head = h("thead", {},
+      h("tr", {}, h("th", {rowspan: 2}, "Threshold"), h("th", {rowspan: 2}, "Network"),
+        h("th", {colspan: 4}, "validation accuracy"), h("th", {colspan: 4}, "test accuracy (final model)"),
+        h("th", {rowspan: 2, title: `fits the ${search.device}'s SRAM and flash`}, "Fits"),
+        ...["Flops", "Params", "Predicted latency", "Peak RAM", "Flash"].map((t) => h("th", {rowspan: 2, class: "num"}, t))),
+      h("tr", {}, [0, 1].flatMap(() => ["back.", "grasp", "don't gr.", "mean"].map((t) => h("th", {class: "num"}, t)))));
+    const body = h("tbody", {}, search.runs.map((run) => {
+      const best = run.best;
+      if (!best) {
+        return h("tr", {}, h("td", {}, fmt.multiplier(run.multiplier)),
+          h("td", {colspan: 15, class: "muted"}, `no trained network (${run.status})`));
+      }
+      const final = run.final && run.final.status === V.search.succeeded && run.final.metrics ? run.final.metrics : null;
+      return h("tr", {},
+        h("td", {}, fmt.multiplier(run.multiplier)),
+        h("td", {class: "network"}, candidateLink(search, best, href), h("div", {class: "small mono"}, best.canonical)),
+        ...accuracyCells(best.val_accuracy), ...accuracyCells(final && final.test_accuracy),
+        h("td", {class: best.fits_device ? "yes" : "no"}, best.fits_device ? "✓" : "✗"),
+        h("td", {class: "num"}, fmt.count(best.flops)), h("td", {class: "num"}, fmt.count(best.params)),
+        h("td", {class: "num"}, fmt.seconds(best.predicted_latency_s)),
+        h("td", {class: "num"}, fmt.kib(best.peak_ram_bytes)), h("td", {class: "num"}, fmt.kib(best.flash_bytes)));
+    }));
+    return h("table", {id: "table-1", class: "data"}, head, body);
+  }
+
+  function section(id, title, ...content) {
+    return h("section", {id: id + "-section", class: "card"}, h("h2", {}, title), ...content);
+  }
+
+  affnas.searchView = function (main, options) {
+    const href = options.href || ((path) => path);
+    const chart = (id) => h("div", {id, class: "chart"});
+    const nodes = {
+      title: h("h1", {}), summary: h("div", {}), runs: h("div", {}), table: h("div", {}),
+      scatter: chart("scatter"), bestSoFar: chart("best-so-far"), fig3: chart("fig3"), fig4: chart("fig4"),
+      fig6: chart("fig6"), fig7: chart("fig7"), finalNote: h("p", {class: "muted"}),
+      bestNote: h("p", {class: "muted"}), hardwareNote: h("p", {class: "muted"}),
+    };
+    affnas.clear(main,
+      h("div", {class: "title-row"}, nodes.title, options.controls || null),
+      nodes.summary,
+      section("runs", "Runs", nodes.runs),
+      section("scatter", "Accuracy against predicted latency",
+        h("p", {class: "muted small"}, "Every trained child (open circles do not fit the device), rejected children "
+          + "along the bottom at their predicted latency, each run's threshold as a dashed line and the Pareto "
+          + "front. Click a point to open its candidate."), nodes.scatter),
+      section("best-so-far", "Best so far, by generation", nodes.bestNote, nodes.bestSoFar),
+      section("table-1", "Best network per threshold (as the paper's Table I)", h("div", {class: "scroll"}, nodes.table)),
+      section("finals", "Final models: test accuracy and grasp descriptors (as the paper's Figs. 3 and 4)",
+        nodes.finalNote, nodes.fig3, nodes.fig4),
+      section("hardware", "Hardware of the best networks (as the paper's Figs. 6 and 7, predicted)",
+        nodes.hardwareNote, nodes.fig6, nodes.fig7));
+
+    let bound = false;
+    const bindClicks = (searchId) => {
+      if (bound) return;
+      bound = true;
+      nodes.scatter.on("plotly_click", (event) => {
+        const point = event.points && event.points[0];
+        const kind = point && point.data.meta && point.data.meta.kind;
+        if (point && (kind === "trained" || kind === "rejected")) {
+          options.open(affnas.links.candidate(searchId, point.customdata));
+        }
+      });
+    };
+    // A chart with nothing to show yet is left out (an empty plotly frame reads as a broken one).
+    const show = (ready, note, text, ...divs) => {
+      note.textContent = ready ? "" : text;
+      note.hidden = ready;
+      for (const div of divs) div.hidden = !ready;
+      return ready;
+    };
+    const drawnFrom = new Map();
+    /** Whether `inputs` (values compared with ===) differ from those `div` was last drawn from; records them. */
+    const changed = (div, inputs) => {
+      const last = drawnFrom.get(div);
+      drawnFrom.set(div, inputs);
+      return !last || last.length !== inputs.length || last.some((value, i) => value !== inputs[i]);
+    };
+    return async function update(search, columns) {
+      affnas.clear(nodes.title, `Search #${search.id} `, affnas.badge(search.status));
+      affnas.clear(nodes.summary, ...summary(search));
+      affnas.clear(nodes.runs, runsTable(search, href));
+      affnas.clear(nodes.table, tableI(search, href));
+      // A chart is drawn again only when what it shows has changed: a live search is polled every few
+      // seconds, and replotting thousands of points each time would keep the browser busy for nothing.
+      const runsState = JSON.stringify(search.runs.map((run) => [run.status, run.generation, run.best, run.final]));
+      const plots = [];
+      if (changed(nodes.scatter, [columns, runsState])) {
+        plots.push(affnas.plot(nodes.scatter, charts.scatter(search, columns)));
+      }
+      if (changed(nodes.bestSoFar, [columns, runsState])) {
+        const best = charts.bestSoFar(search, columns);
+        if (show(best.data.some((trace) => trace.y.some((y) => y !== null)), nodes.bestNote,
+                 "This appears once a child has been trained.", nodes.bestSoFar)) {
+          plots.push(affnas.plot(nodes.bestSoFar, best));
+        }
+      }
+      if (changed(nodes.fig3, [runsState]) && show(charts.finishedRuns(search).length > 0, nodes.finalNote,
+                                                    "These appear once a run's final training has succeeded.",
+                                                    nodes.fig3, nodes.fig4)) {
+        plots.push(affnas.plot(nodes.fig3, charts.fig3(search)), affnas.plot(nodes.fig4, charts.fig4(search)));
+      }
+      if (changed(nodes.fig6, [runsState]) && show(search.runs.some((run) => run.best), nodes.hardwareNote,
+                                                    "These appear once a run has a trained network.",
+                                                    nodes.fig6, nodes.fig7)) {
+        plots.push(affnas.plot(nodes.fig6, charts.fig6(search, search.device_profile)),
+                   affnas.plot(nodes.fig7, charts.fig7(search)));
+      }
+      await Promise.all(plots);
+      bindClicks(search.id);
+    };
+  };
+})(window.affnas);

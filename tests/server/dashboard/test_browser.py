@@ -1,0 +1,284 @@
+"""The dashboard and the report in headless Chromium, against a live server holding a finished search.
+
+Every page must be drawn (``body[data-rendered="true"]``) without a script error or a console
+error; a screenshot of each goes to the browser tests' output directory (see ``conftest.py``).
+"""
+
+from __future__ import annotations
+
+import re
+import uuid
+from pathlib import Path
+from typing import Any
+
+from tests.server.dashboard.conftest import Live, Tab, output_dir
+
+FAILED_WITH = "Failed to load resource: the server responded with a status of {}"
+TRAINED_POINTS = """() => document.getElementById('scatter').data
+    .filter(trace => trace.meta && trace.meta.kind === 'trained')
+    .reduce((n, trace) => n + trace.x.length, 0)"""
+TRAINED_IDS = """() => document.getElementById('scatter').data
+    .filter(trace => trace.meta && trace.meta.kind === 'trained').flatMap(trace => trace.customdata)"""
+PLOTS = ("scatter", "best-so-far", "fig3", "fig4", "fig6", "fig7")
+
+
+def _succeeded_ids(live: Live, search_id: int, key: str | None = None) -> list[int]:
+    page = live.get(f"/searches/{search_id}/candidates", key, status="succeeded", limit=500)
+    assert page["total"] == len(page["items"])
+    return sorted(item["id"] for item in page["items"])
+
+
+def _signed_in(new_tab: Any, live: Live, key: str | None = None) -> Tab:
+    tab: Tab = new_tab()
+    tab.sign_in(key or live.finished.team_key)
+    return tab
+
+
+def test_sign_in_page_checks_the_key_and_leads_on(new_tab, live):
+    tab: Tab = new_tab()
+    tab.page.goto(live.base + "/")
+    tab.page.wait_for_url("**/signin?next=%2F")
+    tab.wait_rendered()
+    tab.screenshot("signin")
+    tab.assert_clean()
+
+    tab.page.fill("#api-key", "affnas_not-a-key-of-anyone")
+    tab.page.click("#signin button[type=submit]")
+    tab.page.wait_for_selector("#signin-error:has-text('not a live API key')")
+    assert tab.page.evaluate("window.localStorage.getItem('affnas.apiKey')") is None
+    tab.assert_clean(allowed=(FAILED_WITH.format(401),))
+
+    tab.console_errors.clear()
+    tab.page.fill("#api-key", live.finished.team_key)
+    tab.page.click("#signin button[type=submit]")
+    tab.page.wait_for_url(live.base + "/")
+    tab.wait_rendered()
+    assert tab.page.inner_text("#nav .team") == live.finished.team_name
+    tab.assert_clean()
+
+
+def test_searches_page_lists_the_search(new_tab, live):
+    tab = _signed_in(new_tab, live)
+    tab.open("/")
+    search_id = live.finished.search_id
+    link = tab.page.locator(f"#searches a.search-link[href='/searches/{search_id}']")
+    assert link.inner_text() == f"#{search_id}"
+    row = tab.page.locator(f"#searches tbody tr:has(a[href='/searches/{search_id}'])")
+    assert "succeeded" in row.inner_text()
+    assert "null" not in tab.page.inner_text("main") and "undefined" not in tab.page.inner_text("main")
+    tab.screenshot("searches")
+    tab.assert_clean()
+
+
+def test_search_page_draws_one_point_per_trained_candidate(new_tab, live):
+    search_id = live.finished.search_id
+    tab = _signed_in(new_tab, live)
+    tab.open(f"/searches/{search_id}")
+    succeeded = _succeeded_ids(live, search_id)
+    assert succeeded
+    assert tab.page.evaluate(TRAINED_POINTS) == len(succeeded)
+    assert sorted(tab.page.evaluate(TRAINED_IDS)) == succeeded
+    for plot in PLOTS:
+        assert tab.page.evaluate(f"document.getElementById({plot!r}).data.length") > 0, plot
+    search = live.get(f"/searches/{search_id}")
+    assert tab.page.locator("#runs tbody tr").count() == len(search["runs"])
+    assert tab.page.locator("#table-1 tbody tr").count() == len(search["runs"])
+    text = tab.page.inner_text("main")
+    assert "null" not in text and "undefined" not in text and "NaN" not in text
+    assert tab.page.locator("#cancel-search").is_hidden()  # a finished search cannot be cancelled
+    tab.screenshot("search")
+
+    with tab.page.expect_download() as download:
+        tab.page.click("#download-report")
+    assert download.value.suggested_filename == f"affnas-search-{search_id}.html"
+    assert "affnas-report" in Path(download.value.path()).read_text(encoding="utf-8")
+
+    point = tab.page.locator("#scatter .scatterlayer .trace .points path").first
+    box = point.bounding_box()
+    assert box is not None
+    tab.page.mouse.click(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+    tab.page.wait_for_url(re.compile(rf"/searches/{search_id}/candidates/\d+$"))
+    assert int(tab.page.url.rsplit("/", 1)[1]) in succeeded
+    tab.wait_rendered()
+    tab.assert_clean()
+
+
+def test_candidate_page_draws_the_network_and_its_curve(new_tab, live):
+    search_id = live.finished.search_id
+    best = live.get(f"/searches/{search_id}")["runs"][0]["best"]
+    tab = _signed_in(new_tab, live)
+    tab.open(f"/searches/{search_id}/candidates/{best['id']}")
+    assert tab.page.inner_text("#canonical") == best["canonical"]
+    assert tab.page.locator("#block-diagram li").count() == len(best["genome"]["blocks"]) + 3  # input, head, mask
+    assert tab.page.evaluate("document.getElementById('training-curve').data.length") == 3
+    assert tab.page.evaluate("document.getElementById('resources').data.length") == 2
+    tab.screenshot("candidate")
+    tab.assert_clean()
+
+
+def test_final_model_page_draws_metrics_curve_and_overlay(new_tab, live):
+    search_id = live.finished.search_id
+    run = live.get(f"/searches/{search_id}")["runs"][0]
+    tab = _signed_in(new_tab, live)
+    tab.open(f"/searches/{search_id}/runs/{run['id']}")
+    assert tab.page.locator("#test-metrics tbody tr").count() == 3
+    assert tab.page.locator("#descriptors tbody tr").count() == 5
+    assert tab.page.evaluate("document.getElementById('final-curve').data.length") == 3
+    tab.page.wait_for_function("() => { const img = document.getElementById('overlay');"
+                               " return img.complete && img.naturalWidth > 0; }")
+    text = tab.page.inner_text("main")
+    assert "null" not in text and "undefined" not in text and "NaN" not in text
+    tab.screenshot("final")
+    with tab.page.expect_download() as download:
+        tab.page.click("button.download[data-kind=metrics]")
+    assert download.value.suggested_filename == f"run-{run['id']}-metrics.json"
+    assert "test_accuracy" in Path(download.value.path()).read_text(encoding="utf-8")
+    tab.assert_clean()
+
+
+def _fill_form(tab: Tab, **values: str) -> None:
+    for name, value in values.items():
+        tab.page.fill(f"#field-{name}", value)
+
+
+def test_the_form_submits_a_search(new_tab, live):
+    before = live.get("/searches")["total"]
+    tab = _signed_in(new_tab, live)
+    tab.open("/")
+    _fill_form(tab, flops_multipliers="0.5, 1", generations="2", children="3", epochs="1", seed="11")
+    tab.page.click("#submit-search")
+    tab.page.wait_for_url(re.compile(r"/searches/\d+$"))
+    tab.wait_rendered()
+    search_id = int(tab.page.url.rsplit("/", 1)[1])
+    search = live.get(f"/searches/{search_id}")
+    assert (search["status"], search["flops_multipliers"], search["generations"], search["children"],
+            search["epochs"], search["seed"]) == ("queued", [0.5, 1.0], 2, 3, 1, 11)
+    assert live.orchestrator.started == [search_id]
+    assert tab.page.evaluate(TRAINED_POINTS) == 0
+    tab.screenshot("search-queued")
+
+    tab.open("/")
+    assert tab.page.locator(f"#searches a[href='/searches/{search_id}']").count() == 1
+    assert live.get("/searches")["total"] == before + 1
+    tab.assert_clean()
+
+
+def test_a_bad_field_shows_the_apis_message_beside_it_and_creates_nothing(new_tab, live):
+    body = {"dataset": "synthetic", "flops_multipliers": [9], "generations": 2, "children": 3, "epochs": 1, "seed": 0}
+    with live.api() as client:
+        answer = client.post("/searches", json=body)
+    assert answer.status_code == 422
+    message = answer.json()["detail"][0]["msg"]
+    before = live.get("/searches")["total"]
+
+    tab = _signed_in(new_tab, live)
+    tab.open("/")
+    _fill_form(tab, flops_multipliers="9", generations="2", children="3", epochs="1")
+    tab.page.click("#submit-search")
+    error = tab.page.locator("#error-flops_multipliers")
+    error.wait_for()
+    tab.page.wait_for_function("() => document.getElementById('error-flops_multipliers').textContent !== ''")
+    assert message in error.inner_text()
+    for other in ("generations", "children", "epochs", "form"):
+        assert tab.page.inner_text(f"#error-{other}") == ""
+    assert tab.page.url == live.base + "/"
+    assert tab.page.is_enabled("#submit-search")
+    assert live.get("/searches")["total"] == before
+    assert live.orchestrator.started == []
+    tab.screenshot("searches-422")
+    tab.assert_clean(allowed=(FAILED_WITH.format(422),))
+
+
+def test_cancel_withdraws_a_queued_search(new_tab, live):
+    body = {"dataset": "synthetic", "flops_multipliers": [1.0], "generations": 2, "children": 2, "epochs": 1}
+    with live.api() as client:
+        answer = client.post("/searches", json=body)
+    assert answer.status_code == 201, answer.text
+    search_id = answer.json()["id"]
+    tab = _signed_in(new_tab, live)
+    tab.open(f"/searches/{search_id}")
+    assert tab.page.inner_text("h1 .badge") == "queued"
+    assert tab.page.is_hidden("#cancel-confirm")
+    tab.page.click("#cancel-search")
+    tab.page.wait_for_selector("#cancel-confirm", state="visible")
+    tab.page.click("#cancel-yes")
+    tab.page.wait_for_selector("h1 .badge:text-is('cancelled')")
+    assert live.get(f"/searches/{search_id}")["status"] == "cancelled"
+    assert live.orchestrator.cancelled == [search_id]
+    assert tab.page.is_hidden("#cancel-search") and tab.page.is_hidden("#cancel-confirm")
+    tab.screenshot("search-cancelled")
+    tab.page.reload()
+    tab.wait_rendered()
+    assert tab.page.inner_text("h1 .badge") == "cancelled"
+    tab.assert_clean()
+
+
+def test_another_team_sees_none_of_the_first_teams_searches(new_tab, live):
+    other_name = f"another-team-{uuid.uuid4().hex[:8]}"
+    _, other_key = live.store.create_team(other_name)
+    search_id = live.finished.search_id
+    run_id = live.get(f"/searches/{search_id}")["runs"][0]["id"]
+    candidate_id = _succeeded_ids(live, search_id)[0]
+    tab = _signed_in(new_tab, live, other_key)
+    tab.open("/")
+    assert tab.page.inner_text("#nav .team") == other_name
+    assert tab.page.is_visible("#no-searches")
+    assert tab.page.locator("#searches").count() == 0
+    tab.screenshot("searches-other-team")
+    tab.assert_clean()
+
+    for path in (f"/searches/{search_id}", f"/searches/{search_id}/candidates/{candidate_id}",
+                 f"/searches/{search_id}/runs/{run_id}"):
+        tab.open(path, expect="error")
+        assert "not found" in tab.page.inner_text("main .error"), path
+    tab.screenshot("search-other-team")
+    tab.assert_clean(allowed=(FAILED_WITH.format(404),))
+
+
+def test_sign_out_forgets_the_key(new_tab, live):
+    tab = _signed_in(new_tab, live)
+    tab.open("/")
+    tab.page.click("#signout")
+    tab.page.wait_for_url(live.base + "/signin")
+    tab.wait_rendered()
+    assert tab.page.evaluate("window.localStorage.getItem('affnas.apiKey')") is None
+    assert tab.page.locator("#signout").count() == 0
+    tab.page.goto(live.base + f"/searches/{live.finished.search_id}")
+    tab.page.wait_for_url("**/signin?next=*")
+    tab.assert_clean()
+
+
+def test_the_report_draws_its_plots_without_a_network(new_tab, live, tmp_path: Path):
+    search_id = live.finished.search_id
+    with live.api() as client:
+        answer = client.get(f"/searches/{search_id}/report.html")
+    assert answer.status_code == 200, answer.text
+    html = answer.text
+    urls = set(re.findall(r"https?://[^\s\"'<>()\\]*", html))
+    assert {url for url in urls if not url.startswith(live.base + "/") and url != live.base} == set()
+
+    report = tmp_path / f"report-{search_id}.html"
+    report.write_text(html, encoding="utf-8")
+    tab: Tab = new_tab()
+    blocked: list[str] = []
+
+    def only_local(route: Any) -> None:
+        url = route.request.url
+        if url.startswith(("file:", "data:", "about:", "blob:")):
+            route.continue_()
+        else:
+            blocked.append(url)
+            route.abort()
+
+    tab.page.route("**/*", only_local)
+    tab.page.goto(report.as_uri())
+    tab.wait_rendered()
+    for plot in PLOTS:
+        assert tab.page.evaluate(f"document.getElementById({plot!r}).data.length") > 0, plot
+    assert tab.page.evaluate(TRAINED_POINTS) == len(_succeeded_ids(live, search_id))
+    links = tab.page.eval_on_selector_all("a[href]", "links => links.map(a => a.href)")
+    assert links and all(link.startswith(live.base + "/") for link in links), links
+    assert blocked == []
+    tab.screenshot("report")
+    tab.assert_clean()
+    assert (output_dir() / "report.png").is_file()
