@@ -101,3 +101,15 @@ def test_dockerignore_keeps_local_state_out_of_the_build() -> None:
         assert needed in patterns, f".dockerignore must exclude {needed}"
     assert patterns & {"__pycache__", "**/__pycache__"}
     assert not patterns & {"pyproject.toml", "affnas", "server", "worker", "search_space", "migrations"}
+
+
+def test_the_installed_package_carries_the_dashboards_files() -> None:
+    """A non-editable install (the image's ``pip install .``) gets every static file the dashboard serves."""
+    import fnmatch
+
+    from server.dashboard.assets import STATIC_DIR
+
+    package_data = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]
+    patterns = package_data["server.dashboard"]
+    files = [p.relative_to(STATIC_DIR.parent).as_posix() for p in STATIC_DIR.iterdir()]
+    assert files and all(any(fnmatch.fnmatch(f, pattern) for pattern in patterns) for f in files), files
