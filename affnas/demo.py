@@ -123,6 +123,7 @@ def run_demo(args: argparse.Namespace) -> int:
     port = args.port or _free_port()
     base = f"http://127.0.0.1:{port}"
     procs = Processes(logs_dir, env)
+    signal.signal(signal.SIGTERM, _stop_on_sigterm)  # `kill` stops what the demo started, as Ctrl-C does
     try:
         team = subprocess.run(_affnas("team", "create", f"demo-{int(time.time())}"), env=env, check=True,
                               capture_output=True, text=True)
@@ -159,6 +160,10 @@ def run_demo(args: argparse.Namespace) -> int:
         return 130
     finally:
         procs.stop()
+
+
+def _stop_on_sigterm(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
 
 
 def _wait_healthy(base: str, procs: Processes, timeout_s: float = 60.0) -> None:

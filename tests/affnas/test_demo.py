@@ -37,3 +37,27 @@ def test_demo_runs_a_search_and_writes_its_report(tmp_path: Path) -> None:
     assert f"HTML report (plots and tables, opens offline) written to {html_path}" in out
     assert html.startswith("<!doctype html>") and 'id="affnas-report"' in html and "Plotly" in html
     assert sorted(p.name for p in (data_dir / "artifacts").glob("search-1/run-*/model.onnx")) == ["model.onnx"] * 2
+
+
+def test_a_terminated_demo_stops_the_processes_it_started(tmp_path: Path) -> None:
+    import signal
+    import time
+
+    env = {k: v for k, v in os.environ.items() if not k.startswith("AFFNAS_")}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "affnas", "demo", "--generations", "1", "--children", "2", "--epochs", "1",
+         "--final-epochs", "1", "--multipliers", "1", "--port", "0"],
+        cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )
+    assert proc.stdout is not None
+    for line in proc.stdout:  # the API and the workers are up once the search is submitted
+        if line.startswith("search 1 submitted"):
+            break
+    children = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
+    assert len(children) == 3, children  # the API and two workers
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=60) == 130
+    deadline = time.monotonic() + 30
+    while any(Path(f"/proc/{pid}").exists() for pid in children) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert not [pid for pid in children if Path(f"/proc/{pid}").exists()]

@@ -64,7 +64,7 @@
       let input;
       if (field.kind === "select") {
         input = h("select", {id: "field-" + field.name, name: field.name},
-          datasets.map((d) => h("option", {value: d.name}, `${d.name} (${d.kind})`)));
+          datasets.map((d) => h("option", {value: d.name}, d.kind === d.name ? d.name : `${d.name} (${d.kind})`)));
       } else {
         const initial = property.default === undefined ? ""
           : Array.isArray(property.default) ? property.default.join(", ") : String(property.default);
