@@ -58,8 +58,11 @@ def add_parser(sub: Any) -> None:
     add.add_argument("--kind", required=True, help="synthetic, umd, iit_aff or folder")
     add.add_argument("--path", type=Path, default=None, help="root directory of the dataset's files")
     add.add_argument("--options", default=None, help="JSON object of loader options")
+    add.add_argument("--check", action="store_true",
+                     help="decode every file as an upload is checked, refuse on problems, record counts and balance")
     add.set_defaults(handler=run_dataset_add)
-    ds_sub.add_parser("list", help="datasets a search may name").set_defaults(handler=run_dataset_list)
+    ds_sub.add_parser("list", help="every dataset: built-in, public, and each team's uploads (with team_id)"
+                      ).set_defaults(handler=run_dataset_list)
 
 
 def _settings() -> Settings:
@@ -204,21 +207,44 @@ def run_dataset_add(args: argparse.Namespace) -> int:
             raise CommandError(f"--options: not JSON ({exc})") from None
         if not isinstance(options, dict):
             raise CommandError("--options: must be a JSON object")
+    stats = None
+    if args.check:
+        stats = _check_dataset_files(args.kind, args.path, options)
     try:
-        spec = register_dataset(args.name, args.kind, args.path, _settings().datasets_dir, options)
+        spec = register_dataset(args.name, args.kind, args.path, _settings().datasets_dir, options, stats)
     except CatalogError as exc:
         raise CommandError(str(exc)) from None
-    print(json.dumps(spec.to_dict()))
+    out = spec.to_dict()
+    if stats is not None:
+        out["counts"], out["class_balance"] = stats
+    print(json.dumps(out))
     return 0
 
 
+def _check_dataset_files(kind: str, path: Path | None, options: dict[str, Any]) -> tuple[dict[str, int],
+                                                                                          dict[str, float]]:
+    from core.dataset_check import DatasetProblems, check_dataset
+    from core.layouts import LAYOUTS
+
+    if kind not in LAYOUTS or path is None:
+        raise CommandError(f"--check: needs --path and a kind of files ({', '.join(LAYOUTS)})")
+    try:
+        result = check_dataset(kind, path.expanduser().resolve(), options=options)
+    except DatasetProblems as exc:
+        raise CommandError("--check: the dataset is not usable:\n  " + "\n  ".join(exc.problems)) from None
+    return result.counts, result.class_balance
+
+
 def run_dataset_list(args: argparse.Namespace) -> int:
-    from core.catalog import CatalogError, list_datasets
+    from core.catalog import CatalogError, catalog_entries
 
     try:
-        specs = list_datasets(_settings().datasets_dir)
+        entries = catalog_entries(_settings().datasets_dir, every_team=True)
     except CatalogError as exc:
         raise CommandError(str(exc)) from None
-    for spec in specs:
-        print(json.dumps(spec.to_dict()))
+    for entry in entries:
+        out = entry.spec.to_dict()
+        if entry.team_id is not None:
+            out["team_id"] = entry.team_id
+        print(json.dumps(out))
     return 0

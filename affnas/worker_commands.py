@@ -92,7 +92,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
     genome = load_genome_file(args.genome)
     settings = get_settings()
     try:
-        spec = get_dataset(args.dataset, settings.datasets_dir)
+        spec = get_dataset(args.dataset, settings.datasets_dir, every_team=True)  # the operator's command
     except UnknownDatasetError as exc:
         raise CommandError(f"--dataset: unknown dataset {exc.name!r}; known: {', '.join(exc.known)}") from None
     except CatalogError as exc:

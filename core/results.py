@@ -11,7 +11,9 @@ import math
 from dataclasses import dataclass
 from typing import Annotated, Any
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, model_validator
+
+from core.artifacts import ARTIFACT_FILES
 
 
 def _nan_is_none(value: Any) -> Any:
@@ -69,13 +71,24 @@ class EvaluationResult(_Frozen):
 
 
 class FinalTrainingResult(_Frozen):
-    """A run's best network trained in full: its test metrics and the paths of its artifacts."""
+    """A run's best network trained in full: its test metrics and its artifacts' bytes (kept in SQL)."""
 
     metrics: dict[str, Any] = Field(description="Test metrics and how they were obtained (metrics.json)")
-    weights_path: str = Field(description="The PyTorch state dict")
-    onnx_path: str = Field(description="The network in ONNX")
-    metrics_path: str = Field(description="The test metrics JSON")
-    overlay_path: str = Field(description="Predicted affordances over test images (PNG)")
+    artifacts: dict[str, bytes] = Field(
+        description="Every file of :data:`core.artifacts.ARTIFACT_FILES` by kind: the weights, the ONNX "
+                    "network, the metrics JSON and the overlay PNG")
+
+    @model_validator(mode="after")
+    def _every_artifact(self) -> FinalTrainingResult:
+        if set(self.artifacts) != set(ARTIFACT_FILES):
+            raise ValueError(f"artifacts: a final model has exactly {sorted(ARTIFACT_FILES)} "
+                             f"(got {sorted(self.artifacts)})")
+        return self
+
+    def largest_artifact(self) -> tuple[str, int]:
+        """The kind and size (bytes) of the largest artifact."""
+        kind = max(self.artifacts, key=lambda k: len(self.artifacts[k]))
+        return kind, len(self.artifacts[kind])
 
 
 @dataclass(frozen=True, slots=True)

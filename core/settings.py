@@ -36,8 +36,29 @@ class Settings(BaseSettings):
         default=60.0, ge=0,
         description="seconds workers and the reconciler wait out an unreachable database before a transition fails",
     )
+    max_artifact_bytes: int = Field(
+        default=64 * 1024 * 1024, ge=1024,
+        description="largest final-model file the store keeps, bytes (a larger one fails the final training)",
+    )
     max_request_bytes: int = Field(
         default=64 * 1024, ge=1024, description="largest request body the API reads, bytes (larger: 413)"
+    )
+    max_upload_bytes: int = Field(
+        default=512 * 1024**2, ge=1024,
+        description="largest dataset archive POST /datasets takes, bytes (larger: 413)",
+    )
+    max_unpacked_bytes: int = Field(
+        default=2 * 1024**3, ge=1024, description="largest total a dataset archive may unpack to, bytes",
+    )
+    max_upload_members: int = Field(
+        default=200_000, ge=1, description="most members (files and directories) a dataset archive may hold",
+    )
+    max_member_bytes: int = Field(
+        default=256 * 1024**2, ge=1, description="largest file a dataset archive may unpack, bytes",
+    )
+    max_unpack_ratio: float = Field(
+        default=100.0, ge=1,
+        description="most bytes a dataset archive may unpack to per byte of archive (past the first 16 MiB)",
     )
     max_search_children: int = Field(
         default=100_000, ge=1,

@@ -80,6 +80,29 @@ def get_device(name: str) -> DeviceProfile:
         raise ValueError(f"device: unknown device {name!r}; known: {', '.join(sorted(DEVICES))}") from None
 
 
+BASE_LATENCY_S = STM32F746G_DISCO.predicted_latency_s(BASE_FLOPS)
+"""The predicted latency of the paper's base on its board (0.9884 s): multiplier 1's budget on every board."""
+MAX_DEFAULT_BASE_FLOPS = 10**13
+"""The largest base :func:`default_base_flops` derives (a board that fast needs an explicit base)."""
+
+
+def default_base_flops(device: DeviceProfile) -> int:
+    """The base threshold on ``device`` when a search gives none: the most Flops it runs within BASE_LATENCY_S.
+
+    That is :data:`BASE_FLOPS` on the STM32F746G-DISCO; a faster board gets a larger base, a
+    slower one a smaller, so that multiplier 1 means about 1 s on the board a search names.
+    """
+    budget_s = BASE_LATENCY_S - device.intercept_s
+    if not budget_s > 0:
+        raise ValueError(f"base_flops: {device.name}'s fixed cost of {device.intercept_s!r} s is not under the "
+                         f"base latency of {BASE_LATENCY_S!r} s; give base_flops")
+    estimate = budget_s / device.seconds_per_mflop * 1e6
+    if not 1 <= estimate <= MAX_DEFAULT_BASE_FLOPS:
+        raise ValueError(f"base_flops: {device.name} runs about {estimate:.3g} flops within the base latency of "
+                         f"{BASE_LATENCY_S!r} s, outside [1, {MAX_DEFAULT_BASE_FLOPS:.0e}]; give base_flops")
+    return device.flops_for_latency(BASE_LATENCY_S)
+
+
 def flops_threshold(multiplier: float, base_flops: int = BASE_FLOPS) -> int:
     """A run's Flops threshold: ``base_flops * multiplier`` (multiplier in [0.25, 6])."""
     if not MIN_MULTIPLIER <= multiplier <= MAX_MULTIPLIER:

@@ -37,7 +37,7 @@ def size_problems(request: SearchRequest, settings: Settings) -> list[Problem]:
     return problems
 
 
-def feasibility_problems(request: SearchRequest) -> list[Problem]:
+def feasibility_problems(request: SearchRequest, base_flops: int) -> list[Problem]:
     space = request.resolved_space()
     start = minimal_parent(space)
     problems: list[Problem] = []
@@ -47,7 +47,7 @@ def feasibility_problems(request: SearchRequest) -> list[Problem]:
                          f"{start.canonical()} has only {everywhere} distinct mutations in this search space"))
         return problems
     for i, multiplier in enumerate(request.flops_multipliers):
-        threshold = flops_threshold(multiplier, request.base_flops)
+        threshold = flops_threshold(multiplier, base_flops)
         fits = distinct_children(start, space, threshold)
         if fits < request.children:
             problems.append((("body", "flops_multipliers", i),
@@ -57,6 +57,6 @@ def feasibility_problems(request: SearchRequest) -> list[Problem]:
     return problems
 
 
-def admission_problems(request: SearchRequest, settings: Settings) -> list[Problem]:
-    """Every reason ``request`` cannot be recorded; empty when it can."""
-    return size_problems(request, settings) or feasibility_problems(request)
+def admission_problems(request: SearchRequest, settings: Settings, base_flops: int) -> list[Problem]:
+    """Every reason ``request`` cannot be recorded with base threshold ``base_flops``; empty when it can."""
+    return size_problems(request, settings) or feasibility_problems(request, base_flops)

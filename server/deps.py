@@ -13,9 +13,10 @@ from fastapi import Depends, HTTPException, Request, status
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
 from core.settings import Settings
+from server.device_store import DeviceStore
 from server.store import Store, TeamInfo
 
-__all__ = ["CurrentTeam", "SearchControl", "SearchControlDep", "SettingsDep", "StoreDep"]
+__all__ = ["CurrentTeam", "DeviceStoreDep", "SearchControl", "SearchControlDep", "SettingsDep", "StoreDep"]
 
 
 class SearchControl(Protocol):
@@ -51,6 +52,13 @@ async def get_search_control(request: Request) -> SearchControl:
 SettingsDep = Annotated[Settings, Depends(get_app_settings)]
 StoreDep = Annotated[Store, Depends(get_store)]
 SearchControlDep = Annotated[SearchControl, Depends(get_search_control)]
+
+
+async def get_device_store(store: StoreDep) -> DeviceStore:
+    return DeviceStore(store.session_factory)
+
+
+DeviceStoreDep = Annotated[DeviceStore, Depends(get_device_store)]
 
 
 def _unauthorized(message: str) -> HTTPException:

@@ -1,12 +1,15 @@
 """A bound on every request's body: over ``max_bytes`` is a 413 in JSON, before the body is read or parsed.
 
 A declared ``Content-Length`` over the limit is refused at once; a body sent without one
-(chunked) is counted as it arrives and refused as soon as it passes the limit.
+(chunked) is counted as it arrives and refused as soon as it passes the limit. A route
+may have a limit of its own (``POST /datasets`` takes archives up to
+``AFFNAS_MAX_UPLOAD_BYTES``), counted the same way.
 """
 
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
@@ -17,25 +20,32 @@ class BodyTooLarge(Exception):
     pass
 
 
-def too_large_message(size: int | None, max_bytes: int) -> str:
+def too_large_message(size: int | None, max_bytes: int, setting: str = "AFFNAS_MAX_REQUEST_BYTES") -> str:
     what = f"{size} bytes" if size is not None else "larger than that"
-    return f"the request body is {what}; this server takes at most {max_bytes} bytes (AFFNAS_MAX_REQUEST_BYTES)"
+    return f"the request body is {what}; this server takes at most {max_bytes} bytes ({setting})"
 
 
 class BodyLimit:
-    """ASGI middleware: answers 413 ``{"detail": ...}`` to a request whose body is over ``max_bytes``."""
+    """ASGI middleware: answers 413 ``{"detail": ...}`` to a request whose body is over ``max_bytes``.
 
-    def __init__(self, app: ASGIApp, max_bytes: int) -> None:
+    ``routes`` maps ``(method, path)`` to a route's own ``(max_bytes, setting name)``.
+    """
+
+    def __init__(self, app: ASGIApp, max_bytes: int, routes: Mapping[tuple[str, str], tuple[int, str]] | None = None
+                 ) -> None:
         self.app = app
         self.max_bytes = max_bytes
+        self.routes = dict(routes or {})
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
+        max_bytes, setting = self.routes.get((scope["method"], scope["path"].rstrip("/") or "/"),
+                                             (self.max_bytes, "AFFNAS_MAX_REQUEST_BYTES"))
         declared = _content_length(scope)
-        if declared is not None and declared > self.max_bytes:
-            await _refuse(send, too_large_message(declared, self.max_bytes))
+        if declared is not None and declared > max_bytes:
+            await _refuse(send, too_large_message(declared, max_bytes, setting))
             return
         received = 0
         started = False
@@ -45,7 +55,7 @@ class BodyLimit:
             message = await receive()
             if message["type"] == "http.request":
                 received += len(message.get("body", b""))
-                if received > self.max_bytes:
+                if received > max_bytes:
                     raise BodyTooLarge
             return message
 
@@ -59,7 +69,7 @@ class BodyLimit:
         except BodyTooLarge:
             if started:
                 raise
-            await _refuse(send, too_large_message(None, self.max_bytes))
+            await _refuse(send, too_large_message(None, max_bytes, setting))
 
 
 def _content_length(scope: Scope) -> int | None:

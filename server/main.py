@@ -19,6 +19,7 @@ from core.db.session import session_factory_for
 from core.orchestrator import Orchestrator, build_orchestrator
 from core.settings import Settings, get_settings
 from server.api import api_router
+from server.api.datasets import UPLOAD_PATH
 from server.api.errors import install_error_handlers
 from server.dashboard import dashboard_router
 from server.dashboard.assets import plotly_js_path
@@ -26,6 +27,8 @@ from server.deps import SearchControl
 from server.limits import BodyLimit
 from server.metrics import install_metrics
 from server.store import Store
+from server.uploads import FORM_OVERHEAD_BYTES
+from server.urls import API_PREFIX
 
 API_DESCRIPTION = (
     "Hardware-aware neural architecture search for tiny affordance-segmentation networks on "
@@ -47,10 +50,14 @@ async def _lifespan(app: FastAPI) -> AsyncIterator[None]:
 
 
 def _openapi_with_the_catalog(app: FastAPI, settings: Settings) -> dict[str, Any]:
-    """The OpenAPI document, with the names a search's ``dataset`` may take as they are now in the catalog."""
+    """The OpenAPI document, with the public names a search's ``dataset`` may take as they are now in the catalog.
+
+    The document is the same for every team (it needs no key), so a team's uploaded
+    datasets are not among them: their names are for that team's eyes only.
+    """
     document = copy.deepcopy(FastAPI.openapi(app))  # FastAPI builds it once and keeps it
     try:
-        names = [spec.name for spec in list_datasets(settings.datasets_dir)]
+        names = [spec.name for spec in list_datasets(settings.datasets_dir)]  # public ones only
     except CatalogError:
         return document  # a broken manifest is reported by GET /datasets, not here
     document["components"]["schemas"]["SearchRequest"]["properties"]["dataset"]["enum"] = names
@@ -84,6 +91,9 @@ def create_app(
     app.include_router(dashboard_router())
     app.openapi = partial(_openapi_with_the_catalog, app, settings)  # type: ignore[method-assign]
     install_error_handlers(app)
-    app.add_middleware(BodyLimit, max_bytes=settings.max_request_bytes)
+    upload_cap = (settings.max_upload_bytes + FORM_OVERHEAD_BYTES,
+                  f"AFFNAS_MAX_UPLOAD_BYTES, and {FORM_OVERHEAD_BYTES} for the form around the archive")
+    app.add_middleware(BodyLimit, max_bytes=settings.max_request_bytes,
+                       routes={("POST", f"{API_PREFIX}{UPLOAD_PATH}"): upload_cap})
     install_metrics(app)  # last, so that its timing wraps every answer (413s included)
     return app

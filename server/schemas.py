@@ -37,7 +37,16 @@ from core.recipe import (
 )
 from core.results import EpochRecord, EvaluationResult, ValAccuracy
 from core.states import CandidateStatus, FinalStatus, RunStatus, SearchStatus, spelled
-from search_space.devices import BASE_FLOPS, DEFAULT_DEVICE, DEVICES, MAX_MULTIPLIER, MIN_MULTIPLIER, PAPER_MULTIPLIERS
+from search_space.devices import (
+    BASE_FLOPS,
+    BASE_LATENCY_S,
+    DEFAULT_DEVICE,
+    MAX_MULTIPLIER,
+    MIN_MULTIPLIER,
+    PAPER_MULTIPLIERS,
+    DeviceProfile,
+    default_base_flops,
+)
 from search_space.genome import ACTIVATIONS, STRIDES, Activation, Genome
 from search_space.space import DEFAULT_SPACE, RANGE_LIMITS, SearchSpace
 
@@ -158,11 +167,16 @@ class SearchRequest(BaseModel):
     children: int = Field(ge=1, le=MAX_CHILDREN, strict=True, description="Children (λ) per generation")
     epochs: Epochs
     seed: Seed = DEFAULT_RECIPE.seed
-    base_flops: int = Field(
-        default=BASE_FLOPS, ge=1, le=MAX_BASE_FLOPS, strict=True,
-        description=f"{FLOPS_TEXT} of multiplier 1 (default: about 1 s on the STM32F746G-DISCO)",
+    base_flops: int | None = Field(
+        default=None, ge=1, le=MAX_BASE_FLOPS, strict=True,
+        description=f"{FLOPS_TEXT} of multiplier 1 (default: the most the device runs within {BASE_LATENCY_S} s "
+        f"by its latency model, about 1 s: {BASE_FLOPS:,} on the STM32F746G-DISCO)",
     )
-    device: str = Field(default=DEFAULT_DEVICE, description="Device profile of the Flops → latency model")
+    device: str = Field(
+        default=DEFAULT_DEVICE, min_length=1, max_length=64,
+        description="Name of a device profile from GET /devices (a built-in or one of the team's own): its latency "
+        "model and memories judge every candidate (default: the STM32F746G-DISCO of the paper's eq. 4)",
+    )
     search_space: SearchSpaceOverrides | None = Field(
         default=None,
         description='Overrides of the default search space, e.g. {"input_size": {"low": 40, "high": 48}}'
@@ -181,15 +195,16 @@ class SearchRequest(BaseModel):
             raise ValueError(f"duplicate multipliers: {duplicates}")
         return values
 
-    @field_validator("device")
-    @classmethod
-    def _known_device(cls, value: str) -> str:
-        if value not in DEVICES:
-            raise ValueError(f"unknown device {value!r}; known: {', '.join(sorted(DEVICES))}")
-        return value
-
     def resolved_space(self) -> SearchSpace:
         return self.search_space.resolve() if self.search_space is not None else DEFAULT_SPACE
+
+    def base_flops_on(self, device: DeviceProfile) -> int:
+        """The base threshold of the search on ``device``: the one given, else the device's default.
+
+        Raises ``ValueError`` naming ``base_flops`` when the device's latency model gives none
+        (see :func:`search_space.devices.default_base_flops`).
+        """
+        return self.base_flops if self.base_flops is not None else default_base_flops(device)
 
     def recipe(self) -> Recipe:
         """The training recipe of the request (``val_fraction`` is the same for every search)."""
@@ -210,6 +225,13 @@ class Progress(_Out):
     loss: float | None = Field(description="Training loss of the last epoch (cross-entropy)")
 
 
+class JudgedBy(_Out):
+    """The device profile and Flops threshold a candidate was judged against when its generation was spawned."""
+
+    device: str = Field(description="Name of the device profile its predicted latency and fit are of")
+    flops_threshold: int = Field(description=f"Its run's threshold, {FLOPS_TEXT}: a child above it is rejected")
+
+
 class CandidateOut(_Out):
     id: int = Field(description="Candidate id")
     run: int = Field(description="Id of the run (multiplier) the candidate belongs to")
@@ -227,6 +249,8 @@ class CandidateOut(_Out):
     flash_bytes: int = Field(description="Float32 weights, bytes")
     peak_ram_bytes: int = Field(description="Peak float32 activation memory during inference, bytes")
     fits_device: bool = Field(description="Whether weights fit in flash and peak activations in SRAM")
+    judged_by: JudgedBy | None = Field(description="The device profile and Flops threshold that judged it "
+                                       "(null when they were not recorded)")
     rejection_reason: str | None = Field(description="Why a rejected child was never trained")
     val_accuracy: ValAccuracy | None = Field(
         description="Per-class pixel accuracy on the validation split (null until trained, or when a class is "
@@ -384,11 +408,32 @@ SearchPage = Page[SearchSummary]
 """The pages the API answers with (parametrized once: pydantic would build the class again on every use)."""
 
 
+class DatasetCounts(_Out):
+    images: int = Field(description="Source images (files), every split together")
+    train: int = Field(description="Object crops (images) in the training split, with the default recipe's "
+                                   "validation hold-out (seed 0, val_fraction 0.15; a search's seed moves a few)")
+    val: int = Field(description="Object crops (images) in the validation split, with the default recipe's hold-out")
+    test: int = Field(description="Object crops (images) in the test split (fixed by the dataset)")
+
+
+class ClassBalance(_Out):
+    background: float = Field(description="Fraction (0 to 1) of all mask pixels that are background")
+    grasp: float = Field(description="Fraction (0 to 1) of all mask pixels that are grasp")
+    dont_grasp: float = Field(description="Fraction (0 to 1) of all mask pixels that are dont_grasp")
+
+
 class DatasetOut(_Out):
     name: str = Field(description="Name a search request gives as dataset")
     kind: str = Field(description="synthetic, umd, iit_aff or folder")
     path: str | None = Field(description="Root directory of the files (null for synthetic)")
     options: dict[str, Any] = Field(description="Loader options of the manifest")
+    private: bool = Field(description="True for a dataset your team uploaded: no other team lists or uses it")
+    counts: DatasetCounts | None = Field(
+        description="Images and object crops per split (null: never measured, e.g. a dataset "
+                                  "registered without --check)")
+    class_balance: ClassBalance | None = Field(
+        description="Fractions of mask pixels per class, over every mask at full resolution "
+                                  "(null: not measured; the synthetic generator's is not)")
 
 
 class TeamOut(_Out):

@@ -19,7 +19,18 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from core import planner
 from core.catalog import DatasetSpec
-from core.db.models import ApiKey, Candidate, Dataset, DeviceProfileRow, FinalModel, Generation, Run, Search, Team
+from core.db.models import (
+    ApiKey,
+    Candidate,
+    Dataset,
+    DeviceProfileRow,
+    FinalArtifact,
+    FinalModel,
+    Generation,
+    Run,
+    Search,
+    Team,
+)
 from core.db.types import utcnow
 from core.states import BARRIER_DONE, FINISHED, RANKED, CandidateStatus, FinalStatus, SearchStatus
 from search_space.devices import DeviceProfile
@@ -89,11 +100,17 @@ class CandidateQuery:
 
 
 @dataclass(frozen=True, slots=True)
-class FinalFiles:
-    """A run's final model: its status and artifact paths on disk."""
+class FinalFile:
+    """One file of a run's final model: the model's status, and the file's bytes from the store.
+
+    ``legacy_path`` is where a final model recorded before the store kept artifacts left the
+    file (on the disk of the host that trained it); ``None`` for every newer one.
+    """
 
     status: FinalStatus
-    paths: dict[str, str | None]
+    content: bytes | None
+    sha256: str | None
+    legacy_path: str | None
 
 
 def hash_key(key: str) -> str:
@@ -177,14 +194,18 @@ class Store:
 
     # -- searches ---------------------------------------------------------------------------
     def create_search(
-        self, team_id: int, request: SearchRequest, dataset: DatasetSpec, device: DeviceProfile, space: SearchSpace
+        self, team_id: int, request: SearchRequest, dataset: DatasetSpec, device: DeviceProfile, space: SearchSpace,
+        device_id: int | None = None,
     ) -> int:
-        """Record a validated search (status ``queued``) and one run per multiplier; the search id."""
+        """Record a validated search (status ``queued``) and one run per multiplier; the search id.
+
+        ``device_id``: the row of the team's own profile ``device`` is (``None``: a built-in).
+        """
         new = planner.NewSearch(
-            team_id=team_id, dataset=dataset, device=device, space=space, base_flops=request.base_flops,
+            team_id=team_id, dataset=dataset, device=device, space=space, base_flops=request.base_flops_on(device),
             flops_multipliers=tuple(request.flops_multipliers), generations=request.generations,
             children=request.children, recipe=request.recipe(),
-            request=request.model_dump(mode="json", exclude_unset=True),
+            request=request.model_dump(mode="json", exclude_unset=True), device_id=device_id,
         )
         with self.session_factory.begin() as session:
             return planner.create_search(session, new)
@@ -221,8 +242,10 @@ class Store:
                 select(FinalModel).join(Run, FinalModel.run_id == Run.id).where(Run.search_id == search_id)
             )}
             bests = _best_candidates(session, runs)
+            names = _device_names(session, list(bests.values()))
             run_views = [
-                views.run_out(run, device, bests.get(run.id), counts.get(run.id, _zero_counts()), finals.get(run.id))
+                views.run_out(run, device, bests.get(run.id), counts.get(run.id, _zero_counts()), finals.get(run.id),
+                              names)
                 for run in runs
             ]
             summary = views.search_summary(search, dataset, device.name, _progress(session, [search])[search.id])
@@ -262,7 +285,7 @@ class Store:
                 select(Generation.parent_candidate_id).where(Generation.id == candidate.generation_id))
             parent = session.get(Candidate, parent_id) if parent_id is not None else None
             start = minimal_parent(SearchSpace.from_overrides(search.search_space))
-            return views.candidate_detail(candidate, parent, start, device)
+            return views.candidate_detail(candidate, parent, start, device, _device_names(session, [candidate]))
 
     @staticmethod
     def _owns(session: Session, team_id: int, search_id: int) -> bool:
@@ -284,15 +307,16 @@ class Store:
             rows = session.execute(
                 select(*Candidate.__table__.columns).join(page_ids, page_ids.c.id == Candidate.id).order_by(*order)
             ).all()
-            items = [views.candidate_out(row) for row in rows]
+            names = _device_names(session, rows)
+            items = [views.candidate_out(row, names) for row in rows]
             if 0 < len(items) < query.limit or (not items and query.offset == 0):
                 total = query.offset + len(items)  # a partial page is the last one: no need to count
             else:
                 total = session.scalar(select(func.count()).select_from(Candidate).where(*where)) or 0
             return CandidatePage(items=items, total=total, limit=query.limit, offset=query.offset)
 
-    def final_files(self, team_id: int, search_id: int, run_id: int) -> FinalFiles | None:
-        """The final model of the team's run (None when there is no such run or no final model yet)."""
+    def final_file(self, team_id: int, search_id: int, run_id: int, kind: str) -> FinalFile | None:
+        """File ``kind`` of the final model of the team's run (None when there is no such run or no final model)."""
         with self.session_factory() as session:
             row = session.scalar(
                 select(FinalModel).join(Run, FinalModel.run_id == Run.id).join(Search, Run.search_id == Search.id)
@@ -300,9 +324,14 @@ class Store:
             )
             if row is None:
                 return None
-            paths = {"onnx": row.onnx_path, "overlay": row.overlay_path, "metrics": row.metrics_path,
-                     "weights": row.weights_path}
-            return FinalFiles(status=row.status, paths=paths)
+            stored = session.execute(
+                select(FinalArtifact.content, FinalArtifact.sha256)
+                .where(FinalArtifact.final_model_id == row.id, FinalArtifact.kind == kind)
+            ).one_or_none()
+            legacy = {"onnx": row.onnx_path, "overlay": row.overlay_path, "metrics": row.metrics_path,
+                      "weights": row.weights_path}.get(kind)
+            return FinalFile(status=row.status, content=stored.content if stored else None,
+                             sha256=stored.sha256 if stored else None, legacy_path=legacy)
 
     def run_exists(self, team_id: int, search_id: int, run_id: int) -> bool:
         with self.session_factory() as session:
@@ -326,6 +355,15 @@ def _search_select() -> Select[Search, str, DeviceProfileRow]:
         .join(Dataset, Search.dataset_id == Dataset.id)
         .join(DeviceProfileRow, Search.device_id == DeviceProfileRow.id)
     )
+
+
+def _device_names(session: Session, rows: Sequence[Any]) -> dict[int, str]:
+    """The names of the device profiles that judged ``rows`` (candidates), by profile id."""
+    ids = {row.device_profile_id for row in rows if row.device_profile_id is not None}
+    if not ids:
+        return {}
+    return dict(session.execute(select(DeviceProfileRow.id, DeviceProfileRow.name)
+                                .where(DeviceProfileRow.id.in_(ids))).all())
 
 
 def _zero_counts() -> dict[str, int]:

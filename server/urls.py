@@ -2,29 +2,11 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from core.artifacts import ARTIFACT_FILES, ArtifactFile
 
 API_PREFIX = "/api/v1"
 
-
-@dataclass(frozen=True, slots=True)
-class ArtifactFile:
-    name: str
-    """File name in the URL ``/searches/{id}/runs/{run_id}/<name>``."""
-    media_type: str
-    summary: str
-    """One line on the route (it becomes the OpenAPI text)."""
-
-
-ARTIFACT_FILES: dict[str, ArtifactFile] = {
-    "onnx": ArtifactFile("model.onnx", "application/octet-stream",
-                         "The run's final network in ONNX (float32), for the board's toolchain."),
-    "overlay": ArtifactFile("overlay.png", "image/png", "Predicted affordances of the final network over test images "
-                            "(PNG)."),
-    "metrics": ArtifactFile("metrics.json", "application/json", "Test metrics of the final network (JSON)."),
-    "weights": ArtifactFile("weights.pt", "application/octet-stream", "The final network's PyTorch state dict."),
-}
-"""Artifact kind (a key of a run's ``final.artifacts``) → its file."""
+__all__ = ["API_PREFIX", "ARTIFACT_FILES", "ArtifactFile", "artifact_url"]
 
 
 def artifact_url(search_id: int, run_id: int, kind: str) -> str:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 from sqlalchemy import Row
@@ -18,6 +19,7 @@ from server.schemas import (
     CandidateOut,
     DeviceOut,
     FinalOut,
+    JudgedBy,
     NetworkOut,
     Progress,
     ResolvedBlockOut,
@@ -34,8 +36,18 @@ def progress(epoch: int | None, loss: float | None) -> Progress | None:
     return None if epoch is None else Progress(epoch=epoch, loss=loss)
 
 
-def candidate_out(row: CandidateLike) -> CandidateOut:
+def judged_by(row: CandidateLike, device_names: Mapping[int, str]) -> JudgedBy | None:
+    """The profile (named by ``device_names``, profile id → name) and threshold a candidate row was judged by."""
+    name = device_names.get(row.device_profile_id) if row.device_profile_id is not None else None
+    if name is None or row.flops_threshold is None:
+        return None
+    return JudgedBy.model_construct(device=name, flops_threshold=row.flops_threshold)
+
+
+def candidate_out(row: CandidateLike, device_names: Mapping[int, str]) -> CandidateOut:
     """The API view of a candidate row (an ORM object or a Core row of the candidates table).
+
+    ``device_names`` names the device profiles by id, for :func:`judged_by`.
 
     Built without validating it again: every value comes from a typed column the planner
     wrote, and a page of 500 candidates would spend milliseconds checking them.
@@ -45,7 +57,8 @@ def candidate_out(row: CandidateLike) -> CandidateOut:
         canonical=row.canonical, hash=row.hash, status=row.status,
         mutation=row.mutation, flops=row.flops, params=row.params, predicted_latency_s=row.predicted_latency_s,
         flash_bytes=row.flash_bytes, peak_ram_bytes=row.peak_ram_bytes, fits_device=row.fits_device,
-        rejection_reason=row.rejection_reason, val_accuracy=val_accuracy_of(row), val_miou=row.val_miou,
+        judged_by=judged_by(row, device_names), rejection_reason=row.rejection_reason,
+        val_accuracy=val_accuracy_of(row), val_miou=row.val_miou,
         val_loss=row.val_loss, penalty=row.penalty, epochs_run=row.epochs_run, train_seconds=row.train_seconds,
         worker=row.worker, progress=progress(row.progress_epoch, row.progress_loss), cached_from=row.cached_from_id,
         error=row.error, created_at=row.created_at, started_at=row.started_at, finished_at=row.finished_at,
@@ -76,11 +89,12 @@ def run_out(
     best: Candidate | None,
     counts: dict[str, int],
     final: FinalModel | None,
+    device_names: Mapping[int, str],
 ) -> RunOut:
     return RunOut(
         id=row.id, multiplier=row.multiplier, flops_threshold=row.flops_threshold,
         predicted_latency_budget_s=device.profile().predicted_latency_s(row.flops_threshold), status=row.status,
-        generation=row.generation, best=candidate_out(best) if best is not None else None,
+        generation=row.generation, best=candidate_out(best, device_names) if best is not None else None,
         candidate_counts=counts, final=final_out(final, row.search_id) if final is not None else None,
         error=row.error, created_at=row.created_at, started_at=row.started_at, finished_at=row.finished_at,
     )
@@ -115,12 +129,12 @@ def device_out(row: DeviceProfileRow) -> DeviceOut:
 
 
 def candidate_detail(
-    row: Candidate, parent: Candidate | None, start: Genome, device: DeviceProfileRow
+    row: Candidate, parent: Candidate | None, start: Genome, device: DeviceProfileRow, device_names: Mapping[int, str]
 ) -> CandidateDetail:
     """A candidate's page: its row, its parent (``None``: a child of the search's ``start`` genome), its network."""
     genome = Genome.from_dict(row.genome)
     parent_genome = Genome.from_dict(parent.genome) if parent is not None else start
-    base = candidate_out(row)
+    base = candidate_out(row, device_names)
     return CandidateDetail(
         **{name: getattr(base, name) for name in CandidateOut.model_fields},
         parent=parent.id if parent is not None else None,

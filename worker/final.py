@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from core.artifacts import ARTIFACT_FILES
 from core.catalog import DatasetSpec
 from core.recipe import Recipe
 from core.results import FinalTrainingResult
@@ -105,8 +106,8 @@ def train_final_model(
     targets = np.asarray(splits.test.masks)
 
     out_dir.mkdir(parents=True, exist_ok=True)
-    weights_path, onnx_path = out_dir / "weights.pt", out_dir / "model.onnx"
-    metrics_path, overlay_path = out_dir / "metrics.json", out_dir / "overlay.png"
+    weights_path, onnx_path = out_dir / ARTIFACT_FILES["weights"].name, out_dir / ARTIFACT_FILES["onnx"].name
+    metrics_path, overlay_path = out_dir / ARTIFACT_FILES["metrics"].name, out_dir / ARTIFACT_FILES["overlay"].name
     torch.save(model.state_dict(), weights_path)
     onnx_check = export_onnx(model, genome.input_size, test.batch(torch.arange(min(len(test), 16)))[0], onnx_path)
     save_overlay(np.asarray(splits.test.images), targets, preds, overlay_path)
@@ -132,5 +133,9 @@ def train_final_model(
     tmp = metrics_path.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
     tmp.replace(metrics_path)
-    return FinalTrainingResult(metrics=metrics, weights_path=str(weights_path), onnx_path=str(onnx_path),
-                               metrics_path=str(metrics_path), overlay_path=str(overlay_path))
+    return FinalTrainingResult(metrics=metrics, artifacts=read_artifacts(out_dir))
+
+
+def read_artifacts(out_dir: Path) -> dict[str, bytes]:
+    """The bytes of every artifact file written to ``out_dir``, by kind (the store keeps them)."""
+    return {kind: (out_dir / file.name).read_bytes() for kind, file in ARTIFACT_FILES.items()}

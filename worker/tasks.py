@@ -18,6 +18,7 @@ import traceback
 from pathlib import Path
 from types import TracebackType
 
+from core.artifacts import ARTIFACT_FILES
 from core.jobs import Job, JobKind, TrainingTask, cancelled_during
 from core.logs import log_context
 from core.orchestrator import Orchestrator, is_outage
@@ -98,7 +99,16 @@ def artifacts_dir(ctx: WorkerContext, task: TrainingTask) -> Path:
 def _train(ctx: WorkerContext, task: TrainingTask, heartbeat: Heartbeat) -> EvaluationResult | FinalTrainingResult:
     if task.job.kind is JobKind.TRAIN:
         return ctx.trainer.train_child(task, heartbeat.on_epoch, heartbeat.should_stop)
-    return ctx.trainer.train_final(task, artifacts_dir(ctx, task), heartbeat.on_epoch, heartbeat.should_stop)
+    result = ctx.trainer.train_final(task, artifacts_dir(ctx, task), heartbeat.on_epoch, heartbeat.should_stop)
+    kind, size = result.largest_artifact()
+    if size > ctx.settings.max_artifact_bytes:
+        raise ArtifactTooLarge(f"the final model's {ARTIFACT_FILES[kind].name} is {size} bytes, more than the "
+                               f"{ctx.settings.max_artifact_bytes} the store keeps (AFFNAS_MAX_ARTIFACT_BYTES)")
+    return result
+
+
+class ArtifactTooLarge(ValueError):
+    """A final model's file is larger than the store keeps: the final training fails with this reason."""
 
 
 def _current_job_id() -> str:

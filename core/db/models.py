@@ -1,7 +1,8 @@
 """The SQL schema (SQLAlchemy 2.x typed ORM): the single source of truth of every search.
 
-Tables: ``teams`` and ``api_keys`` (only a sha256 of each key is stored), ``datasets`` and
-``device_profiles`` (snapshots of the catalog entries a search named), ``searches``,
+Tables: ``teams`` and ``api_keys`` (only a sha256 of each key is stored), ``datasets``
+(snapshots of the catalog entries a search named), ``device_profiles`` (snapshots of the
+built-in boards, and each team's own profiles), ``searches``,
 ``runs`` (one per Flops multiplier), ``generations``, ``candidates`` (every child ever
 proposed, trained, cached or rejected) and ``final_models`` (one per run).
 
@@ -27,10 +28,12 @@ from sqlalchemy import (
     ForeignKey,
     Index,
     Integer,
+    LargeBinary,
     MetaData,
     String,
     Text,
     UniqueConstraint,
+    text,
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
@@ -102,16 +105,33 @@ class Dataset(Base):
 
 
 class DeviceProfileRow(Base):
-    """A board's Flops → latency model and memories (``search_space.devices.DeviceProfile``)."""
+    """A board's Flops → latency model and memories (``search_space.devices.DeviceProfile``), never updated.
+
+    ``team_id`` NULL: the snapshot of a built-in profile (``search_space.devices.DEVICES``),
+    written when a search first names it; one row per built-in name. Otherwise a team's own
+    profile, given or calibrated through ``/devices``; its name is unique within the team.
+    A calibrated profile keeps its fit: R², the worst absolute error and the measured
+    ``[flops, latency_s]`` pairs.
+    """
 
     __tablename__ = "device_profiles"
+    __table_args__ = (
+        UniqueConstraint("team_id", "name"),
+        Index("uq_device_profiles_builtin_name", "name", unique=True,
+              postgresql_where=text("team_id IS NULL"), sqlite_where=text("team_id IS NULL")),
+    )
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
-    name: Mapped[str] = mapped_column(String(64), unique=True)
+    team_id: Mapped[int | None] = mapped_column(ForeignKey("teams.id"), default=None)
+    name: Mapped[str] = mapped_column(String(64))
     seconds_per_mflop: Mapped[float] = mapped_column(Float)
     intercept_s: Mapped[float] = mapped_column(Float)
     sram_bytes: Mapped[int] = mapped_column(BigInteger)
     flash_bytes: Mapped[int] = mapped_column(BigInteger)
+    r_squared: Mapped[float | None] = mapped_column(Float, default=None)
+    max_abs_error_s: Mapped[float | None] = mapped_column(Float, default=None)
+    measurements: Mapped[list[Any] | None] = mapped_column(default=None)
+    """The ``[flops, latency_s]`` pairs a calibrated profile was fitted to (NULL: given, not fitted)."""
 
     def profile(self) -> DeviceProfile:
         return DeviceProfile(name=self.name, seconds_per_mflop=self.seconds_per_mflop, intercept_s=self.intercept_s,
@@ -235,6 +255,10 @@ class Candidate(Base):
     flash_bytes: Mapped[int] = mapped_column(BigInteger)
     peak_ram_bytes: Mapped[int] = mapped_column(BigInteger)
     fits_device: Mapped[bool] = mapped_column()
+    device_profile_id: Mapped[int | None] = mapped_column(ForeignKey("device_profiles.id"), default=None)
+    """The device profile its latency and fit were judged on (its search's; NULL only if never recorded)."""
+    flops_threshold: Mapped[int | None] = mapped_column(BigInteger, default=None)
+    """The Flops threshold it was judged against (its run's; NULL only if never recorded)."""
     rejection_reason: Mapped[str | None] = mapped_column(Text, default=None)
     cache_key: Mapped[str | None] = mapped_column(String(64), default=None)
     cached_from_id: Mapped[int | None] = mapped_column(ForeignKey("candidates.id", ondelete="SET NULL"), default=None)
@@ -262,7 +286,11 @@ class Candidate(Base):
 
 
 class FinalModel(Base):
-    """The final training of a run's best architecture: test metrics and artifact paths."""
+    """The final training of a run's best architecture: its test metrics; its files are :class:`FinalArtifact` rows.
+
+    The ``*_path`` columns are the files of final models recorded before the store kept
+    artifacts (migration 0005), on the disk of the host that trained them; new rows leave them empty.
+    """
 
     __tablename__ = "final_models"
     __table_args__ = (_status_check(FinalStatus),)
@@ -286,6 +314,22 @@ class FinalModel(Base):
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     started_at: Mapped[datetime | None] = mapped_column(default=None)
     finished_at: Mapped[datetime | None] = mapped_column(default=None)
+
+
+class FinalArtifact(Base):
+    """One file of a final model, its bytes kept in the store (:mod:`core.artifacts`)."""
+
+    __tablename__ = "final_artifacts"
+    __table_args__ = (UniqueConstraint("final_model_id", "kind"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    final_model_id: Mapped[int] = mapped_column(ForeignKey("final_models.id", ondelete="CASCADE"), index=True)
+    kind: Mapped[str] = mapped_column(String(32))
+    """A key of :data:`core.artifacts.ARTIFACT_FILES`."""
+    size_bytes: Mapped[int] = mapped_column(BigInteger)
+    sha256: Mapped[str] = mapped_column(String(64))
+    content: Mapped[bytes] = mapped_column(LargeBinary, deferred=True)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
 
 
 # -- a child's result in its columns -------------------------------------------------------

@@ -197,6 +197,7 @@ def _candidate_row(
         genome=genome.to_dict(), canonical=genome.canonical(), hash=genome.hash(), mutation=mutation,
         flops=cost.flops, params=cost.params, predicted_latency_s=device.predicted_latency_s(cost.flops),
         flash_bytes=cost.flash_bytes, peak_ram_bytes=cost.peak_ram_bytes, fits_device=device.fits(cost),
+        device_profile_id=search.device_id, flops_threshold=run.flops_threshold,
         attempts=0, created_at=now, **fields,
     )
 

@@ -40,17 +40,20 @@ class NewSearch:
     recipe: Recipe
     request: dict[str, Any]
     """The request body as submitted (the fields the client set), kept for the record."""
+    device_id: int | None = None
+    """The row of the team's own profile ``device`` is; ``None``: ``device`` is a built-in, snapshotted by name."""
 
 
 def create_search(session: Session, new: NewSearch) -> int:
     """Insert the search (``queued``) and one run per multiplier; the search id.
 
-    The dataset and device rows are snapshots of the catalog entries, upserted by name.
+    The dataset row is a snapshot of the catalog entry, upserted by name; the device is the
+    team's own profile row, or the snapshot of a built-in (see :func:`_device_id`).
     """
     search = Search(
         team_id=new.team_id,
         dataset_id=_upsert_by_name(session, Dataset, new.dataset.name, _dataset_values(new.dataset)),
-        device_id=_upsert_by_name(session, DeviceProfileRow, new.device.name, _device_values(new.device)),
+        device_id=_device_id(session, new),
         status=SearchStatus.QUEUED,
         base_flops=new.base_flops,
         flops_multipliers=list(new.flops_multipliers),
@@ -149,6 +152,35 @@ def _dataset_values(spec: DatasetSpec) -> dict[str, Any]:
 def _device_values(profile: DeviceProfile) -> dict[str, Any]:
     return {"seconds_per_mflop": profile.seconds_per_mflop, "intercept_s": profile.intercept_s,
             "sram_bytes": profile.sram_bytes, "flash_bytes": profile.flash_bytes}
+
+
+def _device_id(session: Session, new: NewSearch) -> int:
+    """The device profile row of a new search: the team's own (checked), or a built-in's snapshot.
+
+    Profile rows are never updated, so a search's profile cannot change under it: the
+    built-in's snapshot is inserted on first use and must then equal the built-in.
+    """
+    if new.device_id is not None:
+        row = session.get(DeviceProfileRow, new.device_id)
+        if row is None or row.team_id != new.team_id or row.profile() != new.device:
+            raise ValueError(f"device: profile row {new.device_id} is not team {new.team_id}'s {new.device.name!r}")
+        return row.id
+    for _ in range(2):
+        row = session.scalar(select(DeviceProfileRow).where(
+            DeviceProfileRow.team_id.is_(None), DeviceProfileRow.name == new.device.name))
+        if row is not None:
+            if row.profile() != new.device:
+                raise RuntimeError(f"built-in device profile {new.device.name!r} differs from its snapshot of row "
+                                   f"{row.id}, which searches use; a changed board needs a new name")
+            return row.id
+        try:
+            created = DeviceProfileRow(team_id=None, name=new.device.name, **_device_values(new.device))
+            with session.begin_nested():
+                session.add(created)
+            return created.id
+        except IntegrityError:
+            continue  # another transaction inserted it: read it
+    raise RuntimeError(f"could not snapshot built-in device profile {new.device.name!r}")
 
 
 def _upsert_by_name(session: Session, model: type[_Named], name: str, values: dict[str, Any]) -> int:

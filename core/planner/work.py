@@ -14,10 +14,11 @@ from datetime import datetime
 from enum import StrEnum
 from typing import Any
 
-from sqlalchemy import ColumnElement, exists, func, select, update
+from sqlalchemy import ColumnElement, delete, exists, func, select, update
 from sqlalchemy.orm import InstrumentedAttribute, Session
 
-from core.db.models import Candidate, Dataset, FinalModel, Generation, Run, Search, result_columns
+from core.artifacts import sha256_hex
+from core.db.models import Candidate, Dataset, FinalArtifact, FinalModel, Generation, Run, Search, result_columns
 from core.db.types import utcnow
 from core.jobs import MAX_ATTEMPTS, Job, JobKind, Liveness, StaleJob, TrainingTask, job_id_for
 from core.planner.generations import settle_generation
@@ -113,21 +114,31 @@ def finish_candidate(session: Session, job: Job, outcome: TrainingOutcome) -> li
 
 
 def finish_final(session: Session, job: Job, outcome: FinalOutcome) -> list[Job]:
-    """running → succeeded (metrics and artifact paths) or failed for the job that owns it; then the run."""
+    """running → succeeded (metrics and artifacts) or failed for the job that owns it; then the run."""
     run = session.get_one(Run, job.target_id, with_for_update=True)
     search = session.get_one(Search, run.search_id, with_for_update=True)
     values: dict[str, Any] = {"finished_at": utcnow(), "heartbeat_at": None}
     if isinstance(outcome, FinalTrainingResult):
-        values |= {"status": FinalStatus.SUCCEEDED, "error": None, **outcome.model_dump()}
+        values |= {"status": FinalStatus.SUCCEEDED, "error": None, "metrics": outcome.metrics}
     else:
         values |= {"status": FinalStatus.FAILED, "error": outcome.error}
     if not updated(session, update(FinalModel).where(*_owned_by(job)).values(**values)) or run.status not in ACTIVE:
         return []
     if isinstance(outcome, FinalTrainingResult):
+        _store_artifacts(session, run.id, outcome)
         succeed_run(session, search, run)
     else:
         fail_run(session, search, run, f"final training: {outcome.error}")
     return []
+
+
+def _store_artifacts(session: Session, run_id: int, outcome: FinalTrainingResult) -> None:
+    """The final model's files, in the same transaction as its success (any earlier attempt's replaced)."""
+    final_id = session.scalars(select(FinalModel.id).where(FinalModel.run_id == run_id)).one()
+    session.execute(delete(FinalArtifact).where(FinalArtifact.final_model_id == final_id))
+    session.add_all(FinalArtifact(final_model_id=final_id, kind=kind, size_bytes=len(content),
+                                  sha256=sha256_hex(content), content=content)
+                    for kind, content in sorted(outcome.artifacts.items()))
 
 
 def fail_job(session: Session, job: Job, reason: str) -> list[Job]:

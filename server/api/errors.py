@@ -31,25 +31,25 @@ MAX_ERRORS = 20
 """A 422 lists at most this many errors (then one that says how many were left out)."""
 
 
-def _error_response(description: str, example: str) -> dict[str, Any]:
+def error_response(description: str, example: str) -> dict[str, Any]:
     return {"model": ErrorOut, "description": description,
             "content": {"application/json": {"example": {"detail": example}}}}
 
 
 AUTH_RESPONSES: dict[int | str, dict[str, Any]] = {
     # every route with a key reads the database, so each can also answer 503
-    401: _error_response("Missing, invalid or revoked API key", "invalid or revoked API key"),
-    503: _error_response("The database or the queue is unreachable (try again; see Retry-After)",
+    401: error_response("Missing, invalid or revoked API key", "invalid or revoked API key"),
+    503: error_response("The database or the queue is unreachable (try again; see Retry-After)",
                          "the database or the queue is unreachable; try again shortly"),
 }
 NOT_FOUND_RESPONSE: dict[int | str, dict[str, Any]] = {
-    404: _error_response("No such resource for this team", "search 7 not found"),
+    404: error_response("No such resource for this team", "search 7 not found"),
 }
 CONFLICT_RESPONSE: dict[int | str, dict[str, Any]] = {
-    409: _error_response("The search has already finished", "search 7 has already finished (succeeded)"),
+    409: error_response("The search has already finished", "search 7 has already finished (succeeded)"),
 }
 TOO_LARGE_RESPONSE: dict[int | str, dict[str, Any]] = {
-    413: _error_response("The request body is over the server's limit", too_large_message(70000, 65536)),
+    413: error_response("The request body is over the server's limit", too_large_message(70000, 65536)),
 }
 
 
@@ -130,12 +130,17 @@ async def _on_http_error(request: Request, exc: Exception) -> JSONResponse:
 
 
 def _allowed_methods(request: Request) -> list[str]:
-    """The methods the OpenAPI document gives the request's path (Starlette would name only one route's)."""
+    """The methods the OpenAPI document gives the request's path (Starlette would name only one route's).
+
+    Of the paths that match, the one with the fewest parameters is the request's
+    (``/devices/calibrate``, not ``/devices/{name}``).
+    """
+    matches: list[tuple[int, list[str]]] = []
     for template, operations in request.app.openapi()["paths"].items():
         pattern = "/".join("[^/]+" if part.startswith("{") else re.escape(part) for part in template.split("/"))
         if re.fullmatch(pattern, request.url.path):
-            return sorted(method.upper() for method in operations)
-    return []
+            matches.append((template.count("{"), sorted(method.upper() for method in operations)))
+    return min(matches)[1] if matches else []
 
 
 async def _on_unexpected_error(request: Request, exc: Exception) -> JSONResponse:

@@ -8,7 +8,6 @@ from typing import Annotated
 from fastapi import APIRouter, Query, status
 
 from core.catalog import CatalogError, UnknownDatasetError, get_dataset
-from search_space.devices import get_device
 from server.admission import admission_problems
 from server.api.errors import (
     AUTH_RESPONSES,
@@ -21,7 +20,7 @@ from server.api.errors import (
     not_found,
 )
 from server.api.params import Offset, SearchId
-from server.deps import CurrentTeam, SearchControlDep, SettingsDep, StoreDep
+from server.deps import CurrentTeam, DeviceStoreDep, SearchControlDep, SettingsDep, StoreDep
 from server.schemas import SearchOut, SearchPage, SearchRequest
 
 log = logging.getLogger(__name__)
@@ -32,23 +31,35 @@ MAX_PAGE = 500
 
 @router.post("", status_code=status.HTTP_201_CREATED, response_model=SearchOut, responses=TOO_LARGE_RESPONSE)
 def submit_search(
-    body: SearchRequest, team: CurrentTeam, store: StoreDep, settings: SettingsDep, control: SearchControlDep
+    body: SearchRequest, team: CurrentTeam, store: StoreDep, settings: SettingsDep, control: SearchControlDep,
+    devices: DeviceStoreDep,
 ) -> SearchOut:
     """Submit a search (one run per Flops multiplier); answers with the queued search.
 
-    Refused with a 422 naming the cause: an unknown dataset, a search over the size caps
+    Refused with a 422 naming the cause: an unknown dataset, a device that is neither a
+    built-in profile nor one of the team's, no base_flops given for a device whose latency
+    model gives no default, a search over the size caps
     (thresholds × children × generations, and thresholds × children), or one whose first
     generation cannot be spawned (fewer distinct mutations of the start genome under a
     threshold than children asked for).
     """
     try:
-        dataset = get_dataset(body.dataset, settings.datasets_dir)
+        dataset = get_dataset(body.dataset, settings.datasets_dir, team_id=team.id)
     except (UnknownDatasetError, CatalogError) as exc:
         raise invalid(("body", "dataset"), str(exc), body.dataset) from None
-    problems = admission_problems(body, settings)
+    device = devices.resolve(team.id, body.device)
+    if device is None:
+        raise invalid(("body", "device"), f"unknown device {body.device!r}: neither a built-in profile nor one of "
+                      "this team's (see GET /api/v1/devices)", body.device)
+    try:
+        base_flops = body.base_flops_on(device.profile)
+    except ValueError as exc:
+        raise invalid(("body", "base_flops"), str(exc).removeprefix("base_flops: ")) from None
+    problems = admission_problems(body, settings, base_flops)
     if problems:
         raise invalid_many(problems)
-    search_id = store.create_search(team.id, body, dataset, get_device(body.device), body.resolved_space())
+    search_id = store.create_search(team.id, body, dataset, device.profile, body.resolved_space(),
+                                    device_id=device.row_id)
     try:
         control.start_search(search_id)
     except Exception:  # committed and queued: the reconciler starts it, or ends it failed with the reason

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from fastapi.testclient import TestClient
 
+from core.db.migrate import head_revision
 from server.main import create_app
 
 AFFNAS = Path(sys.executable).parent / "affnas"
@@ -23,17 +24,17 @@ def test_db_upgrade_on_the_default_sqlite_file(tmp_path):
     env = {"AFFNAS_DATA_DIR": str(tmp_path / "data"), "AFFNAS_DATABASE_URL": ""}  # "" means the default
     result = affnas(env, "db", "upgrade")
     assert result.returncode == 0, result.stderr
-    assert "revision 0003" in result.stdout
+    assert f"revision {head_revision()}" in result.stdout
     assert (tmp_path / "data" / "affnas.sqlite3").is_file()
     current = affnas(env, "db", "current")
-    assert current.stdout.strip() == "current: 0003; head: 0003"
+    assert current.stdout.strip() == f"current: {head_revision()}; head: {head_revision()}"
 
 
 def test_db_upgrade_downgrade_on_postgresql(pg_database_factory):
     env = {"AFFNAS_DATABASE_URL": pg_database_factory("cli")}
     assert affnas(env, "db", "current").stdout.startswith("current: base")
     assert affnas(env, "db", "upgrade").returncode == 0
-    assert affnas(env, "db", "current").stdout.startswith("current: 0003")
+    assert affnas(env, "db", "current").stdout.startswith(f"current: {head_revision()}")
     down = affnas(env, "db", "downgrade", "base")
     assert down.returncode == 0 and "base" in down.stdout
     bad = affnas(env, "db", "downgrade", "nonsense")

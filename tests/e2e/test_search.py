@@ -159,3 +159,26 @@ def test_child_that_raises_is_recorded_failed_and_the_generation_goes_on(stack: 
     failed = [c for c in candidates if c["status"] == "failed"]
     assert failed and all("injected failure" in c["error"] for c in failed)
     assert len({c["generation"] for c in failed}) >= 2
+
+
+def test_a_worker_with_no_shared_filesystem_delivers_its_final_models_through_the_store(stack: Stack,
+                                                                                       tmp_path: Path) -> None:
+    """The worker's data directory is its own (its copy of the dataset): the API serves the files from SQL."""
+    from core.catalog import register_dataset
+    from tests.e2e.stack import SMALL_DATASET, SMALL_DATASET_IMAGES
+
+    elsewhere = tmp_path / "another-host"
+    register_dataset(SMALL_DATASET, "synthetic", None, elsewhere / "datasets",
+                     options={"n_images": SMALL_DATASET_IMAGES, "seed": 3})
+    stack.start("remote", "worker", "--name", "remote", env={**stack.env, "AFFNAS_DATA_DIR": str(elsewhere)})
+    stack.wait_workers({"remote"})
+    search = stack.wait(stack.submit()["id"])
+    assert search["status"] == "succeeded", search
+    assert not (stack.data_dir / "artifacts").exists()  # nothing reached the API's disk
+    assert sorted(p.name for p in (elsewhere / "artifacts").glob("search-*/run-*/model.onnx")) == ["model.onnx"] * 2
+    for run in search["runs"]:
+        with stack.client as c:
+            onnx = c.get(run["final"]["artifacts"]["onnx"].removeprefix("/api/v1"))
+        assert onnx.status_code == 200
+        worker_copy = elsewhere / "artifacts" / f"search-{search['id']}" / f"run-{run['id']}" / "model.onnx"
+        assert onnx.content == worker_copy.read_bytes()

@@ -12,11 +12,13 @@ from hypothesis import strategies as st
 from search_space.cost import Cost
 from search_space.devices import (
     BASE_FLOPS,
+    BASE_LATENCY_S,
     DEFAULT_DEVICE,
     DEVICES,
     PAPER_MULTIPLIERS,
     STM32F746G_DISCO,
     DeviceProfile,
+    default_base_flops,
     fit_profile,
     flops_threshold,
     get_device,
@@ -196,3 +198,28 @@ def test_fit_refuses_constant_flops() -> None:
 def test_fit_refuses_a_line_that_does_not_grow(points: list[tuple[float, float]]) -> None:
     with pytest.raises(ValueError, match="measurements: the fitted latency does not grow with flops"):
         fit_profile("x", points)
+
+
+# -- the default base on any board ---------------------------------------------------------
+def test_the_default_base_on_the_papers_board_is_the_papers() -> None:
+    assert BASE_LATENCY_S == BOARD.predicted_latency_s(BASE_FLOPS) == pytest.approx(0.9884)
+    assert default_base_flops(BOARD) == BASE_FLOPS
+
+
+@pytest.mark.parametrize(("slope", "intercept"), [(0.108, 0.1), (0.027, 0.2648), (0.5, 0.9), (1e-6, 0.0)])
+def test_the_default_base_is_the_most_the_board_runs_within_the_papers_latency(slope: float, intercept: float) -> None:
+    board = DeviceProfile("b", slope, intercept, 1, 1)
+    base = default_base_flops(board)
+    assert base == board.flops_for_latency(BASE_LATENCY_S)
+    assert board.predicted_latency_s(base) <= BASE_LATENCY_S < board.predicted_latency_s(base + 1)
+
+
+@pytest.mark.parametrize(("slope", "intercept", "why"), [
+    (0.054, 0.9884, "is not under the base latency"),
+    (0.054, 2.0, "is not under the base latency"),
+    (1e-9, 0.0, "outside"),
+    (1e6, 0.0, "outside"),
+])
+def test_no_default_base_where_the_board_gives_none(slope: float, intercept: float, why: str) -> None:
+    with pytest.raises(ValueError, match=f"base_flops: .*{why}.*give base_flops"):
+        default_base_flops(DeviceProfile("b", slope, intercept, 1, 1))

@@ -9,7 +9,8 @@ from typing import Any
 from sqlalchemy import insert, select
 from sqlalchemy.orm import Session, sessionmaker
 
-from core.db.models import Candidate, FinalModel, Generation, Run
+from core.artifacts import sha256_hex
+from core.db.models import Candidate, FinalArtifact, FinalModel, Generation, Run
 from search_space.cost import genome_cost
 from search_space.devices import STM32F746G_DISCO
 from search_space.space import random_genome
@@ -67,8 +68,13 @@ def add_generation(
         return list(ids)
 
 
-def add_final(factory: sessionmaker[Session], run_id: int, status: str, files: dict[str, str] | None = None) -> None:
-    """A final_models row for ``run_id`` on its first succeeded candidate."""
+def add_final(factory: sessionmaker[Session], run_id: int, status: str, files: dict[str, str] | None = None,
+              artifacts: dict[str, bytes] | None = None) -> None:
+    """A final_models row for ``run_id`` on its first succeeded candidate.
+
+    ``artifacts``: files kept in the store (as the planner records them); ``files``: paths on disk,
+    as final models recorded before the store kept artifacts have them.
+    """
     with factory.begin() as session:
         candidate_id = session.scalar(
             select(Candidate.id).where(Candidate.run_id == run_id, Candidate.status == "succeeded").limit(1)
@@ -81,3 +87,8 @@ def add_final(factory: sessionmaker[Session], run_id: int, status: str, files: d
             onnx_path=files.get("onnx"), overlay_path=files.get("overlay"), metrics_path=files.get("metrics"),
             weights_path=files.get("weights"),
         ))
+        session.flush()
+        final_id = session.scalars(select(FinalModel.id).where(FinalModel.run_id == run_id)).one()
+        session.add_all(FinalArtifact(final_model_id=final_id, kind=kind, size_bytes=len(content),
+                                      sha256=sha256_hex(content), content=content)
+                        for kind, content in (artifacts or {}).items())

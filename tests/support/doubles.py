@@ -71,4 +71,4 @@ class StubTrainer:
         self, task: TrainingTask, out_dir: Path, on_epoch: EpochCallback, should_stop: ShouldStop
     ) -> FinalTrainingResult:
         self._epochs(task, on_epoch, should_stop)
-        return stand_in_final(out_dir)
+        return stand_in_final()

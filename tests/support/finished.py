@@ -30,7 +30,7 @@ from search_space.devices import STM32F746G_DISCO
 from server.schemas import SearchRequest
 from server.store import Store
 from tests.support.planning import claim, run_child
-from worker.final import score_predictions
+from worker.final import read_artifacts, score_predictions
 from worker.overlay import save_overlay
 
 FINISHED_SEARCH: dict[str, Any] = {"dataset": "synthetic", "flops_multipliers": [0.25, 1.0], "generations": 3,
@@ -77,9 +77,7 @@ def final_result(out_dir: Path, seed: int) -> FinalTrainingResult:
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=1), encoding="utf-8")
     (out_dir / "weights.pt").write_bytes(STAND_IN_BYTES)
     (out_dir / "model.onnx").write_bytes(STAND_IN_BYTES)
-    return FinalTrainingResult(metrics=metrics, weights_path=str(out_dir / "weights.pt"),
-                               onnx_path=str(out_dir / "model.onnx"), metrics_path=str(out_dir / "metrics.json"),
-                               overlay_path=str(out_dir / "overlay.png"))
+    return FinalTrainingResult(metrics=metrics, artifacts=read_artifacts(out_dir))
 
 
 def _finish(session: Session, *, job: Job, result: FinalTrainingResult) -> list[Job]:

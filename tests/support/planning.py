@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import random
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 from sqlalchemy.orm import Session, sessionmaker
 
 from core import planner
+from core.artifacts import ARTIFACT_FILES
 from core.catalog import BUILTIN
 from core.db.models import Candidate
 from core.jobs import Job, JobKind
@@ -44,12 +44,11 @@ def stand_in_result(penalty: float) -> EvaluationResult:
                                       "val_accuracy_mean": acc}])
 
 
-def stand_in_final(out_dir: Path) -> FinalTrainingResult:
-    """A final training's outcome with fixed metrics; the artifact paths under ``out_dir`` are not written."""
+def stand_in_final() -> FinalTrainingResult:
+    """A final training's outcome with fixed metrics and stand-in artifact bytes (named as such in them)."""
     return FinalTrainingResult(
         metrics={"test_accuracy": {"background": 0.9, "grasp": 0.5, "dont_grasp": 0.25, "mean": 0.55}},
-        weights_path=str(out_dir / "weights.pt"), onnx_path=str(out_dir / "model.onnx"),
-        metrics_path=str(out_dir / "metrics.json"), overlay_path=str(out_dir / "overlay.png"),
+        artifacts={kind: f"stand-in {kind} of a test, not a trained network".encode() for kind in ARTIFACT_FILES},
     )
 
 
@@ -66,11 +65,9 @@ def run_child(
     return in_transaction(factory, lambda s: planner.finish(s, job, result))
 
 
-def run_final(
-    factory: sessionmaker[Session], job: Job, out_dir: Path = Path("/nonexistent"), worker: str = "test-worker"
-) -> list[Job]:
+def run_final(factory: sessionmaker[Session], job: Job, worker: str = "test-worker") -> list[Job]:
     assert claim(factory, job, worker), job
-    return in_transaction(factory, lambda s: planner.finish(s, job, stand_in_final(out_dir)))
+    return in_transaction(factory, lambda s: planner.finish(s, job, stand_in_final()))
 
 
 def drive(

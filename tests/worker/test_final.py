@@ -1,11 +1,12 @@
+import io
 import json
-from pathlib import Path
 
 import numpy as np
 import onnx
 import pytest
 from PIL import Image
 
+from core.artifacts import ARTIFACT_FILES
 from core.catalog import DatasetSpec
 from core.recipe import Recipe
 from search_space.genome import Genome
@@ -20,22 +21,23 @@ def test_final_training_writes_every_artifact(tmp_path):
     out = train_final_model(Genome.from_dict(TINY_GENOME), TINY, Recipe(batch_size=16, final_epochs=2),
                             tmp_path / "run", cache_dir=tmp_path / "cache", progress=lambda e, loss: seen.append(e))
     assert [e for e in seen] == [1, 2]
-    for p in map(Path, (out.weights_path, out.onnx_path, out.metrics_path, out.overlay_path)):
-        assert p.is_file() and p.parent == tmp_path / "run"
-    assert not list((tmp_path / "run").glob("*.tmp"))
-    metrics = json.loads(Path(out.metrics_path).read_text())
+    run_dir = tmp_path / "run"
+    assert sorted(p.name for p in run_dir.iterdir()) == sorted(f.name for f in ARTIFACT_FILES.values())
+    for kind, file in ARTIFACT_FILES.items():  # the result carries the bytes of every file, for the store
+        assert out.artifacts[kind] == (run_dir / file.name).read_bytes(), kind
+    metrics = json.loads(out.artifacts["metrics"])
     assert metrics == out.metrics
     assert set(metrics["test_accuracy"]) == {"background", "grasp", "dont_grasp", "mean"}
     assert set(metrics["test_weighted_f"]) == {"background", "grasp", "dont_grasp", "mean"}
     assert metrics["epochs_run"] == 2 and metrics["n_test"] > 0 and metrics["onnx"]["max_abs_diff"] <= 1e-4
     for key in ("barycenter_x", "barycenter_y", "width", "height", "orientation_degrees"):
         assert {"mean", "standard_error", "count"} <= set(metrics["grasp_descriptors"][key])
-    model = onnx.load(out.onnx_path)
+    model = onnx.load_model_from_string(out.artifacts["onnx"])
     (inp,) = model.graph.input
     assert inp.name == "input"
     dims = [d.dim_value for d in inp.type.tensor_type.shape.dim]
     assert dims[1:] == [3, 32, 32]
-    with Image.open(out.overlay_path) as img:
+    with Image.open(io.BytesIO(out.artifacts["overlay"])) as img:
         assert img.size[0] == 4 * 128 and img.size[1] % 128 == 0
 
 

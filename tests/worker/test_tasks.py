@@ -10,19 +10,18 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterator
-from pathlib import Path
 
 import pytest
 from sqlalchemy import select
 
-from core.db.models import Candidate, FinalModel, Search
+from core.db.models import Candidate, FinalArtifact, FinalModel, Search
 from core.jobs import Job, JobKind, StaleJob
 from core.orchestrator import Orchestrator
 from core.queueing import JobQueue, get_queue
 from core.settings import Settings
 from server.store import Store
 from tests.support.doubles import StubTrainer
-from tests.support.planning import make_search
+from tests.support.planning import make_search, stand_in_final
 from worker import tasks
 from worker.context import WorkerContext
 
@@ -162,7 +161,7 @@ def test_a_training_that_raises_is_recorded_failed_with_its_error(ctx, store, se
     assert (failed.status, failed.error) == ("failed", "RuntimeError: injected failure")
 
 
-def test_the_final_training_job_writes_its_artifacts_where_the_run_keeps_them(ctx, store, search_id):
+def test_the_final_training_job_records_its_artifacts_in_the_store(ctx, store, search_id):
     while jobs := queued_jobs(store, search_id):
         for job in jobs:
             tasks.run_job(ctx, job)
@@ -173,8 +172,9 @@ def test_the_final_training_job_writes_its_artifacts_where_the_run_keeps_them(ct
     with store.session_factory() as s:
         final = s.scalars(select(FinalModel)).one()
         assert s.get_one(Search, search_id).status == "succeeded"
-    expected_dir = ctx.settings.artifacts_dir / f"search-{search_id}" / f"run-{final.run_id}"
-    assert final.status == "succeeded" and Path(final.onnx_path or "").parent == expected_dir
+        stored = {a.kind: a.content for a in s.scalars(select(FinalArtifact))}
+    assert final.status == "succeeded" and final.onnx_path is None  # no path on any host's disk
+    assert stored == stand_in_final().artifacts
     assert final.metrics == {"test_accuracy": {"background": 0.9, "grasp": 0.5, "dont_grasp": 0.25, "mean": 0.55}}
 
 
@@ -245,3 +245,17 @@ def test_every_line_a_job_logs_carries_its_ids(ctx, store, search_id, monkeypatc
     for line in lines:
         assert (line["job_id"], line["candidate_id"], line["search_id"], line["run_id"]) == (
             job.job_id, job.target_id, search_id, run_id), line
+
+
+def test_a_final_model_file_larger_than_the_store_keeps_fails_the_final_training(ctx, store, search_id, monkeypatch):
+    monkeypatch.setattr(ctx.settings, "max_artifact_bytes", 20)  # the stand-in files are 40-odd bytes
+    while jobs := queued_jobs(store, search_id):
+        for job in jobs:
+            tasks.run_job(ctx, job)
+    with store.session_factory() as s:
+        final = s.scalars(select(FinalModel)).one()
+    assert tasks.run_job(ctx, Job(JobKind.FINAL, final.run_id, final.job_id)) == tasks.RECORDED_ERROR
+    with store.session_factory() as s:
+        final = s.scalars(select(FinalModel)).one()
+        assert final.status == "failed" and s.scalars(select(FinalArtifact)).all() == []
+    assert "more than the 20 the store keeps (AFFNAS_MAX_ARTIFACT_BYTES)" in (final.error or "")

@@ -13,15 +13,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-BACKGROUND, GRASP, DONT_GRASP = 0, 1, 2
+from core.layouts import BACKGROUND, DONT_GRASP, GRASP, DatasetError, UnreadableFileError
 
-
-class DatasetError(ValueError):
-    """A dataset that cannot be used; the message names the file or directory and what was expected."""
-
-
-class UnreadableFileError(Exception):
-    """One source file that cannot be decoded; the loader skips its item and counts it."""
+__all__ = ["BACKGROUND", "DONT_GRASP", "GRASP", "DatasetError", "Item", "RawObject", "SplitArrays", "Splits",
+           "UnreadableFileError"]
 
 
 @dataclass(frozen=True)

@@ -1,79 +1,44 @@
-"""Decoding source files; every decode failure is an :class:`UnreadableFileError` naming the file."""
+"""Items of the published layouts: :mod:`core.layouts` pairs and decodes the files, this turns them into items.
+
+The decoders are re-exported here for the readers and tests that name them.
+"""
 
 from __future__ import annotations
 
+from functools import partial
 from pathlib import Path
 
-import numpy as np
-from PIL import Image, UnidentifiedImageError
+from core.layouts import (
+    IMAGE_SUFFIXES,
+    Source,
+    check_same_size,
+    decode,
+    image_files,
+    list_sources,
+    read_int_grid,
+    read_label_png,
+    read_rgb,
+    require_dir,
+    require_subdirs,
+)
+from worker.datasets.base import DatasetError, Item, RawObject
 
-from worker.datasets.base import DatasetError, Item, UnreadableFileError
-
-
-def read_rgb(path: Path) -> np.ndarray:
-    """An image file as ``HxWx3`` uint8 RGB."""
-    try:
-        with Image.open(path) as img:
-            return np.asarray(img.convert("RGB"))
-    except (OSError, UnidentifiedImageError, ValueError) as exc:
-        raise UnreadableFileError(f"{path}: cannot decode image ({exc})") from None
-
-
-def read_label_png(path: Path) -> np.ndarray:
-    """A single-channel (``L`` or palette ``P``) PNG mask as ``HxW`` uint8 ids."""
-    try:
-        with Image.open(path) as img:
-            if img.mode not in ("L", "P", "I", "I;16"):
-                raise DatasetError(f"{path}: expected a single-channel mask PNG of class ids (got mode {img.mode})")
-            return np.asarray(img).astype(np.int64)
-    except (OSError, UnidentifiedImageError, ValueError) as exc:
-        if isinstance(exc, DatasetError):
-            raise
-        raise UnreadableFileError(f"{path}: cannot decode mask ({exc})") from None
+__all__ = ["IMAGE_SUFFIXES", "check_same_size", "image_files", "layout_items", "read_int_grid", "read_label_png",
+           "read_rgb", "require_dir", "require_items", "require_subdirs"]
 
 
-def read_int_grid(path: Path) -> np.ndarray:
-    """A text file of whitespace-separated integers, one image row per line, as ``HxW`` int64."""
-    try:
-        lines = [line.split() for line in path.read_text(encoding="ascii").splitlines() if line.strip()]
-        if not lines or any(len(row) != len(lines[0]) for row in lines):
-            raise ValueError("rows must all have the same number of integers")
-        return np.array(lines, dtype=np.int64)
-    except (OSError, ValueError, UnicodeDecodeError) as exc:
-        raise UnreadableFileError(f"{path}: cannot read integer label grid ({exc})") from None
+def layout_items(kind: str, root: Path | None) -> list[Item]:
+    """One item per source image of the ``kind`` tree at ``root``; loading it decodes its files."""
+    return [Item(key=str(source.image), group=source.group, load=partial(load_objects, kind, source))
+            for source in list_sources(kind, root)]
 
 
-def check_same_size(image: np.ndarray, label: np.ndarray, image_path: Path, label_path: Path) -> None:
-    if image.shape[:2] != label.shape:
-        raise UnreadableFileError(
-            f"{label_path}: label is {label.shape[1]}x{label.shape[0]} but {image_path.name} is "
-            f"{image.shape[1]}x{image.shape[0]}"
-        )
-
-
-def require_dir(path: Path | None, what: str) -> Path:
-    if path is None:
-        raise DatasetError(f"{what}: the dataset has no path (expected the directory of its files)")
-    if not path.is_dir():
-        raise DatasetError(f"{path}: no such directory (expected {what})")
-    return path
-
-
-# -- layouts ----------------------------------------------------------------------------------
-IMAGE_SUFFIXES: tuple[str, ...] = (".png", ".jpg", ".jpeg")
-
-
-def require_subdirs(root: Path, names: tuple[str, ...], layout: str) -> tuple[Path, ...]:
-    """``root/<name>`` for each of ``names``; a :class:`DatasetError` naming the first that is missing."""
-    for name in names:
-        if not (root / name).is_dir():
-            raise DatasetError(f"{root}: expected a '{name}' directory ({layout})")
-    return tuple(root / name for name in names)
-
-
-def image_files(directory: Path) -> list[Path]:
-    """The image files of ``directory`` (by suffix), in name order."""
-    return [p for p in sorted(directory.iterdir()) if p.suffix.lower() in IMAGE_SUFFIXES]
+def load_objects(kind: str, source: Source) -> list[RawObject]:
+    """The objects of one source: one per box when it has boxes, else the mask's foreground."""
+    decoded = decode(kind, source)
+    if decoded.boxes is None:
+        return [RawObject(image=decoded.image, mask=decoded.mask)]
+    return [RawObject(image=decoded.image, mask=decoded.mask, box=box) for box in decoded.boxes]
 
 
 def require_items(items: list[Item], where: Path, layout: str) -> list[Item]:
@@ -81,9 +46,3 @@ def require_items(items: list[Item], where: Path, layout: str) -> list[Item]:
     if not items:
         raise DatasetError(f"{where}: no images found (expected {layout})")
     return items
-
-
-def require_label(label_path: Path, image_path: Path, what: str) -> None:
-    """An :class:`UnreadableFileError` when the label file of ``image_path`` is missing."""
-    if not label_path.is_file():
-        raise UnreadableFileError(f"{label_path}: missing {what} for {image_path.name}")

@@ -14,22 +14,14 @@ group names and the seed, never on listing order, so it is stable across hosts.
 
 from __future__ import annotations
 
-import hashlib
 from collections.abc import Sequence
 
 import numpy as np
 
+from core.splits import DEFAULT_TEST_FRACTION, held_out_groups
 from worker.datasets.base import DatasetError
 
-DEFAULT_TEST_FRACTION = 0.2
-
-
-def held_out_groups(groups: Sequence[str], fraction: float, seed: int, salt: str) -> set[str]:
-    """The groups held out at ``fraction`` (at least one, never all)."""
-    unique = sorted(set(groups))
-    ranked = sorted(unique, key=lambda g: hashlib.sha256(f"{salt}:{seed}:{g}".encode()).digest())
-    n = min(max(1, round(fraction * len(unique))), len(unique) - 1)
-    return set(ranked[:n])
+__all__ = ["DEFAULT_TEST_FRACTION", "check_fraction", "held_out_groups", "train_val_indices"]
 
 
 def check_fraction(name: str, value: object) -> float:

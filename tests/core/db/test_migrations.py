@@ -41,7 +41,7 @@ def _tables(url):
 def test_upgrade_matches_the_orm_and_downgrade_empties(empty_url):
     assert current_revision(empty_url) is None
     upgrade(empty_url)
-    assert current_revision(empty_url) == head_revision() == "0003"
+    assert current_revision(empty_url) == head_revision() == "0005"
     assert _tables(empty_url) == set(Base.metadata.tables) | {"alembic_version"}
     assert _diff(empty_url) == []
     downgrade(empty_url, "base")
@@ -101,5 +101,94 @@ def test_0002_widens_params_and_keeps_the_rows(empty_url):
         downgrade(empty_url, "0001")
         with engine.begin() as c:
             assert c.execute(text("SELECT params FROM candidates WHERE id = 1")).scalar() == 1234
+    finally:
+        engine.dispose()
+
+
+def _seed_0003(c):
+    """A search at revision 0003 whose run and generation point at its candidate, which has a final model."""
+    from sqlalchemy import text
+
+    c.execute(text("INSERT INTO teams (id, name, created_at) VALUES (1, 't', CURRENT_TIMESTAMP)"))
+    c.execute(text("INSERT INTO datasets (id, name, kind, options, created_at) "
+                   "VALUES (1, 'synthetic', 'synthetic', '{}', CURRENT_TIMESTAMP)"))
+    c.execute(text("INSERT INTO device_profiles (id, name, seconds_per_mflop, intercept_s, sram_bytes, flash_bytes) "
+                   "VALUES (1, 'stm32f746g-disco', 0.054, 0.2648, 327680, 1048576)"))
+    c.execute(text("INSERT INTO searches (id, team_id, dataset_id, device_id, status, base_flops, flops_multipliers, "
+                   "generations, children, epochs, seed, recipe, search_space, request, created_at) VALUES (1, 1, 1, "
+                   "1, 'succeeded', 1, '[1]', 1, 1, 1, 0, '{}', '{}', '{}', CURRENT_TIMESTAMP)"))
+    c.execute(text("INSERT INTO runs (id, search_id, multiplier, flops_threshold, status, generation, created_at) "
+                   "VALUES (1, 1, 1.0, 777000, 'succeeded', 1, CURRENT_TIMESTAMP)"))
+    c.execute(text("INSERT INTO generations (id, run_id, \"index\", status, attempts, created_at) "
+                   "VALUES (1, 1, 1, 'closed', 1, CURRENT_TIMESTAMP)"))
+    c.execute(text("INSERT INTO candidates (id, search_id, run_id, generation_id, generation, genome, canonical, "
+                   "hash, status, flops, params, predicted_latency_s, flash_bytes, peak_ram_bytes, fits_device, "
+                   "attempts, cached_from_id, created_at) VALUES (1, 1, 1, 1, 1, '{}', 'c', 'h', 'succeeded', 10, "
+                   "1234, 0.3, 4936, 100, true, 0, NULL, CURRENT_TIMESTAMP)"))
+    c.execute(text("INSERT INTO candidates (id, search_id, run_id, generation_id, generation, genome, canonical, "
+                   "hash, status, flops, params, predicted_latency_s, flash_bytes, peak_ram_bytes, fits_device, "
+                   "attempts, cached_from_id, created_at) VALUES (2, 1, 1, 1, 1, '{}', 'c', 'h', 'cached', 10, "
+                   "1234, 0.3, 4936, 100, true, 0, 1, CURRENT_TIMESTAMP)"))
+    c.execute(text("UPDATE runs SET best_candidate_id = 1, parent_candidate_id = 1 WHERE id = 1"))
+    c.execute(text("UPDATE generations SET selected_candidate_id = 1 WHERE id = 1"))
+    c.execute(text("INSERT INTO final_models (id, run_id, candidate_id, status, attempts, created_at) "
+                   "VALUES (1, 1, 1, 'succeeded', 1, CURRENT_TIMESTAMP)"))
+
+
+def _references(c):
+    from sqlalchemy import text
+
+    return (c.execute(text("SELECT best_candidate_id, parent_candidate_id FROM runs")).one(),
+            c.execute(text("SELECT selected_candidate_id FROM generations")).scalar(),
+            c.execute(text("SELECT cached_from_id FROM candidates WHERE id = 2")).scalar(),
+            c.execute(text("SELECT candidate_id FROM final_models")).scalar(),
+            c.execute(text("SELECT device_id FROM searches")).scalar())
+
+
+def test_0004_gives_profiles_teams_and_candidates_their_judges(empty_url):
+    """A database at 0003 with a finished search upgrades with every row and reference intact, the candidates
+    judged by their search's device and run's threshold; team profiles share names across teams, not within
+    one or with a built-in; downgrading refuses while team profiles exist, then restores 0003."""
+    from sqlalchemy import text
+    from sqlalchemy.exc import IntegrityError
+
+    upgrade(empty_url, "0003")
+    engine = make_engine(empty_url)
+    try:
+        with engine.begin() as c:
+            _seed_0003(c)
+            before = _references(c)
+        upgrade(empty_url)
+        assert _diff(empty_url) == []
+        with engine.begin() as c:
+            assert _references(c) == before
+            assert c.execute(text("SELECT device_profile_id, flops_threshold FROM candidates ORDER BY id")).all() == [
+                (1, 777000), (1, 777000)]
+            assert c.execute(text("SELECT team_id, measurements FROM device_profiles")).one() == (None, None)
+            c.execute(text("INSERT INTO teams (id, name, created_at) VALUES (2, 'u', CURRENT_TIMESTAMP)"))
+            for row_id, team in [(10, 1), (11, 2)]:
+                c.execute(text("INSERT INTO device_profiles (id, team_id, name, seconds_per_mflop, intercept_s, "
+                               "sram_bytes, flash_bytes) VALUES (:i, :t, 'myboard', 0.1, 0.1, 1, 1)"),
+                          {"i": row_id, "t": team})
+        for row_id, team, name in [(12, 1, "myboard"), (13, None, "stm32f746g-disco")]:
+            with pytest.raises(IntegrityError), engine.begin() as c:
+                c.execute(text("INSERT INTO device_profiles (id, team_id, name, seconds_per_mflop, intercept_s, "
+                               "sram_bytes, flash_bytes) VALUES (:i, :t, :n, 0.1, 0.1, 1, 1)"),
+                          {"i": row_id, "t": team, "n": name})
+        downgrade(empty_url, "0004")
+        with pytest.raises(RuntimeError, match="2 team profile"):
+            downgrade(empty_url, "0003")
+        assert current_revision(empty_url) == "0004"
+        with engine.begin() as c:
+            c.execute(text("DELETE FROM device_profiles WHERE team_id IS NOT NULL"))
+        downgrade(empty_url, "0003")
+        assert current_revision(empty_url) == "0003"
+        with engine.begin() as c:
+            assert _references(c) == before
+            assert "device_profile_id" not in {col["name"] for col in inspect(c).get_columns("candidates")}
+            assert "team_id" not in {col["name"] for col in inspect(c).get_columns("device_profiles")}
+        with pytest.raises(IntegrityError), engine.begin() as c:
+            c.execute(text("INSERT INTO device_profiles (id, name, seconds_per_mflop, intercept_s, sram_bytes, "
+                           "flash_bytes) VALUES (14, 'stm32f746g-disco', 0.1, 0.1, 1, 1)"))
     finally:
         engine.dispose()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import hashlib
+
 import pytest
 
 from tests.server.api.helpers import API, search_body
@@ -36,14 +38,10 @@ def test_404_while_the_final_model_trains(api_client, auth, store, run):
     assert response.json() == {"detail": f"the final model of run {run_id} is not ready (status: running)"}
 
 
-def test_files_are_served_once_succeeded(api_client, auth, store, run, tmp_path):
+def test_files_are_served_from_the_store_once_succeeded(api_client, auth, store, run):
     search_id, run_id = run
-    paths = {}
-    for kind, (name, content) in FILES.items():
-        path = tmp_path / name
-        path.write_bytes(content)
-        paths[kind] = str(path)
-    add_final(store.session_factory, run_id, "succeeded", paths)
+    add_final(store.session_factory, run_id, "succeeded", artifacts={kind: content for kind, (_, content)
+                                                                     in FILES.items()})
     view = api_client.get(f"{API}/searches/{search_id}", headers=auth).json()
     final = view["runs"][0]["final"]
     assert final["status"] == "succeeded" and final["metrics"]["f_beta_w"] == 0.7
@@ -53,7 +51,35 @@ def test_files_are_served_once_succeeded(api_client, auth, store, run, tmp_path)
         response = api_client.get(url, headers=auth)
         assert response.status_code == 200
         assert response.content == FILES[kind][1]
+        assert response.headers["content-disposition"] == f'attachment; filename="{FILES[kind][0]}"'
+        assert response.headers["etag"] == f'"{hashlib.sha256(FILES[kind][1]).hexdigest()}"'
     assert api_client.get(f"{base}/overlay.png", headers=auth).headers["content-type"] == "image/png"
+
+
+def test_another_teams_files_are_404(api_client, store, run):
+    search_id, run_id = run
+    add_final(store.session_factory, run_id, "succeeded", artifacts={"onnx": b"onnx-bytes"})
+    _, other_key = store.create_team("another-lab")
+    response = api_client.get(f"{API}/searches/{search_id}/runs/{run_id}/model.onnx",
+                              headers={"Authorization": f"Bearer {other_key}"})
+    assert response.status_code == 404
+    assert response.json() == {"detail": f"run {run_id} of search {search_id} not found"}
+
+
+def test_files_of_a_model_recorded_before_the_store_kept_them_are_served_from_disk(
+        api_client, auth, store, run, tmp_path):
+    search_id, run_id = run
+    paths = {}
+    for kind, (name, content) in FILES.items():
+        path = tmp_path / name
+        path.write_bytes(content)
+        paths[kind] = str(path)
+    add_final(store.session_factory, run_id, "succeeded", paths)
+    base = f"{API}/searches/{search_id}/runs/{run_id}"
+    for kind, (name, content) in FILES.items():
+        response = api_client.get(f"{base}/{name}", headers=auth)
+        assert response.status_code == 200
+        assert response.content == content, kind
 
 
 def test_a_missing_file_is_404(api_client, auth, store, run, tmp_path):

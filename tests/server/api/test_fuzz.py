@@ -4,8 +4,10 @@ Every check schemathesis has runs (server errors, undocumented statuses, respons
 content types, headers, methods, auth, negative data...) but ``positive_data_acceptance``:
 the API refuses schema-valid searches that could not run (an unknown dataset, more children
 than the start genome has mutations under a threshold) with a 422 by design (CONTRACT §4),
-which no JSON Schema can express. The run is bounded in time and seeded, so a failure
-replays; ``AFFNAS_FUZZ_SECONDS`` and ``AFFNAS_FUZZ_SEED`` change both.
+which no JSON Schema can express. Invalid data may also be refused with a 413, when it is
+over the body limit (a list of more calibration measurements than allowed, CONTRACT §5).
+The run is bounded in time and seeded, so a failure replays; ``AFFNAS_FUZZ_SECONDS`` and
+``AFFNAS_FUZZ_SEED`` change both.
 """
 
 from __future__ import annotations
@@ -26,6 +28,10 @@ AFFNAS = Path(sys.executable).parent / "affnas"
 SCHEMATHESIS = Path(sys.executable).parent / "schemathesis"
 SECONDS = os.environ.get("AFFNAS_FUZZ_SECONDS", "90")
 SEED = os.environ.get("AFFNAS_FUZZ_SEED", "20261214")
+CONFIG = """\
+[checks.negative_data_rejection]
+expected-statuses = ["400", "401", "403", "404", "405", "406", "409", "413", "415", "422", "428", "429", "5xx"]
+"""
 
 
 @pytest.mark.parametrize("db_url", ["postgresql"], indirect=True)
@@ -35,13 +41,16 @@ def test_no_server_error_and_no_undocumented_answer(settings, tmp_path):
     key = subprocess.run([str(AFFNAS), "team", "create", "fuzzers"], env=env, capture_output=True, text=True,
                          check=True).stdout.splitlines()[-1]
     port = free_port()
+    config = tmp_path / "schemathesis.toml"
+    config.write_text(CONFIG)
     log = (tmp_path / "serve.log").open("w")
     server = subprocess.Popen([str(AFFNAS), "serve", "--port", str(port)], env=env, stdout=log,
                               stderr=subprocess.STDOUT)
     try:
         wait_for(f"http://127.0.0.1:{port}/api/v1/health")
         run = subprocess.run(
-            [str(SCHEMATHESIS), "run", f"http://127.0.0.1:{port}/openapi.json", "--header",
+            [str(SCHEMATHESIS), "--config-file", str(config), "run", f"http://127.0.0.1:{port}/openapi.json",
+             "--header",
              f"Authorization: Bearer {key}", "--checks", "all", "--exclude-checks", "positive_data_acceptance",
              "--max-time", SECONDS, "--workers", "1", "--seed", SEED, "--no-color"],
             capture_output=True, text=True, timeout=int(SECONDS) * 3 + 120, cwd=tmp_path,

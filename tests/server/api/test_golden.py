@@ -34,7 +34,7 @@ def test_the_api_answers_the_same_bytes(api_client, auth, store):
         ("GET unknown search", "/searches/999", {}),
         ("GET bad sort", f"/searches/{search_id}/candidates", {"sort": "nope"}),
         ("GET bad limit", "/searches", {"limit": 0}),
-        ("GET artifact missing", f"/searches/{search_id}/runs/1/model.onnx", {}),
+        ("GET artifact of no run", f"/searches/{search_id}/runs/999/model.onnx", {}),
     ]:
         response = api_client.get(f"{API}{path}", params=params, headers=auth)
         answers[label] = [response.status_code, response.json()]

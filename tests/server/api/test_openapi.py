@@ -13,7 +13,8 @@ ROUTES = {
     ("get", "/searches/{search_id}/runs/{run_id}/weights.pt"),
     ("get", "/searches/{search_id}/columns"), ("get", "/searches/{search_id}/candidates/{candidate_id}"),
     ("get", "/searches/{search_id}/report.html"), ("get", "/team"),
-    ("get", "/datasets"), ("get", "/health"),
+    ("get", "/datasets"), ("post", "/datasets"), ("get", "/health"),
+    ("get", "/devices"), ("get", "/devices/{name}"), ("post", "/devices"), ("post", "/devices/calibrate"),
 }
 
 
@@ -38,7 +39,8 @@ def test_fields_carry_descriptions_with_units(api_client):
     assert "bytes" in candidate["peak_ram_bytes"]["description"]
     assert "seconds" in schemas["RunOut"]["properties"]["predicted_latency_budget_s"]["description"]
     for name in ("CandidateOut", "RunOut", "SearchOut", "SearchSummary", "SearchRequest", "FinalOut", "ValAccuracy",
-                 "Progress", "Artifacts", "Recipe", "DatasetOut", "HealthOut"):
+                 "Progress", "Artifacts", "Recipe", "DatasetOut", "HealthOut", "JudgedBy", "DeviceProfileOut",
+                 "CalibrationOut", "Measurement", "DeviceRequest", "CalibrationRequest"):
         for field, spec in schemas[name]["properties"].items():
             assert spec.get("description"), f"{name}.{field} has no description"
 
@@ -81,7 +83,8 @@ def test_the_dataset_names_are_the_catalogs_as_it_is_now(api_client, settings, t
 
 def test_a_wrong_method_names_every_method_of_the_path(api_client, auth):
     for method, path, allowed in [("OPTIONS", "/searches", "GET, POST"), ("DELETE", "/searches/1", "GET"),
-                                  ("GET", "/searches/1/cancel", "POST")]:
+                                  ("GET", "/searches/1/cancel", "POST"), ("PUT", "/devices", "GET, POST"),
+                                  ("OPTIONS", "/devices/calibrate", "POST"), ("DELETE", "/devices/myboard", "GET")]:
         response = api_client.request(method, f"{API}{path}", headers=auth)
         assert response.status_code == 405 and response.headers["allow"] == allowed
         assert response.json() == {"detail": "Method Not Allowed"}
@@ -98,6 +101,9 @@ def test_every_route_documents_its_errors(api_client):
                 assert {"404", "422"} <= documented, (method, path)
     assert "413" in paths[f"{API}/searches"]["post"]["responses"]
     assert "409" in paths[f"{API}/searches/{{search_id}}/cancel"]["post"]["responses"]
+    for path in ("/devices", "/devices/calibrate"):
+        assert {"201", "409", "413", "422"} <= set(paths[f"{API}{path}"]["post"]["responses"]), path
+    assert {"404", "422"} <= set(paths[f"{API}/devices/{{name}}"]["get"]["responses"])
     assert "503" in paths[f"{API}/health"]["get"]["responses"]
 
 
