@@ -22,6 +22,7 @@ from typing import Any
 
 import httpx
 
+from affnas.client_commands import bar
 from affnas.errors import CommandError
 from core.states import ACTIVE, BARRIER_DONE, FINISHED, CandidateStatus, RunStatus, SearchStatus
 
@@ -179,11 +180,6 @@ def _wait_healthy(base: str, procs: Processes, timeout_s: float = 60.0) -> None:
     raise CommandError(f"the API at {base} did not become healthy within {timeout_s:.0f} s")
 
 
-def _bar(done: int, total: int, width: int = 24) -> str:
-    filled = int(width * done / total) if total else width
-    return "[" + "#" * filled + "." * (width - filled) + f"] {done}/{total}"
-
-
 def _progress_lines(client: httpx.Client, search: dict[str, Any], body: dict[str, Any]) -> list[str]:
     total = body["generations"] * body["children"]
     lines = [f"search {search['id']}: {search['status']}"]
@@ -196,7 +192,7 @@ def _progress_lines(client: httpx.Client, search: dict[str, Any], body: dict[str
         best_text = f"best penalty {best['penalty']:.3f}" if best.get("penalty") is not None else "no result yet"
         lines.append(
             f"  x{run['multiplier']:<5} ≤{run['flops_threshold'] / 1e6:6.2f} MFlops gen {run['generation']}/"
-            f"{body['generations']} {_bar(min(done, total), total)} running {running}, rejected "
+            f"{body['generations']} {bar(min(done, total), total)} running {running}, rejected "
             f"{counts.get(CandidateStatus.REJECTED, 0)}, {best_text}, final: {final.get('status', '-')}"
         )
     return lines

@@ -55,6 +55,7 @@ from search_space.devices import STM32F746G_DISCO  # noqa: E402
 from server.schemas import SearchRequest  # noqa: E402
 from server.store import Store  # noqa: E402
 from tests.server.factories import add_generation  # noqa: E402
+from tests.server.livehttp import wait_for  # noqa: E402
 from tests.support import services  # noqa: E402
 from tests.support.services import free_port  # noqa: E402
 
@@ -128,15 +129,7 @@ def serving(url: str, redis_url: str) -> Iterator[tuple[str, int]]:
                               env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         base = f"http://127.0.0.1:{port}"
-        deadline = time.monotonic() + 30
-        while True:
-            try:
-                httpx.get(f"{base}/api/v1/health", timeout=1)
-                break
-            except httpx.TransportError:
-                if time.monotonic() > deadline:
-                    raise
-                time.sleep(0.1)
+        wait_for(f"{base}/api/v1/health", timeout_s=30)
         yield base, server.pid
     finally:
         server.terminate()

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import re
 from datetime import UTC, datetime
+from functools import cache
 from importlib.metadata import PackageNotFoundError, version
 
 from server.dashboard.assets import PLOTLY_JS, read_asset
@@ -26,6 +27,13 @@ _SCRIPT_END = re.compile(r"</(script)", re.IGNORECASE)
 def inline_script(source: str) -> str:
     """JavaScript source made safe to sit inside an inline ``<script>`` element, with the same meaning."""
     return _SCRIPT_END.sub(r"<\\/\1", source).replace("<!--", "<\\!--").replace("://", ":\\/\\/")
+
+
+@cache
+def _inlined_assets() -> tuple[str, str]:
+    """The report's script elements and stylesheet: read and escaped once per process (they never change)."""
+    scripts = "\n".join(f"<script>\n{inline_script(read_asset(name))}\n</script>" for name in REPORT_SCRIPTS)
+    return scripts, read_asset("style.css").replace("</", "<\\/")
 
 
 def _version() -> str:
@@ -44,8 +52,7 @@ def render_report(search: SearchOut, columns: CandidateColumns, server_url: str)
         "generated_at": datetime.now(UTC).isoformat(),
         "version": _version(),
     }
-    scripts = "\n".join(f"<script>\n{inline_script(read_asset(name))}\n</script>" for name in REPORT_SCRIPTS)
-    style = read_asset("style.css").replace("</", "<\\/")
+    scripts, style = _inlined_assets()
     return (
         "<!doctype html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
         "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n"
