@@ -17,6 +17,12 @@ RUN python -c "import tomllib; print('\n'.join(tomllib.load(open('pyproject.toml
         > /tmp/requirements.txt \
  && pip install --extra-index-url https://download.pytorch.org/whl/cpu -r /tmp/requirements.txt \
  && rm /tmp/requirements.txt
+# The optional `tflite` extra (TensorFlow, Keras, LiteRT, the TFLM interpreter), pinned in
+# pyproject.toml, in a layer of its own: the workers export and measure TFLite models with it.
+RUN python -c "import tomllib; print('\n'.join(tomllib.load(open('pyproject.toml', 'rb'))['project']['optional-dependencies']['tflite']))" \
+        > /tmp/requirements-tflite.txt \
+ && pip install --extra-index-url https://download.pytorch.org/whl/cpu -r /tmp/requirements-tflite.txt \
+ && rm /tmp/requirements-tflite.txt
 
 # Then the project itself.
 COPY . .

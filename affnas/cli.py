@@ -24,6 +24,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "affnas.server_commands",
     "affnas.demo",
     "affnas.client_commands",
+    "affnas.board_commands",
 )
 
 

@@ -69,10 +69,21 @@ class Candidate(TypedDict):
     val_accuracy: Accuracy | None
 
 
+class MeasuredFigures(TypedDict):
+    arena_bytes: int
+    flash_bytes: int
+
+
+class Measured(TypedDict):
+    fp32: MeasuredFigures
+    int8: MeasuredFigures
+
+
 class Final(TypedDict):
     status: str
     candidate: int
     metrics: dict[str, Any] | None
+    measured: Measured | None
     error: str | None
 
 

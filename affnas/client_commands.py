@@ -256,8 +256,10 @@ def run_status(args: argparse.Namespace) -> int:
 # -- results -------------------------------------------------------------------------------
 RESULT_FIELDS = ("run", "multiplier", "flops_threshold", "run_status", "candidate", "genome", "hash", "flops",
                  "params", "predicted_latency_s", "peak_ram_bytes", "flash_bytes", "fits_device", "val_accuracy",
-                 "final_status", "test_accuracy")
-"""The keys of a ``results`` row (``--format json``); ``val_accuracy`` and ``test_accuracy`` are per-class objects."""
+                 "final_status", "test_accuracy", "fp32_arena_bytes", "int8_arena_bytes", "int8_flash_bytes",
+                 "int8_test_accuracy")
+"""The keys of a ``results`` row (``--format json``); the ``*_accuracy`` ones are per-class objects. The arena and
+int8 figures are the final model's as TensorFlow Lite Micro measured them (None without its TFLite files)."""
 CSV_FIELDS = tuple(f"{name}_{c}" if name.endswith("_accuracy") else name
                    for name in RESULT_FIELDS for c in (CLASSES if name.endswith("_accuracy") else ("",)))
 """The csv columns: a row's keys with each accuracy spread over ``<split>_accuracy_<class>``."""
@@ -270,10 +272,16 @@ def result_row(run: Run) -> dict[str, Any]:
     final = run["final"]
     metrics = final["metrics"] if final and final["metrics"] else {}
     test = metrics.get("test_accuracy")
+    int8_test = ((metrics.get("tflite") or {}).get("int8") or {}).get("test_accuracy")
+    measured = final["measured"] if final else None
     row: dict[str, Any] = dict.fromkeys(RESULT_FIELDS)
     row.update(run=run["id"], multiplier=run["multiplier"], flops_threshold=run["flops_threshold"],
                run_status=run["status"], final_status=final["status"] if final else None,
-               test_accuracy={c: test.get(c) for c in CLASSES} if isinstance(test, dict) else None)
+               test_accuracy={c: test.get(c) for c in CLASSES} if isinstance(test, dict) else None,
+               int8_test_accuracy={c: int8_test.get(c) for c in CLASSES} if isinstance(int8_test, dict) else None)
+    if measured:
+        row.update(fp32_arena_bytes=measured["fp32"]["arena_bytes"], int8_arena_bytes=measured["int8"]["arena_bytes"],
+                   int8_flash_bytes=measured["int8"]["flash_bytes"])
     if best is not None:
         row.update({name: best[name] for name in _BEST_FIELDS})  # type: ignore[literal-required]
         row.update(candidate=best["id"], genome=best["canonical"], hash=best["hash"],
@@ -317,8 +325,16 @@ TABLE_COLUMNS: tuple[tuple[str, Callable[[dict[str, Any]], str]], ...] = (
     ("fits", lambda r: "yes" if r["fits_device"] else "no"),
     ("val bg/grasp/dont/mean", lambda r: _four(r["val_accuracy"])),
     ("test bg/grasp/dont/mean", lambda r: _four(r["test_accuracy"])),
+    ("TFLM arena KiB fp32/int8", lambda r: _kib_pair(r["fp32_arena_bytes"], r["int8_arena_bytes"])),
+    ("int8 test bg/grasp/dont/mean", lambda r: _four(r["int8_test_accuracy"])),
     ("genome", lambda r: str(r["genome"])),
 )
+
+
+def _kib_pair(fp32: int | None, int8: int | None) -> str:
+    if fp32 is None or int8 is None:
+        return "-"
+    return f"{fp32 / 1024:.1f}/{int8 / 1024:.1f}"
 
 
 def _four(acc: dict[str, float | None] | None) -> str:

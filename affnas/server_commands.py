@@ -214,6 +214,10 @@ def run_dataset_add(args: argparse.Namespace) -> int:
         spec = register_dataset(args.name, args.kind, args.path, _settings().datasets_dir, options, stats)
     except CatalogError as exc:
         raise CommandError(str(exc)) from None
+    if spec.kind != "synthetic":
+        from core.dataset_snapshot import cached_snapshot
+
+        cached_snapshot(spec, _settings().cache_dir)  # hashed now, not by the first search's request
     out = spec.to_dict()
     if stats is not None:
         out["counts"], out["class_balance"] = stats

@@ -53,6 +53,11 @@ BUILTIN: dict[str, DatasetSpec] = {SYNTHETIC: DatasetSpec(SYNTHETIC, "synthetic"
 COUNT_KEYS: tuple[str, ...] = ("images", "train", "val", "test")
 SYNTHETIC_IMAGES = 3000
 """``n_images`` of a synthetic dataset without that option (``worker.datasets.synthetic``)."""
+SYNTHETIC_GENERATOR_VERSION = 3
+"""The version of ``worker.datasets.synthetic``'s generator: bump it whenever the generated images change.
+
+Part of the pool cache's fingerprint and of a synthetic dataset's snapshot
+(:mod:`core.dataset_snapshot`); it lives here so that the API computes the snapshot without the worker."""
 
 
 @dataclass(frozen=True)

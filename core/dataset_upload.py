@@ -9,6 +9,8 @@ name checked free again under a lock on the datasets directory. On any failure t
 directory is removed: a refused upload leaves nothing on disk. The uploaded bytes
 themselves wait in :func:`upload_file`, a temporary file in the datasets directory that is
 always removed. Names starting with ``.`` are never catalog names, so neither is listed.
+Given the cache directory, it also hashes the registered files into the snapshot cache
+(:mod:`core.dataset_snapshot`), so that the first search on the dataset need not.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from typing import Any
 from core.archives import UnpackLimits, unpack
 from core.catalog import BUILTIN, CatalogEntry, CatalogError, check_name, name_taken, read_entry, write_manifest
 from core.dataset_check import check_dataset
+from core.dataset_snapshot import cached_snapshot
 
 UPLOAD_KINDS: tuple[str, ...] = ("umd", "iit_aff", "folder")
 _LAYOUT_TOP = {"umd": "tools", "iit_aff": "rgb", "folder": "images"}
@@ -66,14 +69,15 @@ def check_upload_request(name: str, kind: str, datasets_dir: Path) -> None:
 
 
 def add_uploaded_dataset(
-    archive: Path, *, name: str, kind: str, team_id: int, datasets_dir: Path, limits: UnpackLimits
+    archive: Path, *, name: str, kind: str, team_id: int, datasets_dir: Path, limits: UnpackLimits,
+    cache_dir: Path | None = None,
 ) -> CatalogEntry:
     """Unpack, check and register ``archive`` as the dataset ``name`` of team ``team_id``.
 
     Raises :class:`CatalogError` (name, kind), :class:`DatasetExists`,
     :class:`core.archives.ArchiveError` (a member refused) or
     :class:`core.dataset_check.DatasetProblems` (the tree is not a usable ``kind`` dataset),
-    leaving nothing behind.
+    leaving nothing behind. With ``cache_dir``, the new dataset's snapshot is cached there.
     """
     check_upload_request(name, kind, datasets_dir)
     staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=datasets_dir))
@@ -91,7 +95,10 @@ def add_uploaded_dataset(
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise
-    return read_entry(final)
+    entry = read_entry(final)
+    if cache_dir is not None:
+        cached_snapshot(entry.spec, cache_dir)  # hashed now, while its files are fresh in memory, not by a search
+    return entry
 
 
 def dataset_root(kind: str, top: Path) -> Path:

@@ -1,7 +1,8 @@
 """Units of queued work, as the planner hands them out and the worker receives them.
 
-A :class:`Job` names one piece of work: training a child (target: the candidate id) or a
-run's final training (target: the run id), under a job id that is fresh for every
+A :class:`Job` names one piece of work: training a child (target: the candidate id), a
+run's final training (target: the run id) or measuring a final model on a team's board
+(target: the ``board_measurements`` row id), under a job id that is fresh for every
 attempt, so a stale job of an earlier attempt can never claim or finish the row.
 """
 
@@ -23,12 +24,17 @@ class JobKind(StrEnum):
     """Train one child of a generation (target: candidate id)."""
     FINAL = "final"
     """Train a run's best architecture in full (target: run id)."""
+    MEASURE = "measure"
+    """Measure a final model's ``.tflite`` on a board, by ``affnas board-agent`` (target: measurement id)."""
+
+
+_JOB_ID_PREFIX: dict[JobKind, str] = {JobKind.TRAIN: "cand", JobKind.FINAL: "final", JobKind.MEASURE: "measure"}
 
 
 def job_id_for(kind: JobKind, target_id: int, attempt: int) -> str:
-    """The RQ job id of one attempt: ``affnas-cand-<id>-a<n>`` or ``affnas-final-<run>-a<n>``."""
-    prefix = "cand" if kind is JobKind.TRAIN else "final"
-    return f"affnas-{prefix}-{target_id}-a{attempt}"
+    """The RQ job id of one attempt: ``affnas-cand-<id>-a<n>``, ``affnas-final-<run>-a<n>`` or
+    ``affnas-measure-<id>-a<n>``."""
+    return f"affnas-{_JOB_ID_PREFIX[kind]}-{target_id}-a{attempt}"
 
 
 @dataclass(frozen=True, slots=True)
@@ -48,6 +54,8 @@ class TrainingTask:
     genome: Genome
     dataset: DatasetSpec
     recipe: Recipe
+    dataset_snapshot: str | None = None
+    """The dataset's fingerprint the search recorded (:mod:`core.dataset_snapshot`); ``None``: not checked."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -71,6 +79,19 @@ class StaleJob:
     """Attempts made before this one (0 for the first)."""
     worker: str | None
     search_id: int
+
+
+@dataclass(frozen=True, slots=True)
+class MeasureTask:
+    """What a board agent that claimed a measurement needs: the ``.tflite`` file's bytes and what it is."""
+
+    job: Job
+    search_id: int
+    run_id: int
+    precision: str
+    """``fp32`` or ``int8``."""
+    file_name: str
+    content: bytes
 
 
 def cancelled_during(kind: JobKind) -> str:

@@ -19,7 +19,8 @@ from sqlalchemy.exc import DBAPIError, DisconnectionError, InterfaceError, Opera
 from sqlalchemy.orm import Session, sessionmaker
 
 from core import planner
-from core.jobs import Job, Liveness, StaleJob, TrainingTask
+from core.board import CommandOutcome
+from core.jobs import Job, Liveness, MeasureTask, StaleJob, TrainingTask
 from core.queueing import JobQueue
 from core.results import FinalOutcome, TrainingOutcome
 from core.settings import Settings
@@ -147,6 +148,15 @@ class Orchestrator:
     def fail_job(self, job: Job, reason: str) -> None:
         """``job``'s outcome could not be recorded: the job and its run end ``failed`` with ``reason``."""
         self.run(lambda s: planner.fail_job(s, job, reason))
+
+    # -- called by board agents ------------------------------------------------------------
+    def claim_measurement(self, job: Job, agent: str) -> MeasureTask | None:
+        """queued → running for a ``measure`` job; the file to measure, or ``None`` when the row is not this job's."""
+        return self.run(lambda s: planner.claim_measurement(s, job, agent))
+
+    def finish_measurement(self, job: Job, outcome: CommandOutcome) -> None:
+        """Record what the board command gave for ``job`` (a reading, or why there is none)."""
+        self.transact(lambda s: planner.finish_measurement(s, job, outcome))
 
     # -- called by the reconciler ----------------------------------------------------------
     def retry_stale(self, stale: StaleJob) -> None:

@@ -1,4 +1,5 @@
-"""The Redis connection and the RQ queue that carries training work.
+"""The Redis connection and the RQ queues: training work for ``affnas worker``, board measurements for
+``affnas board-agent`` (:data:`MEASURE_QUEUE_SUFFIX`), so that a training worker never takes a measurement.
 
 Job functions, timeouts and time-to-live of finished job records live here (the retry bound is
 :data:`core.jobs.MAX_ATTEMPTS`). The queue carries only ids; every
@@ -30,11 +31,15 @@ class JobFunction:
     timeout_s: int
     """RQ kills a job running longer than this."""
     description: str
+    measure: bool = False
+    """Whether it goes to the board queue (``affnas board-agent``) instead of the training queue."""
 
 
 JOB_FUNCTIONS: dict[JobKind, JobFunction] = {
     JobKind.TRAIN: JobFunction("worker.tasks.train_candidate", 3600, "train candidate {target}"),
     JobKind.FINAL: JobFunction("worker.tasks.final_train", 6 * 3600, "final training of run {target}"),
+    JobKind.MEASURE: JobFunction("affnas.board_agent.measure_model", 3 * 3600, "board measurement {target}",
+                                 measure=True),
 }
 """Each job kind's function (argument: the job's target id), timeout (a child trains for minutes) and description."""
 RESULT_TTL_S = 600
@@ -73,25 +78,36 @@ def get_redis(settings: Settings) -> Redis:
     return _redis_for(redis_url(settings))
 
 
+MEASURE_QUEUE_SUFFIX = "-measure"
+
+
 def get_queue(settings: Settings, connection: Redis | None = None) -> Queue:
+    """The training queue (``affnas worker``)."""
     return Queue(settings.queue_name, connection=connection or get_redis(settings))
+
+
+def get_measure_queue(settings: Settings, connection: Redis | None = None) -> Queue:
+    """The board queue (``affnas board-agent``), on the same Redis."""
+    return Queue(settings.queue_name + MEASURE_QUEUE_SUFFIX, connection=connection or get_redis(settings))
 
 
 # -- jobs ------------------------------------------------------------------------------
 class JobQueue:
     """The only writer to Redis: enqueues ids, withdraws jobs, and answers whether a job is alive."""
 
-    def __init__(self, queue: Queue) -> None:
+    def __init__(self, queue: Queue, measure_queue: Queue | None = None) -> None:
         self.queue = queue
+        self.measure_queue = measure_queue or Queue(queue.name + MEASURE_QUEUE_SUFFIX, connection=queue.connection)
 
     @classmethod
     def from_settings(cls, settings: Settings) -> JobQueue:
-        return cls(get_queue(settings))
+        return cls(get_queue(settings), get_measure_queue(settings))
 
     def enqueue(self, job: Job) -> None:
-        """Put ``job`` on the queue under its own job id (its function gets the target id)."""
+        """Put ``job`` on its queue under its own job id (its function gets the target id)."""
         function = JOB_FUNCTIONS[job.kind]
-        self.queue.enqueue_call(
+        queue = self.measure_queue if function.measure else self.queue
+        queue.enqueue_call(
             function.path,
             args=(job.target_id,),
             job_id=job.job_id,
@@ -107,7 +123,7 @@ class JobQueue:
 
         removed = 0
         for job_id in job_ids:
-            removed += self.queue.remove(job_id)
+            removed += self.queue.remove(job_id) + self.measure_queue.remove(job_id)
             if Job.exists(job_id, self.queue.connection):
                 Job.fetch(job_id, connection=self.queue.connection).delete()
         return removed
@@ -118,6 +134,8 @@ class JobQueue:
 
         if not job_ids:
             return set()
-        waiting = set(self.queue.get_job_ids())
-        running = set(StartedJobRegistry(queue=self.queue).get_job_ids())
+        waiting, running = set(), set()
+        for queue in (self.queue, self.measure_queue):
+            waiting |= set(queue.get_job_ids())
+            running |= set(StartedJobRegistry(queue=queue).get_job_ids())
         return {job_id for job_id in job_ids if job_id in waiting or job_id in running}

@@ -11,7 +11,10 @@ every change. One pass:
 3. ``running`` ones whose heartbeat is older than ``settings.stale_after_s`` (the worker
    died; workers beat every ``settings.heartbeat_s``) are retried under a new job id, or,
    after :data:`core.jobs.MAX_ATTEMPTS`, recorded ``failed`` with the reason, and the
-   generation goes on.
+   generation goes on;
+4. board measurements (``affnas board-agent``) queued whose job was lost are enqueued again
+   (with step 2), and ones claimed longer ago than their job's timeout with no result are
+   recorded ``failed`` (not retried: the board may be in any state).
 
 Every change is a conditional update, so reconcilers in several processes and workers
 finishing at the same moment never double a candidate.
@@ -35,8 +38,10 @@ from redis.exceptions import RedisError
 
 from core import planner
 from core.db.types import utcnow
+from core.jobs import JobKind
 from core.logs import log_context
 from core.orchestrator import Orchestrator, is_outage
+from core.queueing import JOB_FUNCTIONS
 from core.settings import Settings
 
 log = logging.getLogger(__name__)
@@ -53,13 +58,16 @@ class PassReport:
     reenqueued: list[str] = field(default_factory=list)
     retried: list[str] = field(default_factory=list)
     gave_up: list[str] = field(default_factory=list)
+    abandoned: list[int] = field(default_factory=list)
+    """Board measurements failed this pass: claimed, and no result past their job's timeout."""
     step_failed: list[int] = field(default_factory=list)
     """Searches whose step failed this pass."""
     ended: list[int] = field(default_factory=list)
     """Searches ended ``failed`` this pass, their step having failed :data:`STRIKES` passes in a row."""
 
     def __bool__(self) -> bool:
-        return bool(self.started or self.reenqueued or self.retried or self.gave_up or self.step_failed)
+        return bool(self.started or self.reenqueued or self.retried or self.gave_up or self.abandoned
+                    or self.step_failed)
 
 
 class Reconciler:
@@ -73,6 +81,7 @@ class Reconciler:
         self._start_pending_searches(report)
         self._requeue_vanished(report)
         self._retry_stale(report)
+        self._abandon_measurements(report)
         for search_id in set(self._strikes) - set(report.step_failed):
             del self._strikes[search_id]  # a strike counts only in consecutive passes
         if report:
@@ -132,6 +141,12 @@ class Reconciler:
             if self._step(job.search_id, f"retrying {job.job.job_id}", partial(self.orchestrator.retry_stale, job),
                           report):
                 (report.gave_up if planner.gives_up(job) else report.retried).append(job.job.job_id)
+
+
+    def _abandon_measurements(self, report: PassReport) -> None:
+        timeout = timedelta(seconds=JOB_FUNCTIONS[JobKind.MEASURE].timeout_s)
+        report.abandoned += self.orchestrator.run(
+            lambda s: planner.abandon_measurements(s, started_before=utcnow() - timeout))
 
 
 def _grace() -> timedelta:

@@ -13,7 +13,7 @@ from typing import Annotated, Any
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, model_validator
 
-from core.artifacts import ARTIFACT_FILES
+from core.artifacts import ARTIFACT_FILES, REQUIRED_ARTIFACTS
 
 
 def _nan_is_none(value: Any) -> Any:
@@ -75,20 +75,33 @@ class FinalTrainingResult(_Frozen):
 
     metrics: dict[str, Any] = Field(description="Test metrics and how they were obtained (metrics.json)")
     artifacts: dict[str, bytes] = Field(
-        description="Every file of :data:`core.artifacts.ARTIFACT_FILES` by kind: the weights, the ONNX "
-                    "network, the metrics JSON and the overlay PNG")
+        description="Files of :data:`core.artifacts.ARTIFACT_FILES` by kind: the weights, the ONNX "
+                    "network, the metrics JSON and the overlay PNG always; the fp32 and int8 TFLite files where "
+                    "the worker could export them")
 
     @model_validator(mode="after")
     def _every_artifact(self) -> FinalTrainingResult:
-        if set(self.artifacts) != set(ARTIFACT_FILES):
-            raise ValueError(f"artifacts: a final model has exactly {sorted(ARTIFACT_FILES)} "
-                             f"(got {sorted(self.artifacts)})")
+        missing, unknown = REQUIRED_ARTIFACTS - set(self.artifacts), set(self.artifacts) - set(ARTIFACT_FILES)
+        if missing or unknown:
+            raise ValueError(f"artifacts: a final model has {sorted(REQUIRED_ARTIFACTS)} and may have "
+                             f"{sorted(set(ARTIFACT_FILES) - REQUIRED_ARTIFACTS)} (missing {sorted(missing)}, "
+                             f"unknown {sorted(unknown)})")
         return self
 
     def largest_artifact(self) -> tuple[str, int]:
         """The kind and size (bytes) of the largest artifact."""
         kind = max(self.artifacts, key=lambda k: len(self.artifacts[k]))
         return kind, len(self.artifacts[kind])
+
+
+class BoardReading(_Frozen):
+    """What a board command printed for one model: its one JSON line (``affnas board-agent``)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", strict=True)
+
+    latency_s: float = Field(gt=0, allow_inf_nan=False, description="Measured inference latency on the board, s")
+    ram_bytes: int = Field(ge=0, le=2**62, description="RAM the model used on the board (its arena), bytes")
+    flash_bytes: int = Field(ge=0, le=2**62, description="Flash the model took on the board, bytes")
 
 
 @dataclass(frozen=True, slots=True)

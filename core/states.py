@@ -10,7 +10,8 @@ Lifecycles:
 - candidate: ``queued → running → succeeded | failed``, or written final as ``rejected``
   (over its run's Flops threshold, never trained) or ``cached`` (an identical genome's
   result reused);
-- generation: ``open → closed`` (closed once its children are done and A_b is chosen).
+- generation: ``open → closed`` (closed once its children are done and A_b is chosen);
+- board measurement of a final model's ``.tflite``: ``queued → running → succeeded | failed``.
 """
 
 from __future__ import annotations
@@ -47,6 +48,26 @@ class CandidateStatus(StrEnum):
     FAILED = "failed"
     REJECTED = "rejected"
     CACHED = "cached"
+
+
+class MeasurementStatus(StrEnum):
+    """Where one measurement of a final model on a team's board (``affnas board-agent``) is."""
+
+    QUEUED = "queued"
+    RUNNING = "running"
+    SUCCEEDED = "succeeded"
+    FAILED = "failed"
+
+
+class TFLiteStatus(StrEnum):
+    """How a final model's TensorFlow Lite export went (``metrics["tflite"]["status"]``)."""
+
+    EXPORTED = "exported"
+    """Both files written and measured by TensorFlow Lite Micro."""
+    FAILED = "failed"
+    """The conversion or its check failed (the error says why); the ONNX model stands."""
+    UNAVAILABLE = "unavailable"
+    """The worker has no ``affnas[tflite]``."""
 
 
 class GenerationStatus(StrEnum):

@@ -8,10 +8,15 @@
   would fail the moment it started; it is refused with the reason instead.
 
 Each problem comes back as ``(loc, message)`` for a 422 naming the field.
+
+A search that is recorded also records its dataset's snapshot (:func:`dataset_snapshot_of`),
+which every worker checks its own copy against before it trains.
 """
 
 from __future__ import annotations
 
+from core.catalog import DatasetSpec
+from core.dataset_snapshot import cached_snapshot
 from core.settings import Settings
 from search_space.devices import flops_threshold
 from search_space.mutation import distinct_children
@@ -60,3 +65,12 @@ def feasibility_problems(request: SearchRequest, base_flops: int) -> list[Proble
 def admission_problems(request: SearchRequest, settings: Settings, base_flops: int) -> list[Problem]:
     """Every reason ``request`` cannot be recorded with base threshold ``base_flops``; empty when it can."""
     return size_problems(request, settings) or feasibility_problems(request, base_flops)
+
+
+def dataset_snapshot_of(dataset: DatasetSpec, settings: Settings) -> str | None:
+    """The fingerprint of ``dataset`` as the API's machine holds it (cached per stamp under the cache directory).
+
+    ``None`` (recorded as not checked) when the API cannot list or read the dataset's files:
+    the search is not refused for it, since the workers' copies are what train.
+    """
+    return cached_snapshot(dataset, settings.cache_dir)

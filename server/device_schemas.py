@@ -9,7 +9,7 @@ Flops are bounded by their 64-bit columns.
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -80,6 +80,15 @@ class CalibrationRequest(_StrictIn):
     def pairs(self) -> list[tuple[int, float]]:
         """The measurements as ``(flops, latency_s)`` pairs, in the order given."""
         return [(m.flops, m.latency_s) for m in self.measurements]
+
+
+class SearchCalibrationRequest(_StrictIn):
+    """A team's device profile fitted to a search's board measurements (``POST /searches/{id}/calibrate``)."""
+
+    name: DeviceName
+    precision: Literal["fp32", "int8"] = Field(
+        default="int8", description="Which of the final models' .tflite files' measurements to fit (default int8, "
+        "what a microcontroller usually runs)")
 
 
 class CalibrationOut(BaseModel):

@@ -23,6 +23,7 @@ from pydantic import (
 from pydantic.json_schema import JsonSchemaValue
 from pydantic_core import core_schema
 
+from core.artifacts import Precision
 from core.recipe import (
     DEFAULT_RECIPE,
     BatchSize,
@@ -36,7 +37,15 @@ from core.recipe import (
     Seed,
 )
 from core.results import EpochRecord, EvaluationResult, ValAccuracy
-from core.states import CandidateStatus, FinalStatus, RunStatus, SearchStatus, spelled
+from core.states import (
+    CandidateStatus,
+    FinalStatus,
+    MeasurementStatus,
+    RunStatus,
+    SearchStatus,
+    TFLiteStatus,
+    spelled,
+)
 from search_space.devices import (
     BASE_FLOPS,
     BASE_LATENCY_S,
@@ -186,6 +195,10 @@ class SearchRequest(BaseModel):
     patience: Patience = DEFAULT_RECIPE.patience
     penalty: PenaltyName = DEFAULT_RECIPE.penalty
     final_epochs: FinalEpochs = DEFAULT_RECIPE.final_epochs
+    measure_on_board: bool = Field(
+        default=False, strict=True,
+        description="Measure each final model's fp32 and int8 .tflite on the team's board: a measure job per file "
+        "on the board queue, taken by `affnas board-agent --command CMD` (default false)")
 
     @field_validator("flops_multipliers")
     @classmethod
@@ -276,6 +289,55 @@ class Artifacts(_Out):
     overlay: str = Field(description="URL of the PNG of predicted affordances over test images")
     metrics: str = Field(description="URL of the test metrics JSON")
     weights: str = Field(description="URL of the PyTorch state dict")
+    tflite: str | None = Field(default=None, description="URL of the float32 TensorFlow Lite network (null when the "
+                               "worker could not export it: see the final model's tflite_status)")
+    tflite_int8: str | None = Field(default=None, description="URL of the full-integer int8 TensorFlow Lite network "
+                                    "(null when the worker could not export it)")
+
+
+class MeasuredFigures(_Out):
+    arena_bytes: int = Field(description="Arena TensorFlow Lite Micro allocated to run the model (its RAM), bytes")
+    flash_bytes: int = Field(description="Size of the .tflite file (what it takes in flash), bytes")
+
+
+class Measured(_Out):
+    """What TensorFlow Lite Micro allocated for the final model's two .tflite files, run on every test crop."""
+
+    fp32: MeasuredFigures = Field(description="The float32 .tflite")
+    int8: MeasuredFigures = Field(description="The full-integer int8 .tflite")
+
+
+class PredictedFigures(_Out):
+    peak_ram_bytes: int = Field(description="Predicted peak float32 activation memory (CONTRACT §2), bytes")
+    flash_bytes: int = Field(description="Predicted float32 weights, 4 x params, bytes")
+    fp32_arena_bytes: int | None = Field(default=None, description="Predicted TensorFlow Lite Micro arena of the "
+                                         "float32 model (search_space.cost.predicted_arena_bytes), bytes")
+    int8_arena_bytes: int | None = Field(default=None, description="Predicted TensorFlow Lite Micro arena of the "
+                                         "int8 model, bytes")
+
+
+class FinalFits(_Out):
+    """Whether each .tflite fits the search's device, on the measured figures: arena in SRAM, file in flash."""
+
+    fp32: bool = Field(description="The float32 model fits")
+    int8: bool = Field(description="The int8 model fits")
+
+
+class BoardMeasurementOut(_Out):
+    id: int = Field(description="Measurement id")
+    run: int = Field(description="Id of the run whose final model was measured")
+    precision: Precision = Field(description="Which .tflite of the final model")
+    flops: int = Field(description=f"The network's {FLOPS_TEXT}")
+    status: MeasurementStatus = Field(description=spelled(MeasurementStatus))
+    agent: str | None = Field(description="The board agent that took it")
+    latency_s: float | None = Field(description="Latency the board command measured, seconds")
+    ram_bytes: int | None = Field(description="RAM the board command measured, bytes")
+    flash_bytes: int | None = Field(description="Flash the board command measured, bytes")
+    error: str | None = Field(description="Why the measurement failed (exit status, timeout, or output)")
+    stderr: str | None = Field(description="The end of the board command's standard error")
+    created_at: datetime = Field(description="UTC")
+    started_at: datetime | None = Field(description="UTC")
+    finished_at: datetime | None = Field(description="UTC")
 
 
 class FinalOut(_Out):
@@ -285,6 +347,19 @@ class FinalOut(_Out):
     candidate: int = Field(description="Id of the candidate trained in full")
     metrics: dict[str, Any] | None = Field(description="Test metrics (per-class accuracy, F^w_β, grasp descriptors)")
     artifacts: Artifacts | None = Field(description="Links to the files, once succeeded")
+    tflite_status: TFLiteStatus | None = Field(
+        default=None, description=f"The TensorFlow Lite export, {spelled(TFLiteStatus)}: exported (both files, "
+        "measured by TFLM), failed "
+        "(tflite_error says why; the ONNX model stands) or unavailable (the worker has no affnas[tflite]); null "
+        "until succeeded")
+    tflite_error: str | None = Field(default=None, description="Why there are no TFLite files")
+    measured: Measured | None = Field(default=None, description="Arena and flash as TensorFlow Lite Micro allocates "
+                                      "them for the fp32 and int8 models (null without TFLite files)")
+    predicted: PredictedFigures | None = Field(default=None, description="Our predicted figures of the same network")
+    fits_device: FinalFits | None = Field(default=None, description="Whether each model fits the device, on the "
+                                          "measured figures (null without them)")
+    board: list[BoardMeasurementOut] = Field(default_factory=list, description="Its measurements on the team's "
+                                             "board (searches with measure_on_board)")
     progress: Progress | None = Field(description="Training progress while running")
     error: str | None = Field(description="Why the final training failed")
     finished_at: datetime | None = Field(description="UTC")
@@ -328,6 +403,12 @@ class SearchSummary(_Out):
     status: SearchStatus = Field(description=spelled(SearchStatus))
     status_reason: str | None = Field(description="Why the search ended as it did")
     dataset: str = Field(description="Dataset name")
+    measure_on_board: bool = Field(description="Whether final models are measured on the team's board")
+    dataset_snapshot: str | None = Field(description=(
+        "Fingerprint (sha256 hex) of the dataset's files as the API saw them at submission (synthetic: of its "
+        "generator's version and options); every worker checks its own copy against it before it trains and "
+        "fails the job with the reason on a mismatch. null: not recorded (an older search, or the API could not "
+        "list the dataset's files), not checked"))
     device: str = Field(description="Device profile name")
     flops_multipliers: list[float] = Field(description="Multipliers of base_flops, one run each")
     base_flops: int = Field(description=f"{FLOPS_TEXT} of multiplier 1")

@@ -21,6 +21,7 @@ from core import planner
 from core.catalog import DatasetSpec
 from core.db.models import (
     ApiKey,
+    BoardMeasurement,
     Candidate,
     Dataset,
     DeviceProfileRow,
@@ -37,6 +38,7 @@ from search_space.devices import DeviceProfile
 from search_space.space import SearchSpace, minimal_parent
 from server import views
 from server.schemas import (
+    BoardMeasurementOut,
     CandidateColumns,
     CandidateDetail,
     CandidatePage,
@@ -195,17 +197,20 @@ class Store:
     # -- searches ---------------------------------------------------------------------------
     def create_search(
         self, team_id: int, request: SearchRequest, dataset: DatasetSpec, device: DeviceProfile, space: SearchSpace,
-        device_id: int | None = None,
+        device_id: int | None = None, dataset_snapshot: str | None = None,
     ) -> int:
         """Record a validated search (status ``queued``) and one run per multiplier; the search id.
 
         ``device_id``: the row of the team's own profile ``device`` is (``None``: a built-in).
+        ``dataset_snapshot``: the dataset's fingerprint (:mod:`core.dataset_snapshot`; ``None``: not checked).
         """
         new = planner.NewSearch(
             team_id=team_id, dataset=dataset, device=device, space=space, base_flops=request.base_flops_on(device),
             flops_multipliers=tuple(request.flops_multipliers), generations=request.generations,
             children=request.children, recipe=request.recipe(),
             request=request.model_dump(mode="json", exclude_unset=True), device_id=device_id,
+            measure_on_board=request.measure_on_board,
+            dataset_snapshot=dataset_snapshot,
         )
         with self.session_factory.begin() as session:
             return planner.create_search(session, new)
@@ -243,13 +248,33 @@ class Store:
             )}
             bests = _best_candidates(session, runs)
             names = _device_names(session, list(bests.values()))
+            board: dict[int, list[BoardMeasurement]] = {}
+            for measurement in session.scalars(select(BoardMeasurement).where(
+                    BoardMeasurement.search_id == search_id).order_by(BoardMeasurement.id)):
+                board.setdefault(measurement.run_id, []).append(measurement)
             run_views = [
                 views.run_out(run, device, bests.get(run.id), counts.get(run.id, _zero_counts()), finals.get(run.id),
-                              names)
+                              names, board.get(run.id, []))
                 for run in runs
             ]
             summary = views.search_summary(search, dataset, device.name, _progress(session, [search])[search.id])
             return SearchOut(**dict(summary), device_profile=views.device_out(device), runs=run_views)
+
+    def board_measurements(self, team_id: int, search_id: int) -> list[BoardMeasurementOut] | None:
+        """Every board measurement of the team's search, oldest first (None when it has no such search)."""
+        with self.session_factory() as session:
+            if not self._owns(session, team_id, search_id):
+                return None
+            rows = session.scalars(select(BoardMeasurement).where(BoardMeasurement.search_id == search_id)
+                                   .order_by(BoardMeasurement.id))
+            return [views.board_measurement_out(row) for row in rows]
+
+    def search_device(self, team_id: int, search_id: int) -> DeviceProfile | None:
+        """The device profile the team's search is judged on (None when it has no such search)."""
+        with self.session_factory() as session:
+            device = session.scalars(select(DeviceProfileRow).join(Search, Search.device_id == DeviceProfileRow.id)
+                                     .where(Search.id == search_id, Search.team_id == team_id)).first()
+            return device.profile() if device is not None else None
 
     def candidate_columns(self, team_id: int, search_id: int) -> CandidateColumns | None:
         """Every candidate of the team's search as columns (one query, narrow rows), for plotting."""

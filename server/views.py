@@ -2,25 +2,30 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from typing import Any
+from collections.abc import Mapping, Sequence
+from typing import Any, cast
 
 from sqlalchemy import Row
 
-from core.db.models import Candidate, DeviceProfileRow, FinalModel, Run, Search, val_accuracy_of
+from core.artifacts import TFLITE_ARTIFACTS, Precision
+from core.db.models import BoardMeasurement, Candidate, DeviceProfileRow, FinalModel, Run, Search, val_accuracy_of
 from core.recipe import Recipe
 from core.results import EpochRecord
-from core.states import FinalStatus
+from core.states import FinalStatus, TFLiteStatus
 from search_space.genome import Genome
 from search_space.resolve import resolve
 from server.schemas import (
     Artifacts,
+    BoardMeasurementOut,
     CandidateDetail,
     CandidateOut,
     DeviceOut,
+    FinalFits,
     FinalOut,
     JudgedBy,
+    Measured,
     NetworkOut,
+    PredictedFigures,
     Progress,
     ResolvedBlockOut,
     RunOut,
@@ -66,17 +71,43 @@ def candidate_out(row: CandidateLike, device_names: Mapping[int, str]) -> Candid
     )
 
 
-def artifact_urls(search_id: int, run_id: int) -> Artifacts:
-    return Artifacts(**{kind: artifact_url(search_id, run_id, kind) for kind in ARTIFACT_FILES})
+def artifact_urls(search_id: int, run_id: int, kinds: set[str] | None = None) -> Artifacts:
+    """Links to the final model's files: every required one, and the optional ones in ``kinds``."""
+    return Artifacts(**{kind: artifact_url(search_id, run_id, kind) for kind, file in ARTIFACT_FILES.items()
+                        if file.required or (kinds is not None and kind in kinds)})
 
 
-def final_out(row: FinalModel, search_id: int) -> FinalOut:
+def board_measurement_out(row: BoardMeasurement) -> BoardMeasurementOut:
+    return BoardMeasurementOut(
+        id=row.id, run=row.run_id, precision=cast(Precision, row.precision),
+        flops=row.flops, status=row.status, agent=row.agent,
+        latency_s=row.latency_s, ram_bytes=row.ram_bytes, flash_bytes=row.flash_bytes, error=row.error,
+        stderr=row.stderr, created_at=row.created_at, started_at=row.started_at, finished_at=row.finished_at,
+    )
+
+
+def final_out(row: FinalModel, search_id: int, device: DeviceProfileRow,
+              board: Sequence[BoardMeasurement] = ()) -> FinalOut:
+    """The API view of a final model; its TFLite figures from its metrics (``metrics["tflite"]``)."""
     done = row.status == FinalStatus.SUCCEEDED
+    tflite: dict[str, Any] = (row.metrics or {}).get("tflite") or {} if done else {}
+    exported = tflite.get("status") == TFLiteStatus.EXPORTED
+    measured = Measured.model_validate(tflite["measured"]) if exported else None
     return FinalOut(
         status=row.status,
         candidate=row.candidate_id,
         metrics=row.metrics if done else None,
-        artifacts=artifact_urls(search_id, row.run_id) if done else None,
+        artifacts=artifact_urls(search_id, row.run_id, set(TFLITE_ARTIFACTS.values()) if exported else None)
+        if done else None,
+        tflite_status=TFLiteStatus(tflite["status"]) if tflite.get("status") else None,
+        tflite_error=tflite.get("error") or tflite.get("reason"),
+        measured=measured,
+        predicted=PredictedFigures.model_validate(tflite["predicted"]) if exported else None,
+        fits_device=FinalFits(
+            fp32=measured.fp32.arena_bytes <= device.sram_bytes and measured.fp32.flash_bytes <= device.flash_bytes,
+            int8=measured.int8.arena_bytes <= device.sram_bytes and measured.int8.flash_bytes <= device.flash_bytes,
+        ) if measured is not None else None,
+        board=[board_measurement_out(b) for b in board],
         progress=progress(row.progress_epoch, row.progress_loss) if row.status == FinalStatus.RUNNING else None,
         error=row.error,
         finished_at=row.finished_at,
@@ -90,12 +121,13 @@ def run_out(
     counts: dict[str, int],
     final: FinalModel | None,
     device_names: Mapping[int, str],
+    board: Sequence[BoardMeasurement] = (),
 ) -> RunOut:
     return RunOut(
         id=row.id, multiplier=row.multiplier, flops_threshold=row.flops_threshold,
         predicted_latency_budget_s=device.profile().predicted_latency_s(row.flops_threshold), status=row.status,
         generation=row.generation, best=candidate_out(best, device_names) if best is not None else None,
-        candidate_counts=counts, final=final_out(final, row.search_id) if final is not None else None,
+        candidate_counts=counts, final=final_out(final, row.search_id, device, board) if final is not None else None,
         error=row.error, created_at=row.created_at, started_at=row.started_at, finished_at=row.finished_at,
     )
 
@@ -104,7 +136,9 @@ def search_summary(row: Search, dataset_name: str, device_name: str, progress: S
     recipe = Recipe.model_validate(row.recipe)
     return SearchSummary(
         id=row.id, status=row.status,
-        status_reason=row.status_reason, dataset=dataset_name, device=device_name,
+        status_reason=row.status_reason, dataset=dataset_name, dataset_snapshot=row.dataset_snapshot,
+        measure_on_board=row.measure_on_board,
+        device=device_name,
         flops_multipliers=list(row.flops_multipliers), base_flops=row.base_flops, generations=row.generations,
         children=row.children, epochs=row.epochs, seed=row.seed, batch_size=recipe.batch_size, lr=recipe.lr,
         patience=recipe.patience, penalty=recipe.penalty, recipe=recipe, search_space=row.search_space,

@@ -11,7 +11,9 @@ descriptor errors. Artifacts written to ``out_dir``:
 - ``model.onnx``: input ``input``, float32 NCHW ``(N, 3, S, S)`` with RGB scaled to
   [-1, 1]; output ``logits`` ``(N, 3, m, m)``; checked against onnxruntime;
 - ``metrics.json``: the test metrics and how they were obtained;
-- ``overlay.png``: example test crops with ground-truth and predicted masks (Fig. 5).
+- ``overlay.png``: example test crops with ground-truth and predicted masks (Fig. 5);
+- ``model.tflite`` and ``model_int8.tflite``: fp32 and full-int8 TensorFlow Lite, measured
+  by TensorFlow Lite Micro (:mod:`worker.final_tflite`; only with ``affnas[tflite]``).
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from search_space.genome import Genome
 from worker.datasets import load_splits
 from worker.descriptors import grasp_descriptor_errors
 from worker.export import export_onnx
+from worker.final_tflite import tflite_stage
 from worker.metrics import BETA2, confusion_matrix, mean_iou, per_class_accuracy, per_class_iou, weighted_f_per_class
 from worker.overlay import save_overlay
 from worker.trainer import EpochCallback, ShouldStop
@@ -111,6 +114,8 @@ def train_final_model(
     torch.save(model.state_dict(), weights_path)
     onnx_check = export_onnx(model, genome.input_size, test.batch(torch.arange(min(len(test), 16)))[0], onnx_path)
     save_overlay(np.asarray(splits.test.images), targets, preds, overlay_path)
+    tflite = tflite_stage(model, genome, lambda i: train.batch(i)[0], len(train), lambda i: test.batch(i)[0],
+                          targets, out_dir)
     metrics = _clean({
         **score_predictions(targets, preds),
         "epochs_run": state.epochs_run,
@@ -128,6 +133,7 @@ def train_final_model(
         "schedule": {"max_epochs": max_epochs, "lr_factor": LR_FACTOR, "lr_patience": LR_PATIENCE,
                      "stop_patience": STOP_PATIENCE},
         "onnx": onnx_check,
+        "tflite": tflite.metrics,
         "input": "RGB, float32 NCHW, scaled to [-1, 1] (x / 127.5 - 1)",
     })
     tmp = metrics_path.with_suffix(".json.tmp")
@@ -137,5 +143,9 @@ def train_final_model(
 
 
 def read_artifacts(out_dir: Path) -> dict[str, bytes]:
-    """The bytes of every artifact file written to ``out_dir``, by kind (the store keeps them)."""
-    return {kind: (out_dir / file.name).read_bytes() for kind, file in ARTIFACT_FILES.items()}
+    """The bytes of every artifact file written to ``out_dir``, by kind (the store keeps them).
+
+    Every required file must be there; an optional one (the TFLite files) is read when it is.
+    """
+    return {kind: (out_dir / file.name).read_bytes() for kind, file in ARTIFACT_FILES.items()
+            if file.required or (out_dir / file.name).is_file()}

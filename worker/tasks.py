@@ -19,6 +19,7 @@ from pathlib import Path
 from types import TracebackType
 
 from core.artifacts import ARTIFACT_FILES
+from core.dataset_snapshot import check_snapshot
 from core.jobs import Job, JobKind, TrainingTask, cancelled_during
 from core.logs import log_context
 from core.orchestrator import Orchestrator, is_outage
@@ -97,6 +98,8 @@ def artifacts_dir(ctx: WorkerContext, task: TrainingTask) -> Path:
 
 
 def _train(ctx: WorkerContext, task: TrainingTask, heartbeat: Heartbeat) -> EvaluationResult | FinalTrainingResult:
+    # refuse a local copy that is not the dataset the search recorded (SnapshotMismatch: the job fails with it)
+    check_snapshot(task.dataset, task.dataset_snapshot, ctx.settings.cache_dir)
     if task.job.kind is JobKind.TRAIN:
         return ctx.trainer.train_child(task, heartbeat.on_epoch, heartbeat.should_stop)
     result = ctx.trainer.train_final(task, artifacts_dir(ctx, task), heartbeat.on_epoch, heartbeat.should_stop)

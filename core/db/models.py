@@ -23,6 +23,7 @@ from typing import Any
 from sqlalchemy import (
     JSON,
     BigInteger,
+    Boolean,
     CheckConstraint,
     Float,
     ForeignKey,
@@ -33,6 +34,7 @@ from sqlalchemy import (
     String,
     Text,
     UniqueConstraint,
+    false,
     text,
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
@@ -40,7 +42,7 @@ from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 from core.catalog import DatasetSpec
 from core.db.types import StatusType, UTCDateTime, utcnow
 from core.results import EvaluationResult, ValAccuracy
-from core.states import CandidateStatus, FinalStatus, GenerationStatus, RunStatus, SearchStatus
+from core.states import CandidateStatus, FinalStatus, GenerationStatus, MeasurementStatus, RunStatus, SearchStatus
 from search_space.devices import DeviceProfile
 
 ID_MAX = 2**31 - 1
@@ -162,6 +164,12 @@ class Search(Base):
     recipe: Mapped[dict[str, Any]] = mapped_column()
     search_space: Mapped[dict[str, Any]] = mapped_column()
     request: Mapped[dict[str, Any]] = mapped_column()
+    dataset_snapshot: Mapped[str | None] = mapped_column(String(64), default=None)
+    """The dataset's fingerprint at submission (:mod:`core.dataset_snapshot`); every worker checks its copy
+    against it before it trains. NULL: not recorded (a search older than migration 0006, or the API could not
+    list the dataset's files), so not checked."""
+    measure_on_board: Mapped[bool] = mapped_column(Boolean, default=False, server_default=false())
+    """Whether each final model's ``.tflite`` files are measured by a board agent (:class:`BoardMeasurement`)."""
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     started_at: Mapped[datetime | None] = mapped_column(default=None)
     finished_at: Mapped[datetime | None] = mapped_column(default=None)
@@ -330,6 +338,43 @@ class FinalArtifact(Base):
     sha256: Mapped[str] = mapped_column(String(64))
     content: Mapped[bytes] = mapped_column(LargeBinary, deferred=True)
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
+class BoardMeasurement(Base):
+    """One measurement of a final model's ``.tflite`` (fp32 or int8) on a team's board, by ``affnas board-agent``.
+
+    Queued when the final model succeeds in a search with ``measure_on_board``; a board agent
+    claims it (``job_id``), runs the team's command on the file and records what the command
+    printed, or why it failed (its exit status, timeout or output, and its stderr's tail).
+    """
+
+    __tablename__ = "board_measurements"
+    __table_args__ = (
+        _status_check(MeasurementStatus),
+        UniqueConstraint("final_model_id", "precision"),
+    )
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    final_model_id: Mapped[int] = mapped_column(ForeignKey("final_models.id", ondelete="CASCADE"), index=True)
+    search_id: Mapped[int] = mapped_column(ForeignKey("searches.id", ondelete="CASCADE"), index=True)
+    run_id: Mapped[int] = mapped_column(ForeignKey("runs.id", ondelete="CASCADE"))
+    precision: Mapped[str] = mapped_column(String(8))
+    """``fp32`` or ``int8``: which ``.tflite`` of the final model (artifact ``tflite`` or ``tflite_int8``)."""
+    flops: Mapped[int] = mapped_column(BigInteger)
+    """The measured network's Flops (CONTRACT §2), the x of a recalibration's ``(flops, latency_s)`` point."""
+    status: Mapped[MeasurementStatus] = mapped_column(StatusType(MeasurementStatus), default=MeasurementStatus.QUEUED)
+    job_id: Mapped[str | None] = mapped_column(Text, default=None)
+    agent: Mapped[str | None] = mapped_column(Text, default=None)
+    """The name of the board agent that claimed it."""
+    latency_s: Mapped[float | None] = mapped_column(Float, default=None)
+    ram_bytes: Mapped[int | None] = mapped_column(BigInteger, default=None)
+    flash_bytes: Mapped[int | None] = mapped_column(BigInteger, default=None)
+    error: Mapped[str | None] = mapped_column(Text, default=None)
+    stderr: Mapped[str | None] = mapped_column(Text, default=None)
+    """The tail of the command's standard error (kept for failed and succeeded measurements)."""
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    started_at: Mapped[datetime | None] = mapped_column(default=None)
+    finished_at: Mapped[datetime | None] = mapped_column(default=None)
 
 
 # -- a child's result in its columns -------------------------------------------------------

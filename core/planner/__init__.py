@@ -11,7 +11,9 @@ by the reconciler. The reconciler and the worker only decide *when* to call thes
   after a generation (the next one, or the run's final training);
 - :mod:`~core.planner.work`: claim, heartbeat and finish a child or a final training,
   and recover the work of dead workers and lost jobs;
-- :mod:`~core.planner.runs`: a run started, failed or succeeded, and its search settled.
+- :mod:`~core.planner.runs`: a run started, failed or succeeded, and its search settled;
+- :mod:`~core.planner.measurements`: a final model's ``.tflite`` files measured on a
+  team's board (queued with the final model's success, claimed and finished by a board agent).
 
 States (:mod:`core.states`): search, run and final model ``queued → running →
 succeeded | failed | cancelled``; candidate ``queued → running → succeeded | failed``,
@@ -22,6 +24,12 @@ and a conditional update, selects A_b and spawns the next generation in that tra
 """
 
 from core.planner.generations import result_cache_key, run_rng, select_best
+from core.planner.measurements import (
+    abandon_measurements,
+    claim_measurement,
+    finish_measurement,
+    queue_measurements,
+)
 from core.planner.searches import (
     CANCELLED_BEFORE_TRAINING,
     NewSearch,
@@ -47,16 +55,20 @@ from core.planner.work import (
 __all__ = [
     "CANCELLED_BEFORE_TRAINING",
     "NewSearch",
+    "abandon_measurements",
     "beat",
     "cancel_search",
     "claim",
+    "claim_measurement",
     "create_search",
     "fail_job",
     "fail_search",
     "finish",
     "finish_candidate",
     "finish_final",
+    "finish_measurement",
     "gives_up",
+    "queue_measurements",
     "result_cache_key",
     "retry_stale",
     "run_rng",

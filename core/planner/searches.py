@@ -42,6 +42,10 @@ class NewSearch:
     """The request body as submitted (the fields the client set), kept for the record."""
     device_id: int | None = None
     """The row of the team's own profile ``device`` is; ``None``: ``device`` is a built-in, snapshotted by name."""
+    dataset_snapshot: str | None = None
+    """The dataset's fingerprint as the API saw it (:mod:`core.dataset_snapshot`); ``None``: not checked."""
+    measure_on_board: bool = False
+    """Whether each final model's ``.tflite`` files are measured by a board agent."""
 
 
 def create_search(session: Session, new: NewSearch) -> int:
@@ -64,6 +68,8 @@ def create_search(session: Session, new: NewSearch) -> int:
         recipe=new.recipe.model_dump(mode="json"),
         search_space=new.space.to_dict(),
         request=new.request,
+        measure_on_board=new.measure_on_board,
+        dataset_snapshot=new.dataset_snapshot,
     )
     session.add(search)
     session.flush()

@@ -22,6 +22,7 @@ from core.db.models import Candidate, Dataset, FinalArtifact, FinalModel, Genera
 from core.db.types import utcnow
 from core.jobs import MAX_ATTEMPTS, Job, JobKind, Liveness, StaleJob, TrainingTask, job_id_for
 from core.planner.generations import settle_generation
+from core.planner.measurements import queue_measurements, waiting_measurements
 from core.planner.runs import fail_run, mark_started, succeed_run
 from core.planner.statements import updated
 from core.recipe import Recipe
@@ -76,6 +77,7 @@ def claim(session: Session, job: Job, worker: str) -> TrainingTask | None:
     return TrainingTask(
         job=job, search_id=search.id, run_id=candidate.run_id, genome=Genome.from_dict(candidate.genome),
         dataset=session.get_one(Dataset, search.dataset_id).spec(), recipe=Recipe.model_validate(search.recipe),
+        dataset_snapshot=search.dataset_snapshot,
     )
 
 
@@ -127,8 +129,8 @@ def finish_final(session: Session, job: Job, outcome: FinalOutcome) -> list[Job]
     if isinstance(outcome, FinalTrainingResult):
         _store_artifacts(session, run.id, outcome)
         succeed_run(session, search, run)
-    else:
-        fail_run(session, search, run, f"final training: {outcome.error}")
+        return queue_measurements(session, search, run)
+    fail_run(session, search, run, f"final training: {outcome.error}")
     return []
 
 
@@ -198,7 +200,8 @@ def waiting_jobs(session: Session, queued_before: datetime) -> list[Job]:
                func.coalesce(FinalModel.heartbeat_at, FinalModel.created_at) < queued_before)
     ).all()
     return ([Job(JobKind.TRAIN, cid, job_id) for cid, job_id in children if job_id]
-            + [Job(JobKind.FINAL, rid, job_id) for rid, job_id in finals if job_id])
+            + [Job(JobKind.FINAL, rid, job_id) for rid, job_id in finals if job_id]
+            + waiting_measurements(session, queued_before))
 
 
 def stale_jobs(session: Session, heartbeat_before: datetime) -> list[StaleJob]:

@@ -92,7 +92,7 @@ async def upload_dataset(request: Request, team: CurrentTeam, settings: Settings
             fields = await run_in_threadpool(reader.finish)
             entry = await run_in_threadpool(
                 add_uploaded_dataset, archive, name=fields["name"], kind=fields["kind"], team_id=team.id,
-                datasets_dir=settings.datasets_dir, limits=upload_limits(settings))
+                datasets_dir=settings.datasets_dir, limits=upload_limits(settings), cache_dir=settings.cache_dir)
         except (FileTooLarge, BodyTooLarge):
             raise HTTPException(status.HTTP_413_CONTENT_TOO_LARGE,
                                 detail=archive_too_large(settings.max_upload_bytes)) from None

@@ -64,7 +64,7 @@ def create_device(body: DeviceRequest, team: CurrentTeam, devices: DeviceStoreDe
     try:
         return devices.create_device(team.id, profile)
     except DuplicateDevice as exc:
-        raise _taken(exc) from None
+        raise taken(exc) from None
 
 
 @router.post("/calibrate", status_code=status.HTTP_201_CREATED, response_model=DeviceProfileOut,
@@ -72,14 +72,14 @@ def create_device(body: DeviceRequest, team: CurrentTeam, devices: DeviceStoreDe
 def calibrate_device(body: CalibrationRequest, team: CurrentTeam, devices: DeviceStoreDep) -> DeviceProfileOut:
     """Add a profile of the team's fitted to measured (flops, latency_s) pairs by least squares, with R² and
     the worst error; 422 if the line does not rise with Flops, 409 if the name is taken."""
-    fit = _fit(body)
+    fit = fit_calibration(body)
     try:
         return devices.create_device(team.id, fit.profile, fit, body.pairs())
     except DuplicateDevice as exc:
-        raise _taken(exc) from None
+        raise taken(exc) from None
 
 
-def _fit(body: CalibrationRequest) -> ProfileFit:
+def fit_calibration(body: CalibrationRequest) -> ProfileFit:
     """:func:`search_space.devices.fit_profile` of the body, within the bounds of a given profile; else a 422."""
     loc = ("body", "measurements")
     try:
@@ -97,5 +97,5 @@ def _fit(body: CalibrationRequest) -> ProfileFit:
     return fit
 
 
-def _taken(exc: DuplicateDevice) -> HTTPException:
+def taken(exc: DuplicateDevice) -> HTTPException:
     return conflict(str(exc))

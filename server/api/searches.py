@@ -8,7 +8,7 @@ from typing import Annotated
 from fastapi import APIRouter, Query, status
 
 from core.catalog import CatalogError, UnknownDatasetError, get_dataset
-from server.admission import admission_problems
+from server.admission import admission_problems, dataset_snapshot_of
 from server.api.errors import (
     AUTH_RESPONSES,
     CONFLICT_RESPONSE,
@@ -59,7 +59,7 @@ def submit_search(
     if problems:
         raise invalid_many(problems)
     search_id = store.create_search(team.id, body, dataset, device.profile, body.resolved_space(),
-                                    device_id=device.row_id)
+                                    device_id=device.row_id, dataset_snapshot=dataset_snapshot_of(dataset, settings))
     try:
         control.start_search(search_id)
     except Exception:  # committed and queued: the reconciler starts it, or ends it failed with the reason

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import httpx
+import numpy as np
 import onnx as onnx_lib
 import pytest
 from prometheus_client.parser import text_string_to_metric_families
@@ -46,8 +47,31 @@ def test_two_threshold_search_completes_with_two_workers(stack: Stack) -> None:
         graph = onnx_lib.load_model_from_string(onnx.content).graph
         dims = [d.dim_value for d in graph.input[0].type.tensor_type.shape.dim]
         assert dims[1:] == [3, run["best"]["genome"]["input_size"], run["best"]["genome"]["input_size"]]
+        assert_tflite_files_are_measured(stack, run)
     assert_metrics_match_the_database(stack)
     assert_logs_are_json_lines_with_ids(stack, search["id"], candidates)
+
+
+def assert_tflite_files_are_measured(stack: Stack, run: dict) -> None:
+    """The worker's TFLite files are served, and ``final.measured`` is TFLM's arena and each file's size."""
+    from search_space.arena import predicted_arena_bytes
+    from search_space.genome import Genome
+    from worker.tflite import run_tflm
+
+    final = run["final"]
+    assert final["tflite_status"] == "exported", final.get("tflite_error")
+    genome = Genome.from_dict(run["best"]["genome"])
+    x = np.zeros((1, 3, genome.input_size, genome.input_size), np.float32)
+    for precision, kind in (("fp32", "tflite"), ("int8", "tflite_int8")):
+        with stack.client as c:
+            content = c.get(final["artifacts"][kind].removeprefix("/api/v1")).content
+        measured = final["measured"][precision]
+        assert measured["flash_bytes"] == len(content)
+        assert measured["arena_bytes"] == run_tflm(content, x).arena_bytes  # what TFLM allocates for it
+        assert measured["arena_bytes"] == pytest.approx(predicted_arena_bytes(genome, precision), rel=0.02)
+        assert final["fits_device"][precision] == (measured["arena_bytes"] <= 320 * 1024
+                                                   and measured["flash_bytes"] <= 1024 * 1024)
+    assert set(final["metrics"]["tflite"]["int8"]["test_accuracy"]) == {"background", "grasp", "dont_grasp", "mean"}
 
 
 def assert_metrics_match_the_database(stack: Stack) -> None:

@@ -70,13 +70,26 @@ def final_result(out_dir: Path, seed: int) -> FinalTrainingResult:
     save_overlay(images, targets, preds, out_dir / "overlay.png")
     history = [{"epoch": e, "train_loss": 1.0 / e, "val_loss": 1.1 / e, "val_accuracy_mean": 0.5 + 0.04 * e}
                for e in range(1, 11)]
-    metrics = {**score_predictions(targets, preds), "epochs_run": 10, "best_epoch": 9, "best_val_loss": 0.12,
+    scores = score_predictions(targets, preds)
+    int8_preds = np.where(rng.random(targets.shape) < 0.05, rng.integers(0, 3, targets.shape), preds)
+    tflite = {  # stand-in figures of a TFLite export (worker.final_tflite writes this block)
+        "status": "exported", "fp32_max_abs_diff": 2.5e-7, "checked_inputs": 6, "tflm_test_crops": 6,
+        "measured": {"fp32": {"arena_bytes": 181_000 + seed, "flash_bytes": 42_000},
+                     "int8": {"arena_bytes": 61_000 + seed, "flash_bytes": 21_000}},
+        "predicted": {"peak_ram_bytes": 150_000, "flash_bytes": 41_000, "fp32_arena_bytes": 181_000,
+                      "int8_arena_bytes": 61_000},
+        "fp32": {"test_accuracy": scores["test_accuracy"]},
+        "int8": {"test_accuracy": score_predictions(targets, int8_preds)["test_accuracy"]},
+    }
+    metrics = {**scores, "epochs_run": 10, "best_epoch": 9, "best_val_loss": 0.12,
                "history": history, "train_seconds": 42.0, "n_train": 60, "n_val": 12, "n_test": 6,
-               "dataset": "synthetic"}
+               "dataset": "synthetic", "tflite": tflite}
     metrics = json.loads(json.dumps(metrics, default=float))
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=1), encoding="utf-8")
     (out_dir / "weights.pt").write_bytes(STAND_IN_BYTES)
     (out_dir / "model.onnx").write_bytes(STAND_IN_BYTES)
+    (out_dir / "model.tflite").write_bytes(STAND_IN_BYTES)
+    (out_dir / "model_int8.tflite").write_bytes(STAND_IN_BYTES)
     return FinalTrainingResult(metrics=metrics, artifacts=read_artifacts(out_dir))
 
 

@@ -65,28 +65,36 @@ def run_child(
     return in_transaction(factory, lambda s: planner.finish(s, job, result))
 
 
-def run_final(factory: sessionmaker[Session], job: Job, worker: str = "test-worker") -> list[Job]:
+def run_final(factory: sessionmaker[Session], job: Job, worker: str = "test-worker",
+              result: FinalTrainingResult | None = None) -> list[Job]:
     assert claim(factory, job, worker), job
-    return in_transaction(factory, lambda s: planner.finish(s, job, stand_in_final()))
+    outcome = result or stand_in_final()
+    return in_transaction(factory, lambda s: planner.finish(s, job, outcome))
 
 
 def drive(
     factory: sessionmaker[Session], search_id: int, result: Callable[[Session, int], EvaluationResult],
-    worker: str = "test-worker",
-) -> None:
+    worker: str = "test-worker", final: FinalTrainingResult | None = None,
+) -> list[Job]:
     """Start the search, then claim and finish every job it hands out (finals included) until none is left.
 
-    ``result(session, candidate_id)`` is each child's result.
+    ``result(session, candidate_id)`` is each child's result; ``final`` every final model's
+    (default :func:`stand_in_final`). Returns the board measurement
+    jobs it handed out (a search with ``measure_on_board``), not run: a board agent's.
     """
     jobs = in_transaction(factory, lambda s: planner.start_search(s, search_id))
+    measure: list[Job] = []
     while jobs:
         job = jobs.pop(0)
         if job.kind is JobKind.TRAIN:
             with factory() as s:
                 outcome = result(s, job.target_id)
             jobs += run_child(factory, job, outcome, worker)
+        elif job.kind is JobKind.FINAL:
+            jobs += run_final(factory, job, worker=worker, result=final)
         else:
-            jobs += run_final(factory, job, worker=worker)
+            measure.append(job)
+    return measure
 
 
 PINNED_WORKER = "pin-worker"

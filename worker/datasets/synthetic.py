@@ -21,10 +21,12 @@ from typing import Any
 
 import numpy as np
 
+from core.catalog import SYNTHETIC_GENERATOR_VERSION
 from worker.datasets.base import DONT_GRASP, GRASP, DatasetError, Item, RawObject
 
-GENERATOR_VERSION = 3
-"""Part of the cache fingerprint: bump it whenever the generated images change."""
+GENERATOR_VERSION = SYNTHETIC_GENERATOR_VERSION
+"""Part of the cache fingerprint and of the dataset's snapshot: bump it (in ``core.catalog``) whenever the
+generated images change."""
 DEFAULT_N_IMAGES = 3000
 DEFAULT_CANVAS = 96
 TOOL_KINDS: tuple[str, ...] = ("knife", "spoon", "hammer", "turner", "mug")

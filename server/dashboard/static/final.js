@@ -1,5 +1,6 @@
 /* affnas dashboard, page "Final model": a run's best network trained in full: test metrics per class,
- * grasp-descriptor errors, its learning curve, example overlays and its files. */
+ * grasp-descriptor errors, its learning curve, example overlays, its figures on the microcontroller
+ * (TensorFlow Lite Micro's arena and flash, fp32 and int8, and board measurements) and its files. */
 "use strict";
 
 (function (affnas) {
@@ -13,8 +14,44 @@
     ["height", "height H", "% of the mask side", 100],
     ["orientation_degrees", "orientation", "degrees", 1],
   ];
-  const DOWNLOADS = [["onnx", "ONNX network", "model.onnx"], ["weights", "PyTorch weights", "weights.pt"],
+  const DOWNLOADS = [["onnx", "ONNX network", "model.onnx"], ["tflite", "TFLite fp32", "model.tflite"],
+                     ["tflite_int8", "TFLite int8", "model_int8.tflite"], ["weights", "PyTorch weights", "weights.pt"],
                      ["metrics", "metrics (JSON)", "metrics.json"]];
+
+  /* fp32 and int8 side by side: measured by TFLM, predicted by our counters, fit and test accuracy. */
+  function deviceTable(final, device) {
+    const tflite = (final.metrics || {}).tflite || {};
+    if (!final.measured) {
+      return h("p", {id: "tflite-status", class: final.tflite_status === "failed" ? "error" : "muted"},
+        `No TensorFlow Lite files (${final.tflite_status || "not recorded"})`
+        + (final.tflite_error ? `: ${final.tflite_error}` : "."));
+    }
+    const predicted = final.predicted || {};
+    const yesNo = (ok) => h("span", {class: ok ? "ok" : "error"}, ok ? "yes" : "no");
+    const column = (p) => {
+      const m = final.measured[p];
+      const acc = (tflite[p] || {}).test_accuracy || {};
+      return [p, h("td", {class: "num"}, fmt.kib(m.arena_bytes)),
+        h("td", {class: "num"}, fmt.kib(predicted[`${p}_arena_bytes`])), h("td", {class: "num"}, fmt.kib(m.flash_bytes)),
+        yesNo(final.fits_device[p]), h("td", {class: "num"}, fmt.acc(acc.grasp)), h("td", {class: "num"}, fmt.acc(acc.mean))];
+    };
+    return h("div", {},
+      affnas.table(["model", "arena (TFLM)", "arena (predicted)", "flash (file)", `fits ${device.name}`,
+                    "test grasp acc.", "test mean acc."], [column("fp32"), column("int8")],
+                   {id: "device-figures", class: "data compact"}),
+      h("p", {class: "muted small"}, `Contract figures of the same network: peak RAM ${fmt.kib(predicted.peak_ram_bytes)}, `
+        + `flash ${fmt.kib(predicted.flash_bytes)} (float32). Device: ${fmt.kib(device.sram_bytes)} SRAM, `
+        + `${fmt.kib(device.flash_bytes)} flash. fp32 TFLite differs from PyTorch by at most `
+        + `${Number(tflite.fp32_max_abs_diff).toExponential(1)} on ${tflite.checked_inputs} test crops.`));
+  }
+
+  function boardTable(board) {
+    return affnas.table(["model", "status", "latency", "RAM", "flash", "agent", "error"], board.map((m) => [
+      m.precision, affnas.badge(m.status), h("td", {class: "num"}, fmt.seconds(m.latency_s)),
+      h("td", {class: "num"}, fmt.kib(m.ram_bytes)), h("td", {class: "num"}, fmt.kib(m.flash_bytes)), m.agent || fmt.DASH,
+      m.error ? h("span", {class: "error", title: m.stderr || ""}, m.error) : fmt.DASH]),
+    {id: "board-measurements", class: "data compact"});
+  }
 
   function metricsTable(metrics) {
     const names = [...V.classes, "mean"];
@@ -70,12 +107,16 @@
     if (!metrics) return;
     const curve = h("div", {id: "final-curve", class: "chart"});
     const overlay = h("img", {id: "overlay", alt: "predicted affordances over test images", class: "overlay"});
-    const downloads = h("p", {class: "downloads"}, DOWNLOADS.map(([kind, label, name]) =>
-      h("button", {type: "button", class: "download", dataset: {kind}, onclick: () =>
+    const downloads = h("p", {class: "downloads"}, DOWNLOADS.filter(([kind]) => final.artifacts[kind]).map(
+      ([kind, label, name]) => h("button", {type: "button", class: "download", dataset: {kind}, onclick: () =>
         api.download(final.artifacts[kind].replace(/^\/api\/v1/, ""), `run-${run.id}-${name}`)}, label)));
     main.append(
       h("section", {class: "card"}, h("h2", {}, "Test metrics per class"), metricsTable(metrics)),
       h("section", {class: "card"}, h("h2", {}, "Grasp-descriptor errors"), descriptorTable(metrics.grasp_descriptors || {})),
+      h("section", {class: "card"}, h("h2", {}, "On the microcontroller (TensorFlow Lite Micro)"),
+        deviceTable(final, search.device_profile)),
+      ...(final.board.length ? [h("section", {class: "card"}, h("h2", {}, "Measured on the board"),
+        boardTable(final.board))] : []),
       h("section", {class: "card"}, h("h2", {}, "Training curve"), curve),
       h("section", {class: "card"}, h("h2", {}, "Examples: test images, truth and prediction"), overlay),
       h("section", {class: "card"}, h("h2", {}, "Files"), downloads));

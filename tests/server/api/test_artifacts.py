@@ -46,8 +46,13 @@ def test_files_are_served_from_the_store_once_succeeded(api_client, auth, store,
     final = view["runs"][0]["final"]
     assert final["status"] == "succeeded" and final["metrics"]["f_beta_w"] == 0.7
     base = f"{API}/searches/{search_id}/runs/{run_id}"
-    assert final["artifacts"] == {kind: f"{base}/{name}" for kind, (name, _) in FILES.items()}
+    # no TFLite export recorded (a worker without affnas[tflite]): those links are null
+    assert final["artifacts"] == {**{kind: f"{base}/{name}" for kind, (name, _) in FILES.items()},
+                                  "tflite": None, "tflite_int8": None}
+    assert final["measured"] is None and final["fits_device"] is None
     for kind, url in final["artifacts"].items():
+        if url is None:
+            continue
         response = api_client.get(url, headers=auth)
         assert response.status_code == 200
         assert response.content == FILES[kind][1]

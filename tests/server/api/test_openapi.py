@@ -11,6 +11,9 @@ ROUTES = {
     ("get", "/searches/{search_id}/runs/{run_id}/overlay.png"),
     ("get", "/searches/{search_id}/runs/{run_id}/metrics.json"),
     ("get", "/searches/{search_id}/runs/{run_id}/weights.pt"),
+    ("get", "/searches/{search_id}/runs/{run_id}/model.tflite"),
+    ("get", "/searches/{search_id}/runs/{run_id}/model_int8.tflite"),
+    ("get", "/searches/{search_id}/measurements"), ("post", "/searches/{search_id}/calibrate"),
     ("get", "/searches/{search_id}/columns"), ("get", "/searches/{search_id}/candidates/{candidate_id}"),
     ("get", "/searches/{search_id}/report.html"), ("get", "/team"),
     ("get", "/datasets"), ("post", "/datasets"), ("get", "/health"),
@@ -40,7 +43,8 @@ def test_fields_carry_descriptions_with_units(api_client):
     assert "seconds" in schemas["RunOut"]["properties"]["predicted_latency_budget_s"]["description"]
     for name in ("CandidateOut", "RunOut", "SearchOut", "SearchSummary", "SearchRequest", "FinalOut", "ValAccuracy",
                  "Progress", "Artifacts", "Recipe", "DatasetOut", "HealthOut", "JudgedBy", "DeviceProfileOut",
-                 "CalibrationOut", "Measurement", "DeviceRequest", "CalibrationRequest"):
+                 "CalibrationOut", "Measurement", "DeviceRequest", "CalibrationRequest", "Measured", "MeasuredFigures",
+                 "PredictedFigures", "FinalFits", "BoardMeasurementOut", "SearchCalibrationRequest"):
         for field, spec in schemas[name]["properties"].items():
             assert spec.get("description"), f"{name}.{field} has no description"
 

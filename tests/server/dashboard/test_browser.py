@@ -123,6 +123,11 @@ def test_final_model_page_draws_metrics_curve_and_overlay(new_tab, live):
     tab.open(f"/searches/{search_id}/runs/{run['id']}")
     assert tab.page.locator("#test-metrics tbody tr").count() == 3
     assert tab.page.locator("#descriptors tbody tr").count() == 5
+    figures = tab.page.locator("#device-figures tbody tr")  # fp32 and int8, measured beside predicted
+    assert figures.count() == 2
+    fp32_arena = run["final"]["measured"]["fp32"]["arena_bytes"]
+    assert f"{fp32_arena / 1024:.1f} KiB" in figures.nth(0).inner_text()
+    assert tab.page.locator("button.download[data-kind=tflite_int8]").count() == 1
     assert tab.page.evaluate("document.getElementById('final-curve').data.length") == 3
     tab.page.wait_for_function("() => { const img = document.getElementById('overlay');"
                                " return img.complete && img.naturalWidth > 0; }")

@@ -1,0 +1,303 @@
+"""TFLite export and TensorFlow Lite Micro measurement of random genomes, against the cost counters.
+
+    .venv/bin/python benchmarks/bench_tflm.py [--genomes 300] [--seed 0] [--out raw.jsonl]
+
+For each of ``--genomes`` genomes drawn by ``search_space.space.random_genome`` from the
+default space (each field uniform in its range, two stride-2 blocks forced): a random-weight
+PyTorch model (default init; BN affine drawn at random, BN statistics set to the real batch
+statistics of random inputs so that activations stay in a trained network's range), exported
+by ``worker.tflite.export_tflite`` to fp32 and full-int8 (calibrated on ``--representative``
+random images in [-1, 1]; fp32 checked in LiteRT on ``--check`` images), then each flatbuffer
+run in the TFLM host interpreter (``worker.tflite.run_tflm``) on the check images, reading
+the arena TFLM allocated (``print_allocations``: total = head + tail).
+
+It reports, as ratios measured / predicted (median, worst = furthest from 1, share within 1%):
+the contract's ``peak_ram_bytes`` and ``search_space.arena.predicted_arena_bytes`` (and its head
+and tail) against the arena, ``flash_bytes`` against the fp32 ``.tflite`` size and ``params``
+(= flash_bytes / 4) against the int8 size; fp32 TFLite vs PyTorch (evaluated in float64) max abs diff; int8 vs fp32
+argmax agreement per pixel; host seconds per export and per invoke; every genome that failed,
+with its error. ``--fit`` also prints the least-squares fit of the persistent op data that
+``search_space.arena.TAIL_FIT`` holds. It prints what it measured and how, then one JSON line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import random
+import statistics
+import sys
+import time
+import traceback
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
+
+import numpy as np
+import torch
+
+from search_space.arena import (
+    CHANNEL_OP_DATA_BYTES,
+    EVAL_TENSOR_BYTES,
+    NODE_BYTES,
+    predicted_arena_bytes,
+    predicted_arena_head_bytes,
+    predicted_arena_tail_bytes,
+    tflite_ops,
+)
+from search_space.build import build_model
+from search_space.cost import genome_cost
+from search_space.genome import Genome
+from search_space.resolve import resolve
+from search_space.space import DEFAULT_SPACE, random_genome
+from worker.tflite import export_tflite, run_tflm
+from worker.tflite.convert import reference_logits
+
+
+def randomize(model: torch.nn.Module, seed: int, input_size: int) -> torch.nn.Module:
+    """Random BN affine, BN statistics of random inputs (non-trivial, activations normalised); eval mode."""
+    gen = torch.Generator().manual_seed(seed)
+    torch.manual_seed(seed)
+    for module in model.modules():
+        if isinstance(module, torch.nn.Conv2d):
+            module.reset_parameters()
+        if isinstance(module, torch.nn.BatchNorm2d):
+            with torch.no_grad():
+                module.weight.copy_(torch.empty_like(module.weight).uniform_(0.5, 1.5, generator=gen))
+                module.bias.copy_(torch.empty_like(module.bias).uniform_(-0.5, 0.5, generator=gen))
+            module.momentum = None  # cumulative average: the running stats become these batch stats
+            module.reset_running_stats()
+    model.train()
+    with torch.no_grad():
+        model(torch.rand(8, 3, input_size, input_size, generator=gen) * 2 - 1)
+    return model.eval()
+
+
+def ratio_summary(ratios: list[float]) -> dict[str, Any]:
+    if not ratios:
+        return {"n": 0}
+    worst = max(ratios, key=lambda r: abs(r - 1))
+    return {
+        "n": len(ratios),
+        "median": statistics.median(ratios),
+        "min": min(ratios),
+        "max": max(ratios),
+        "worst": worst,
+        "within_1pct": sum(abs(r - 1) <= 0.01 for r in ratios) / len(ratios),
+    }
+
+
+def tail_features(genome: Genome) -> dict[str, int]:
+    """What search_space.arena's tail model counts in the converted graph."""
+    net = resolve(genome)
+    ops = tflite_ops(net)
+    convs = sum(1 for op in ops if op.channels)
+    return {
+        "tensors": 1 + len(ops) + 2 * convs + sum(1 for op in ops if op.kind in ("MEAN", "RESIZE_BILINEAR")),
+        "ops": len(ops),
+        "channels": sum(op.channels for op in ops),
+        "blocks": len(net.blocks),
+        "hard_swish": sum(1 for op in ops if op.kind == "HARD_SWISH"),
+        "residual": sum(1 for b in net.blocks if b.residual),
+    }
+
+
+def measure(genome: Genome, seed: int, n_check: int, n_repr: int) -> dict[str, Any]:
+    size = genome.input_size
+    rng = np.random.default_rng(seed)
+    check = rng.uniform(-1, 1, (n_check, 3, size, size)).astype(np.float32)
+    representative = rng.uniform(-1, 1, (n_repr, 3, size, size)).astype(np.float32)
+    model = randomize(build_model(genome), seed, size)
+    start = time.perf_counter()
+    models = export_tflite(model, genome, check, representative)
+    export_s = time.perf_counter() - start
+    record: dict[str, Any] = {"export_s": export_s, "fp32_max_abs_diff": models.fp32_max_abs_diff}
+    logits = {}
+    start = time.perf_counter()
+    for precision, data in (("fp32", models.fp32), ("int8", models.int8)):
+        run = run_tflm(data, check)
+        logits[precision] = run.logits
+        record[precision] = {
+            "arena": run.arena_bytes,
+            "head": run.arena_head_bytes,
+            "tail": run.arena_tail_bytes,
+            "tflite_bytes": run.flash_bytes,
+            "invoke_s": run.seconds_per_invoke,
+            "allocations": run.allocations,
+        }
+    record["tflm_s"] = time.perf_counter() - start
+    exact = reference_logits(model, check)
+    with torch.inference_mode():
+        torch32 = model(torch.from_numpy(check)).numpy()
+    record["tflm_fp32_max_abs_diff"] = float(np.max(np.abs(logits["fp32"] - exact)))
+    record["torch_fp32_max_abs_diff"] = float(np.max(np.abs(torch32 - exact)))
+    record["logits_absmax"] = float(np.max(np.abs(exact)))
+    record["int8_argmax_agreement"] = float(np.mean(logits["int8"].argmax(1) == logits["fp32"].argmax(1)))
+    return record
+
+
+def predictions(genome: Genome) -> dict[str, Any]:
+    cost = genome_cost(genome)
+    net = resolve(genome)
+    out: dict[str, Any] = {"peak_ram_bytes": cost.peak_ram_bytes, "flash_bytes": cost.flash_bytes,
+                           "params": cost.params, "flops": cost.flops}
+    for p in ("fp32", "int8"):
+        out[p] = {
+            "arena": predicted_arena_bytes(net, p),
+            "head": predicted_arena_head_bytes(net, p),
+            "tail": predicted_arena_tail_bytes(net, p),
+        }
+    return out
+
+
+def fit_tail(records: list[dict[str, Any]]) -> dict[str, Any]:
+    """Least squares of search_space.arena.TAIL_FIT: the tail less the structs and per-channel data it counts."""
+    out = {}
+    for p in ("fp32", "int8"):
+        rows, target = [], []
+        for r in records:
+            f = r["features"]
+            rows.append([1.0, f["blocks"], f["hard_swish"], f["residual"]])
+            target.append(r["measured"][p]["tail"] - EVAL_TENSOR_BYTES * f["tensors"] - NODE_BYTES * f["ops"]
+                          - CHANNEL_OP_DATA_BYTES * f["channels"])
+        coef, *_ = np.linalg.lstsq(np.array(rows), np.array(target, dtype=float), rcond=None)
+        resid = np.array(target) - np.array(rows) @ coef
+        out[p] = {"a": float(coef[0]), "per_block": float(coef[1]), "per_hard_swish": float(coef[2]),
+                  "per_residual": float(coef[3]), "max_abs_residual_bytes": float(np.max(np.abs(resid)))}
+    return out
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
+    parser.add_argument("--genomes", type=int, default=300, help="random genomes (default %(default)s)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--check", type=int, default=2, help="check images per genome (default %(default)s)")
+    parser.add_argument("--representative", type=int, default=8, help="int8 calibration images (default %(default)s)")
+    parser.add_argument("--out", type=Path, help="also write one JSON line per genome here")
+    parser.add_argument("--fit", action="store_true", help="print the least-squares fit of the persistent tail")
+    parser.add_argument("--from", dest="reuse", type=Path,
+                        help="measure nothing: summarise the records of an earlier --out file with today's predictor")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+    print("TFLite export + TFLM host-interpreter arena, random genomes of the default space")
+    print(f"  machine: {platform.platform()}, {os.cpu_count()} CPUs, python {platform.python_version()}, "
+          f"1-minute load at start {load}")
+    print(f"  {args.genomes} genomes from random_genome(random.Random({args.seed})); random weights, BN stats of "
+          f"random inputs; {args.check} check images, {args.representative} calibration images per genome")
+    print("  arena = TFLM RecordingMicroAllocator's 'Arena allocation total' after the first invoke (head + tail); "
+          "ratios are measured / predicted")
+    rng = random.Random(args.seed)
+    records: list[dict[str, Any]] = []
+    failures: list[dict[str, Any]] = []
+    out = args.out.open("w") if args.out else None
+    started = time.perf_counter()
+    if args.reuse:
+        print(f"  (not measured now: the records of {args.reuse}, predictions recomputed)")
+        for line in args.reuse.read_text().splitlines():
+            old = json.loads(line)
+            genome = Genome.from_canonical(old["genome"])
+            old["predicted"], old["features"] = predictions(genome), tail_features(genome)
+            (records if "measured" in old else failures).append(old)
+    for i in range(0 if args.reuse else args.genomes):
+        genome = random_genome(rng, DEFAULT_SPACE)
+        record: dict[str, Any] = {"i": i, "genome": genome.canonical(), "predicted": predictions(genome),
+                                  "features": tail_features(genome)}
+        try:
+            record["measured"] = measure(genome, args.seed * 100_003 + i, args.check, args.representative)
+        except Exception as exc:  # every failure is reported, none hidden
+            record["error"] = f"{type(exc).__name__}: {exc}"[:2000]
+            record["traceback"] = traceback.format_exc()[-4000:]
+            failures.append(record)
+            print(f"  [{i + 1}/{args.genomes}] FAILED {genome.canonical()}: {record['error'][:300]}", flush=True)
+        else:
+            records.append(record)
+            m, p = record["measured"], record["predicted"]
+            print(f"  [{i + 1}/{args.genomes}] {p['flops'] / 1e6:7.1f} MFlops  fp32 arena {m['fp32']['arena']:>9,} "
+                  f"(pred {p['fp32']['arena'] / m['fp32']['arena']:.3f}x, peak_ram {p['peak_ram_bytes']:>9,})  "
+                  f"int8 arena {m['int8']['arena']:>8,} (pred {p['int8']['arena'] / m['int8']['arena']:.3f}x)  "
+                  f"export {m['export_s']:5.1f} s", flush=True)
+        if out:
+            out.write(json.dumps(record) + "\n")
+            out.flush()
+    wall = time.perf_counter() - started
+    if out:
+        out.close()
+
+    def ratios(fn: Any) -> list[float]:
+        return [fn(r["measured"], r["predicted"]) for r in records]
+
+    summary: dict[str, Any] = {
+        "fp32_arena_vs_peak_ram_bytes": ratio_summary(ratios(lambda m, p: m["fp32"]["arena"] / p["peak_ram_bytes"])),
+        "fp32_head_vs_peak_ram_bytes": ratio_summary(ratios(lambda m, p: m["fp32"]["head"] / p["peak_ram_bytes"])),
+        "int8_arena_vs_peak_ram_bytes_over_4": ratio_summary(
+            ratios(lambda m, p: m["int8"]["arena"] / (p["peak_ram_bytes"] / 4))),
+    }
+    for prec in ("fp32", "int8"):
+        for part in ("arena", "head", "tail"):
+            summary[f"{prec}_{part}_vs_predicted_{part}"] = ratio_summary(
+                ratios(lambda m, p, prec=prec, part=part: m[prec][part] / p[prec][part]))
+    summary["fp32_tflite_vs_flash_bytes"] = ratio_summary(
+        ratios(lambda m, p: m["fp32"]["tflite_bytes"] / p["flash_bytes"]))
+    summary["int8_tflite_vs_params"] = ratio_summary(ratios(lambda m, p: m["int8"]["tflite_bytes"] / p["params"]))
+    summary["int8_tflite_minus_params_bytes_median"] = (
+        statistics.median(r["measured"]["int8"]["tflite_bytes"] - r["predicted"]["params"] for r in records)
+        if records else None)
+    summary["tail_bytes"] = {p: {"median": statistics.median(r["measured"][p]["tail"] for r in records),
+                                 "max": max(r["measured"][p]["tail"] for r in records)} for p in ("fp32", "int8")
+                             } if records else None
+    diffs = [r["measured"]["fp32_max_abs_diff"] for r in records]
+    tflm_diffs = [r["measured"]["tflm_fp32_max_abs_diff"] for r in records]
+    agreement = [r["measured"]["int8_argmax_agreement"] for r in records]
+    summary["fp32_litert_max_abs_diff_max"] = max(diffs) if diffs else None
+    summary["torch_fp32_vs_float64_max_abs_diff_max"] = (
+        max(r["measured"]["torch_fp32_max_abs_diff"] for r in records) if records else None)
+    summary["fp32_tflm_max_abs_diff_max"] = max(tflm_diffs) if tflm_diffs else None
+    summary["int8_argmax_agreement"] = ({"median": statistics.median(agreement), "min": min(agreement)}
+                                        if agreement else None)
+    summary["seconds"] = ({
+        "export_median": statistics.median(r["measured"]["export_s"] for r in records),
+        "export_max": max(r["measured"]["export_s"] for r in records),
+        "tflm_two_runs_median": statistics.median(r["measured"]["tflm_s"] for r in records),
+        "fp32_invoke_median": statistics.median(r["measured"]["fp32"]["invoke_s"] for r in records),
+        "int8_invoke_median": statistics.median(r["measured"]["int8"]["invoke_s"] for r in records),
+        "wall_total": wall,
+    } if records else {"wall_total": wall})
+    summary["failures"] = [{"genome": f["genome"], "error": f["error"]} for f in failures]
+
+    print(f"\n{len(records)} measured, {len(failures)} failed, {wall:.0f} s")
+    print("  ratio measured / predicted                 n   median     min     max   worst  within 1%")
+    for key, s in summary.items():
+        if isinstance(s, dict) and "median" in s and "within_1pct" in s:
+            print(f"  {key:40s} {s['n']:>4} {s['median']:8.3f} {s['min']:7.3f} {s['max']:7.3f} {s['worst']:7.3f} "
+                  f"{s['within_1pct']:9.1%}")
+    if records:
+        print(f"  int8 .tflite - params: median {summary['int8_tflite_minus_params_bytes_median']:,.0f} bytes; "
+              f"tail bytes fp32 median {summary['tail_bytes']['fp32']['median']:,} max "
+              f"{summary['tail_bytes']['fp32']['max']:,}, int8 median {summary['tail_bytes']['int8']['median']:,} "
+              f"max {summary['tail_bytes']['int8']['max']:,}")
+        print(f"  fp32 vs PyTorch (float64) max abs diff: LiteRT {summary['fp32_litert_max_abs_diff_max']:.3g}, "
+              f"TFLM {summary['fp32_tflm_max_abs_diff_max']:.3g} (PyTorch float32 itself: "
+              f"{summary['torch_fp32_vs_float64_max_abs_diff_max']:.3g}); int8 vs fp32 argmax agreement median "
+              f"{summary['int8_argmax_agreement']['median']:.3f}, min {summary['int8_argmax_agreement']['min']:.3f}")
+        s = summary["seconds"]
+        print(f"  seconds: export (fp32 + int8 + LiteRT check) median {s['export_median']:.1f}, "
+              f"max {s['export_max']:.1f}; TFLM fp32 + int8 runs median {s['tflm_two_runs_median']:.2f}; "
+              f"invoke fp32 {s['fp32_invoke_median']:.4f}, int8 {s['int8_invoke_median']:.4f}")
+    for f in failures:
+        print(f"  FAILED {f['genome']}: {f['error'][:500]}")
+    if args.fit and records:
+        summary["tail_fit"] = fit_tail(records)
+        print("  tail fit (rest = a + b x blocks + c x HARD_SWISH + d x residual ADDs): "
+              + json.dumps(summary["tail_fit"]))
+    print(json.dumps({"benchmark": "tflm", "args": {k: str(v) for k, v in vars(args).items()}, "summary": summary}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
