@@ -257,14 +257,40 @@ def _report(client: httpx.Client, search: dict[str, Any], data_dir: Path) -> str
             f"| {best['flash_bytes'] / 1024:.1f} | {'yes' if best['fits_device'] else 'no'} "
             f"| {_fmt_acc(best.get('val_accuracy'))} | {_fmt_acc(test_acc)} |"
         )
-    lines.append("")
+    lines += ["", *_device_table(search), ""]
     for run in search["runs"]:
         artifacts = (run.get("final") or {}).get("artifacts") or {}
         if artifacts:
             lines.append(f"- run {run['id']} (x{run['multiplier']}): " + ", ".join(
-                f"[{name}]({url})" for name, url in sorted(artifacts.items())))
+                f"[{name}]({url})" for name, url in sorted(artifacts.items()) if url))
     lines.append("")
     return "\n".join(lines)
+
+
+def _device_table(search: dict[str, Any]) -> list[str]:
+    """The final models as TensorFlow Lite Micro runs them: arena and file, fp32 and int8, and int8's test accuracy."""
+    lines = [
+        "On the microcontroller (TensorFlow Lite Micro on this host, every test crop):", "",
+        "| multiplier | precision | TFLM arena KiB | predicted arena KiB | .tflite KiB | fits (measured) "
+        "| test acc bg / grasp / dont / mean |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for run in search["runs"]:
+        final = run.get("final") or {}
+        if not final.get("measured"):
+            reason = final.get("tflite_error") or final.get("tflite_status") or final.get("status") or "no final model"
+            lines.append(f"| {run['multiplier']} | - | - | - | - | - | (no TFLite files: {reason}) |")
+            continue
+        tflite = (final.get("metrics") or {}).get("tflite") or {}
+        predicted = final.get("predicted") or {}
+        for precision in ("fp32", "int8"):
+            measured = final["measured"][precision]
+            lines.append(
+                f"| {run['multiplier']} | {precision} | {measured['arena_bytes'] / 1024:.1f} "
+                f"| {(predicted.get(f'{precision}_arena_bytes') or 0) / 1024:.1f} "
+                f"| {measured['flash_bytes'] / 1024:.1f} | {'yes' if final['fits_device'][precision] else 'no'} "
+                f"| {_fmt_acc((tflite.get(precision) or {}).get('test_accuracy'))} |")
+    return lines
 
 
 def _write_html_report(client: httpx.Client, search_id: int, data_dir: Path) -> Path:
