@@ -35,7 +35,8 @@ BAR_WIDTH = 24
 SUBMIT_FLAGS: dict[str, str] = {
     "dataset": "--dataset", "flops_multipliers": "--multipliers", "generations": "--generations",
     "children": "--children", "epochs": "--epochs", "seed": "--seed", "base_flops": "--base-flops",
-    "device": "--device",
+    "device": "--device", "strategy": "--strategy", "mutation": "--mutation", "population": "--population",
+    "sample_size": "--sample-size",
 }
 """Request field → the option of ``affnas submit`` that sets it (the body's names are the API's)."""
 
@@ -94,6 +95,10 @@ def add_parser(sub: Any) -> None:
     submit.add_argument("--seed", type=int, metavar="S", help="seed of mutation and training")
     submit.add_argument("--base-flops", type=int, metavar="F", help="Flops of multiplier 1")
     submit.add_argument("--device", metavar="NAME", help="device profile of the Flops → latency model")
+    submit.add_argument("--strategy", metavar="NAME", help="evolution (default), random or aging")
+    submit.add_argument("--mutation", metavar="REACH", help="step (default) or resample")
+    submit.add_argument("--population", type=int, metavar="P", help="aging: population")
+    submit.add_argument("--sample-size", type=int, metavar="S", help="aging: tournament sample")
     submit.set_defaults(handler=run_submit)
 
     status = sub.add_parser("status", parents=[server], help="a search's progress, per run",
@@ -134,7 +139,8 @@ def submit_body(args: argparse.Namespace) -> dict[str, Any]:
     """The request body: the options given, under the API's names (the rest is the server's to default)."""
     values = {"dataset": args.dataset, "flops_multipliers": args.multipliers, "generations": args.generations,
               "children": args.children, "epochs": args.epochs, "seed": args.seed, "base_flops": args.base_flops,
-              "device": args.device}
+              "device": args.device, "strategy": args.strategy, "mutation": args.mutation,
+              "population": args.population, "sample_size": args.sample_size}
     return {name: value for name, value in values.items() if value is not None}
 
 

@@ -35,6 +35,8 @@ DEMO_SEARCH: dict[str, Any] = {
     "batch_size": 32,
     "seed": 0,
     "final_epochs": 30,
+    "strategy": "evolution",
+    "mutation": "step",
 }
 """A search small enough for a few minutes on two cores, large enough to show the loop."""
 
@@ -53,6 +55,10 @@ def add_parser(sub: Any) -> None:
                    help="upper bound on each run's final training (default: %(default)s)")
     p.add_argument("--multipliers", type=float, nargs="+", default=DEMO_SEARCH["flops_multipliers"],
                    help="Flops threshold multipliers, one run each (default: %(default)s)")
+    p.add_argument("--strategy", choices=("evolution", "random", "aging"), default=DEMO_SEARCH["strategy"],
+                   help="how runs propose children (default: %(default)s)")
+    p.add_argument("--mutation", choices=("step", "resample"), default=DEMO_SEARCH["mutation"],
+                   help="how far a mutation moves (default: %(default)s)")
     p.add_argument("--serve", action="store_true", help="keep the API and workers running after the search")
     p.add_argument("--timeout", type=float, default=900.0, help="give up after this many seconds")
     p.set_defaults(handler=run_demo)
@@ -135,7 +141,8 @@ def run_demo(args: argparse.Namespace) -> int:
         _wait_healthy(base, procs)
         print(f"  API       {base}/api/v1 (OpenAPI: {base}/docs), {args.workers} workers, logs in {logs_dir}")
         body = {**DEMO_SEARCH, "generations": args.generations, "children": args.children, "epochs": args.epochs,
-                "final_epochs": args.final_epochs, "flops_multipliers": args.multipliers}
+                "final_epochs": args.final_epochs, "flops_multipliers": args.multipliers, "strategy": args.strategy,
+                "mutation": args.mutation}
         client = httpx.Client(base_url=f"{base}/api/v1", headers={"Authorization": f"Bearer {key}"}, timeout=30)
         response = client.post("/searches", json=body)
         if response.status_code != 201:

@@ -13,6 +13,27 @@ action, chosen uniformly among the actions that are possible from the parent:
 The child is always a valid genome inside the space and differs from the parent.
 :func:`spawn_children` draws N_c children under a Flops threshold and keeps every
 over-threshold genome it rejected, with its Flops and the reason.
+
+The *reach* of a move (``mutation``, one of :data:`MUTATIONS`) says how far a numeric
+value may go:
+
+- ``"step"`` (the default, the paper's operator as above): ±1 natural step;
+- ``"resample"``: the changed value is drawn uniformly from every *other* value its range
+  admits: ``input_size`` from :meth:`SearchSpace.input_sizes`, ``head_filters`` and a
+  block's ``kernel_size``, ``filters`` and ``expand_filters`` from every integer of their
+  :class:`IntRange` (a range's ``step`` is how ``"step"`` moves through it, not a grid:
+  the space admits every integer inside, as ``in`` and ``random_genome`` do). Activation,
+  stride, ``add_block`` and ``remove_block`` are the same under both.
+
+From the minimal parent ±1 steps grow a network by ~0.04 MFlops per generation; resample
+reaches the whole range in one move, as the paper's "randomly performs one of a set of
+possible actions" also reads. The draw is the same under both reaches (a kind, then one
+of its actions, then one of that action's outcomes, each uniformly): only the outcome
+lists differ, so ``"step"`` gives exactly the genomes it gave before ``mutation`` existed.
+
+:func:`collect_children` is the rejection loop shared by every strategy: it takes a
+"propose one genome" callable and handles the threshold, the rejected records, the
+deduplication and the bounded attempts (:mod:`search_space.strategies` uses it too).
 """
 
 from __future__ import annotations
@@ -20,14 +41,24 @@ from __future__ import annotations
 import dataclasses
 import random
 from collections.abc import Callable, Sequence
+from collections.abc import Set as AbstractSet
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal, get_args
 
 from search_space.cost import genome_flops
-from search_space.genome import MIN_STRIDE2_BLOCKS, Block, Genome, Stride
+from search_space.genome import MIN_STRIDE2_BLOCKS, Block, Genome, Stride, genome_hash
 from search_space.space import IntRange, SearchSpace, space_violations
 
 REJECTED_OVER_THRESHOLD = "flops_over_threshold"
+
+MutationReach = Literal["step", "resample"]
+MUTATIONS: tuple[MutationReach, ...] = get_args(MutationReach)
+"""How far one move may take a numeric value: one step, or anywhere in its range."""
+
+
+def _check_reach(mutation: str) -> None:
+    if mutation not in MUTATIONS:
+        raise ValueError(f"mutation: must be one of {', '.join(MUTATIONS)} (got {mutation!r})")
 
 
 @dataclass(frozen=True, slots=True)
@@ -54,6 +85,15 @@ def _input_steps(value: int, space: SearchSpace) -> list[int]:
     return moves
 
 
+def _others(value: int, r: IntRange) -> list[int]:
+    """Every value of ``r`` but ``value``, ascending (the ``"resample"`` outcomes)."""
+    return [v for v in range(r.low, r.high + 1) if v != value]
+
+
+def _input_others(value: int, space: SearchSpace) -> list[int]:
+    return [s for s in space.input_sizes() if s != value]
+
+
 Outcome = Callable[[], Mutation]
 """One way an action can turn out (the child it makes, built when drawn)."""
 
@@ -64,8 +104,16 @@ def _with_block(parent: Genome, index: int, block: Block) -> Genome:
     return parent.replace(blocks=tuple(blocks))
 
 
-def _actions(parent: Genome, space: SearchSpace) -> list[tuple[str, list[Outcome]]]:
-    """Every action possible from ``parent``: its kind and every outcome it can have, in draw order."""
+def _actions(
+    parent: Genome, space: SearchSpace, mutation: MutationReach = "step"
+) -> list[tuple[str, list[Outcome]]]:
+    """Every action possible from ``parent``: its kind and every outcome it can have, in draw order.
+
+    ``mutation`` sets the numeric outcomes: ±1 step (``"step"``) or every other value of the range (``"resample"``).
+    """
+    _check_reach(mutation)
+    resample = mutation == "resample"
+    steps = _others if resample else _steps
     actions: list[tuple[str, list[Outcome]]] = []
 
     def input_size(new: int) -> Outcome:
@@ -74,10 +122,10 @@ def _actions(parent: Genome, space: SearchSpace) -> list[tuple[str, list[Outcome
     def head_filters(new: int) -> Outcome:
         return lambda: Mutation(parent.replace(head_filters=new), f"head_filters {parent.head_filters}->{new}")
 
-    sizes = _input_steps(parent.input_size, space)
+    sizes = (_input_others if resample else _input_steps)(parent.input_size, space)
     if sizes:
         actions.append(("input_size", [input_size(new) for new in sizes]))
-    heads = _steps(parent.head_filters, space.head_filters)
+    heads = steps(parent.head_filters, space.head_filters)
     if heads:
         actions.append(("head_filters", [head_filters(new) for new in heads]))
 
@@ -91,7 +139,7 @@ def _actions(parent: Genome, space: SearchSpace) -> list[tuple[str, list[Outcome
 
     for i, block in enumerate(parent.blocks):
         for name in ("kernel_size", "filters", "expand_filters"):
-            moves = _steps(getattr(block, name), getattr(space, name))
+            moves = steps(getattr(block, name), getattr(space, name))
             if moves:
                 actions.append((f"block.{name}", _block_changes(parent, i, name, moves)))
         other_acts = [a for a in space.activations if a != block.activation]
@@ -146,25 +194,27 @@ ACTION_KINDS: tuple[str, ...] = (
 )
 
 
-def mutate(parent: Genome, space: SearchSpace, rng: random.Random) -> Mutation:
+def mutate(parent: Genome, space: SearchSpace, rng: random.Random, mutation: MutationReach = "step") -> Mutation:
     """R_m: one random action applied to ``parent``; the child lies in ``space``.
 
     The parent itself must lie in ``space`` (``ValueError`` naming the field otherwise).
     Actions are grouped by kind and a kind is drawn uniformly, so that a deep network
-    does not make block edits crowd out input-size and head changes.
+    does not make block edits crowd out input-size and head changes. ``mutation`` is the
+    reach of a numeric change (see the module docstring); ``"step"`` is the paper's.
     """
-    return _Mutator(parent, space).draw(rng)
+    return _Mutator(parent, space, mutation).draw(rng)
 
 
 class _Mutator:
     """The actions possible from one parent, worked out once and drawn from many times."""
 
-    def __init__(self, parent: Genome, space: SearchSpace) -> None:
+    def __init__(self, parent: Genome, space: SearchSpace, mutation: MutationReach = "step") -> None:
+        _check_reach(mutation)
         problems = space_violations(parent, space)
         if problems:
             raise ValueError(f"parent is outside the search space: {problems[0]}")
         by_kind: dict[str, list[list[Outcome]]] = {}
-        for kind, outcomes in _actions(parent, space):
+        for kind, outcomes in _actions(parent, space, mutation):
             by_kind.setdefault(kind, []).append(outcomes)
         if not by_kind:
             raise ValueError("parent: no mutation is possible inside this search space")
@@ -176,12 +226,15 @@ class _Mutator:
         return rng.choice(rng.choice(self.by_kind[kind]))()
 
 
-def distinct_children(parent: Genome, space: SearchSpace, flops_threshold: int | None = None) -> int:
+def distinct_children(
+    parent: Genome, space: SearchSpace, flops_threshold: int | None = None, mutation: MutationReach = "step"
+) -> int:
     """How many distinct genomes one mutation of ``parent`` can make (at most ``flops_threshold`` Flops).
 
-    :func:`spawn_children` can find at most this many children of ``parent`` for a generation.
+    :func:`spawn_children` can find at most this many children of ``parent`` for a generation
+    (with the same ``mutation`` reach).
     """
-    children = {outcome().child for _, outcomes in _actions(parent, space) for outcome in outcomes}
+    children = {outcome().child for _, outcomes in _actions(parent, space, mutation) for outcome in outcomes}
     children.discard(parent)
     if flops_threshold is not None:
         children = {child for child in children if genome_flops(child) <= flops_threshold}
@@ -193,6 +246,8 @@ class Child:
     genome: Genome
     flops: int
     action: str
+    parent_id: int | None = None
+    """The candidate id of the parent it was mutated from, when the strategy has one per child (aging)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -201,6 +256,8 @@ class Rejected:
     flops: int
     action: str
     reason: str
+    parent_id: int | None = None
+    """As :attr:`Child.parent_id`."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -230,6 +287,66 @@ class ChildGenerationError(RuntimeError):
         self.attempts = attempts
 
 
+@dataclass(frozen=True, slots=True)
+class Proposal:
+    """One genome a strategy proposes as a child: what it is, how it came about and from which parent."""
+
+    genome: Genome
+    action: str
+    parent_id: int | None = None
+
+
+def collect_children(
+    propose: Callable[[], Proposal],
+    n_children: int,
+    flops_threshold: int,
+    max_attempts: int,
+    tries: str,
+    seen: AbstractSet[str] = frozenset(),
+) -> Offspring:
+    """Call ``propose`` until it has given ``n_children`` distinct genomes of at most ``flops_threshold`` Flops.
+
+    Every call is one attempt. An over-threshold genome is recorded in ``rejected`` the
+    first time and redrawn; a genome already proposed in this call (accepted or rejected)
+    or in ``seen`` (its :meth:`Genome.canonical` string or its :meth:`Genome.hash`: either
+    matches) is redrawn without being recorded. After
+    ``max_attempts`` attempts without enough children, :class:`ChildGenerationError`
+    carries what was found; ``tries`` names the attempts in its message (``mutations of
+    <parent>``).
+    """
+    if n_children < 1:
+        raise ValueError(f"n_children: must be at least 1 (got {n_children})")
+    children: list[Child] = []
+    rejected: list[Rejected] = []
+    drawn: set[str] = set()
+    attempts = 0
+    while len(children) < n_children:
+        if attempts >= max_attempts:
+            raise ChildGenerationError(
+                f"found {len(children)} of {n_children} children under {flops_threshold} flops after "
+                f"{attempts} {tries} ({len(rejected)} distinct genomes over the threshold)",
+                children=tuple(children),
+                rejected=tuple(rejected),
+                attempts=attempts,
+            )
+        attempts += 1
+        proposal = propose()
+        key = proposal.genome.canonical()
+        if key in drawn:
+            continue
+        drawn.add(key)
+        if seen and (key in seen or genome_hash(key) in seen):
+            continue
+        flops = genome_flops(proposal.genome)
+        if flops > flops_threshold:
+            rejected.append(
+                Rejected(proposal.genome, flops, proposal.action, REJECTED_OVER_THRESHOLD, proposal.parent_id)
+            )
+            continue
+        children.append(Child(proposal.genome, flops, proposal.action, proposal.parent_id))
+    return Offspring(children=tuple(children), rejected=tuple(rejected), attempts=attempts)
+
+
 def spawn_children(
     parent: Genome,
     space: SearchSpace,
@@ -237,6 +354,7 @@ def spawn_children(
     flops_threshold: int,
     rng: random.Random,
     max_attempts: int | None = None,
+    mutation: MutationReach = "step",
 ) -> Offspring:
     """Eq. 2 with the Flops constraint: N_c distinct children of ``parent`` under the threshold.
 
@@ -244,35 +362,16 @@ def spawn_children(
     resampled. A child equal to one already accepted or rejected in this generation is
     redrawn without being recorded again. After
     ``max_attempts`` draws (default ``50 * n_children``) without enough children,
-    :class:`ChildGenerationError` says how many were found.
+    :class:`ChildGenerationError` says how many were found. ``mutation`` is the reach of
+    each move (:func:`mutate`).
     """
     if n_children < 1:
         raise ValueError(f"n_children: must be at least 1 (got {n_children})")
     limit = max_attempts if max_attempts is not None else 50 * n_children
-    mutator = _Mutator(parent, space)
-    children: list[Child] = []
-    rejected: list[Rejected] = []
-    seen: set[str] = set()
-    attempts = 0
-    while len(children) < n_children:
-        if attempts >= limit:
-            raise ChildGenerationError(
-                f"found {len(children)} of {n_children} children under {flops_threshold} flops after "
-                f"{attempts} mutations of {parent.canonical()} ({len(rejected)} distinct genomes over the "
-                "threshold)",
-                children=tuple(children),
-                rejected=tuple(rejected),
-                attempts=attempts,
-            )
-        attempts += 1
-        mutation = mutator.draw(rng)
-        key = mutation.child.canonical()
-        if key in seen:
-            continue
-        seen.add(key)
-        flops = genome_flops(mutation.child)
-        if flops > flops_threshold:
-            rejected.append(Rejected(mutation.child, flops, mutation.action, REJECTED_OVER_THRESHOLD))
-            continue
-        children.append(Child(mutation.child, flops, mutation.action))
-    return Offspring(children=tuple(children), rejected=tuple(rejected), attempts=attempts)
+    mutator = _Mutator(parent, space, mutation)
+
+    def propose() -> Proposal:
+        m = mutator.draw(rng)
+        return Proposal(m.child, m.action)
+
+    return collect_children(propose, n_children, flops_threshold, limit, f"mutations of {parent.canonical()}")

@@ -57,12 +57,19 @@ from search_space.devices import (
     default_base_flops,
 )
 from search_space.genome import ACTIVATIONS, STRIDES, Activation, Genome
+from search_space.mutation import MUTATIONS, MutationReach
 from search_space.space import DEFAULT_SPACE, RANGE_LIMITS, SearchSpace
+from search_space.strategies import STRATEGIES, StrategyName
 
 MAX_GENERATIONS = 1000
 MAX_CHILDREN = 256
 MAX_MULTIPLIERS = 32
 MAX_BASE_FLOPS = 10**13
+
+MAX_POPULATION = 10_000
+AGING_POPULATION_PER_CHILD = 4
+"""An aging search's default population: this many children per generation (its first generations sample it)."""
+FidelityName = Literal["full", "halving"]
 
 FLOPS_TEXT = "Flops (2 × MAC of every convolution)"
 T = TypeVar("T")
@@ -195,10 +202,67 @@ class SearchRequest(BaseModel):
     patience: Patience = DEFAULT_RECIPE.patience
     penalty: PenaltyName = DEFAULT_RECIPE.penalty
     final_epochs: FinalEpochs = DEFAULT_RECIPE.final_epochs
+    strategy: StrategyName = Field(
+        default="evolution", description="How each run proposes children: evolution (the paper's (1, λ): "
+        "mutations of the best child of the last generation; default), random (uniform samples of the space under "
+        "the threshold: the baseline) or aging (regularized evolution: a tournament of sample_size among the "
+        "population most recent children, the oldest removed)")
+    mutation: MutationReach = Field(
+        default="step", description="How far a mutation moves: step (one step, e.g. ±4 filters; default) or "
+        "resample (the changed value drawn uniformly from its whole range)")
+    fidelity: FidelityName = Field(
+        default="full", description="How long children train: full (the recipe's epochs; default). halving "
+        "(successive halving over the recipe's epochs) is not available yet and is refused")
+    inherit: bool = Field(
+        default=False, strict=True, description="Children start from their parent's trained weights: not "
+        "available yet, refused when true (default false)")
+    population: int | None = Field(
+        default=None, ge=2, le=MAX_POPULATION, strict=True,
+        description=f"aging only: the population P (default {AGING_POPULATION_PER_CHILD} × children)")
+    sample_size: int | None = Field(
+        default=None, ge=1, le=MAX_POPULATION, strict=True,
+        description="aging only: the tournament sample S, at most population (default population / 4, at least 2)")
     measure_on_board: bool = Field(
         default=False, strict=True,
         description="Measure each final model's fp32 and int8 .tflite on the team's board: a measure job per file "
         "on the board queue, taken by `affnas board-agent --command CMD` (default false)")
+
+    @field_validator("fidelity")
+    @classmethod
+    def _available_fidelity(cls, value: str) -> str:
+        if value != "full":
+            raise ValueError(f"{value!r} is not available yet; only 'full' is")
+        return value
+
+    @field_validator("inherit")
+    @classmethod
+    def _available_inherit(cls, value: bool) -> bool:
+        if value:
+            raise ValueError("weight inheritance is not available yet; only false is")
+        return value
+
+    @model_validator(mode="after")
+    def _strategy_parameters(self) -> SearchRequest:
+        if self.strategy != "aging" and (self.population is not None or self.sample_size is not None):
+            raise ValueError(f"population and sample_size are parameters of the aging strategy, not of "
+                             f"{self.strategy!r}")
+        if self.strategy == "aging":
+            population, sample_size = self.aging_parameters()
+            if sample_size > population:
+                raise ValueError(f"sample_size: at most population ({population}), got {sample_size}")
+        return self
+
+    def aging_parameters(self) -> tuple[int, int]:
+        """(population, sample_size) of an aging search, the defaults filled in."""
+        population = self.population or max(2, AGING_POPULATION_PER_CHILD * self.children)
+        return population, self.sample_size or max(2, population // 4)
+
+    def strategy_params(self) -> dict[str, int] | None:
+        """What the search records of its strategy's parameters (``None``: the strategy has none)."""
+        if self.strategy != "aging":
+            return None
+        population, sample_size = self.aging_parameters()
+        return {"population": population, "sample_size": sample_size}
 
     @field_validator("flops_multipliers")
     @classmethod
@@ -398,11 +462,27 @@ class SearchProgress(_Out):
     finals_planned: int = Field(description="Final trainings the search holds: one per run")
 
 
+class TrainingBudget(_Out):
+    """The training a search's children have cost so far (cached children cost nothing; final trainings apart)."""
+
+    children_trained: int = Field(description="Children a worker trained to a result")
+    images_trained: int = Field(description="Training crops × epochs over those children (images × epochs)")
+    train_seconds: float = Field(description="Their training time summed, worker seconds (one torch thread each: "
+                                 "CPU seconds)")
+
+
 class SearchSummary(_Out):
     id: int = Field(description="Search id")
     status: SearchStatus = Field(description=spelled(SearchStatus))
     status_reason: str | None = Field(description="Why the search ended as it did")
     dataset: str = Field(description="Dataset name")
+    strategy: StrategyName = Field(description=f"How runs propose children: {', '.join(STRATEGIES)}")
+    mutation: MutationReach = Field(description=f"How far a mutation moves: {', '.join(MUTATIONS)}")
+    fidelity: FidelityName = Field(description="How long children train: full (the recipe's epochs)")
+    inherit: bool = Field(description="Whether children start from their parent's trained weights")
+    population: int | None = Field(description="aging: the population P (the most recent trained children)")
+    sample_size: int | None = Field(description="aging: the tournament sample S")
+    budget: TrainingBudget = Field(description="The training its children have cost so far")
     measure_on_board: bool = Field(description="Whether final models are measured on the team's board")
     dataset_snapshot: str | None = Field(description=(
         "Fingerprint (sha256 hex) of the dataset's files as the API saw them at submission (synthetic: of its "

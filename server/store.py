@@ -46,6 +46,7 @@ from server.schemas import (
     SearchPage,
     SearchProgress,
     SearchRequest,
+    TrainingBudget,
 )
 
 KEY_PREFIX = "affnas_"
@@ -209,7 +210,8 @@ class Store:
             flops_multipliers=tuple(request.flops_multipliers), generations=request.generations,
             children=request.children, recipe=request.recipe(),
             request=request.model_dump(mode="json", exclude_unset=True), device_id=device_id,
-            measure_on_board=request.measure_on_board,
+            measure_on_board=request.measure_on_board, strategy=request.strategy, mutation_reach=request.mutation,
+            fidelity=request.fidelity, inherit=request.inherit, strategy_params=request.strategy_params(),
             dataset_snapshot=dataset_snapshot,
         )
         with self.session_factory.begin() as session:
@@ -224,7 +226,9 @@ class Store:
                 .order_by(Search.created_at.desc(), Search.id.desc()).limit(limit).offset(offset)
             ).all()
             progress = _progress(session, [s for s, _, _ in rows])
-            items = [views.search_summary(s, dataset, device.name, progress[s.id]) for s, dataset, device in rows]
+            budgets = _budgets(session, [s.id for s, _, _ in rows])
+            items = [views.search_summary(s, dataset, device.name, progress[s.id], budgets[s.id])
+                     for s, dataset, device in rows]
             return SearchPage(items=items, total=total, limit=limit, offset=offset)
 
     def search_status(self, team_id: int, search_id: int) -> SearchStatus | None:
@@ -257,7 +261,8 @@ class Store:
                               names, board.get(run.id, []))
                 for run in runs
             ]
-            summary = views.search_summary(search, dataset, device.name, _progress(session, [search])[search.id])
+            summary = views.search_summary(search, dataset, device.name, _progress(session, [search])[search.id],
+                                           _budgets(session, [search.id])[search.id])
             return SearchOut(**dict(summary), device_profile=views.device_out(device), runs=run_views)
 
     def board_measurements(self, team_id: int, search_id: int) -> list[BoardMeasurementOut] | None:
@@ -306,7 +311,7 @@ class Store:
             if row is None:
                 return None
             candidate, search, device = row
-            parent_id = session.scalar(
+            parent_id = candidate.parent_candidate_id or session.scalar(  # older rows: the generation's parent
                 select(Generation.parent_candidate_id).where(Generation.id == candidate.generation_id))
             parent = session.get(Candidate, parent_id) if parent_id is not None else None
             start = minimal_parent(SearchSpace.from_overrides(search.search_space))
@@ -422,6 +427,20 @@ def _progress(session: Session, searches: Sequence[Search]) -> dict[int, SearchP
                                  children_planned=len(s.flops_multipliers) * s.generations * s.children,
                                  finals_done=finals.get(s.id, 0), finals_planned=len(s.flops_multipliers))
             for s in searches}
+
+
+def _budgets(session: Session, ids: Sequence[int]) -> dict[int, TrainingBudget]:
+    """For each search: the children a worker trained to a result, their images × epochs and training seconds."""
+    rows = {search_id: (n, images, seconds) for search_id, n, images, seconds in session.execute(
+        select(Candidate.search_id, func.count(), func.coalesce(func.sum(Candidate.images_trained), 0),
+               func.coalesce(func.sum(Candidate.train_seconds), 0.0))
+        .where(Candidate.search_id.in_(ids), Candidate.status == CandidateStatus.SUCCEEDED)
+        .group_by(Candidate.search_id)
+    )}
+    return {search_id: TrainingBudget(children_trained=rows.get(search_id, (0, 0, 0.0))[0],
+                                      images_trained=int(rows.get(search_id, (0, 0, 0.0))[1]),
+                                      train_seconds=float(rows.get(search_id, (0, 0, 0.0))[2]))
+            for search_id in ids}
 
 
 def _best_candidates(session: Session, runs: Sequence[Run]) -> dict[int, Candidate]:

@@ -13,13 +13,16 @@ from core.recipe import Recipe
 from core.results import EpochRecord
 from core.states import FinalStatus, TFLiteStatus
 from search_space.genome import Genome
+from search_space.mutation import MutationReach
 from search_space.resolve import resolve
+from search_space.strategies import StrategyName
 from server.schemas import (
     Artifacts,
     BoardMeasurementOut,
     CandidateDetail,
     CandidateOut,
     DeviceOut,
+    FidelityName,
     FinalFits,
     FinalOut,
     JudgedBy,
@@ -31,6 +34,7 @@ from server.schemas import (
     RunOut,
     SearchProgress,
     SearchSummary,
+    TrainingBudget,
 )
 from server.urls import ARTIFACT_FILES, artifact_url
 
@@ -132,12 +136,16 @@ def run_out(
     )
 
 
-def search_summary(row: Search, dataset_name: str, device_name: str, progress: SearchProgress) -> SearchSummary:
+def search_summary(row: Search, dataset_name: str, device_name: str, progress: SearchProgress,
+                   budget: TrainingBudget) -> SearchSummary:
     recipe = Recipe.model_validate(row.recipe)
     return SearchSummary(
         id=row.id, status=row.status,
         status_reason=row.status_reason, dataset=dataset_name, dataset_snapshot=row.dataset_snapshot,
-        measure_on_board=row.measure_on_board,
+        measure_on_board=row.measure_on_board, strategy=cast(StrategyName, row.strategy),
+        mutation=cast(MutationReach, row.mutation_reach), fidelity=cast(FidelityName, row.fidelity),
+        inherit=row.inherit, population=(row.strategy_params or {}).get("population"),
+        sample_size=(row.strategy_params or {}).get("sample_size"), budget=budget,
         device=device_name,
         flops_multipliers=list(row.flops_multipliers), base_flops=row.base_flops, generations=row.generations,
         children=row.children, epochs=row.epochs, seed=row.seed, batch_size=recipe.batch_size, lr=recipe.lr,

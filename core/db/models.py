@@ -168,6 +168,14 @@ class Search(Base):
     """The dataset's fingerprint at submission (:mod:`core.dataset_snapshot`); every worker checks its copy
     against it before it trains. NULL: not recorded (a search older than migration 0006, or the API could not
     list the dataset's files), so not checked."""
+    strategy: Mapped[str] = mapped_column(String(16), default="evolution", server_default="evolution")
+    """How a run proposes children (``search_space.strategies``): evolution, random or aging."""
+    mutation_reach: Mapped[str] = mapped_column(String(16), default="step", server_default="step")
+    """How far a mutation moves (``search_space.mutation``): step or resample."""
+    fidelity: Mapped[str] = mapped_column(String(16), default="full", server_default="full")
+    inherit: Mapped[bool] = mapped_column(Boolean, default=False, server_default=false())
+    strategy_params: Mapped[dict[str, Any] | None] = mapped_column(default=None)
+    """The strategy's parameters (aging: ``population``, ``sample_size``); NULL for the others."""
     measure_on_board: Mapped[bool] = mapped_column(Boolean, default=False, server_default=false())
     """Whether each final model's ``.tflite`` files are measured by a board agent (:class:`BoardMeasurement`)."""
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
@@ -270,6 +278,9 @@ class Candidate(Base):
     rejection_reason: Mapped[str | None] = mapped_column(Text, default=None)
     cache_key: Mapped[str | None] = mapped_column(String(64), default=None)
     cached_from_id: Mapped[int | None] = mapped_column(ForeignKey("candidates.id", ondelete="SET NULL"), default=None)
+    parent_candidate_id: Mapped[int | None] = mapped_column(ForeignKey("candidates.id", ondelete="SET NULL"),
+                                                            default=None)
+    """The candidate it was mutated from (NULL: a random sample, or the run's start genome)."""
     val_acc_background: Mapped[float | None] = mapped_column(Float, default=None)
     val_acc_grasp: Mapped[float | None] = mapped_column(Float, default=None)
     val_acc_dont_grasp: Mapped[float | None] = mapped_column(Float, default=None)
@@ -279,6 +290,8 @@ class Candidate(Base):
     penalty: Mapped[float | None] = mapped_column(Float, default=None)
     epochs_run: Mapped[int | None] = mapped_column(Integer, default=None)
     train_seconds: Mapped[float | None] = mapped_column(Float, default=None)
+    images_trained: Mapped[int | None] = mapped_column(BigInteger, default=None)
+    """Training crops × epochs it was trained for: its share of the search's training budget."""
     history: Mapped[list[Any] | None] = mapped_column(default=None)
     """The learning curve: one :class:`~core.results.EpochRecord` (as JSON) per epoch trained."""
     worker: Mapped[str | None] = mapped_column(Text, default=None)
@@ -380,7 +393,7 @@ class BoardMeasurement(Base):
 # -- a child's result in its columns -------------------------------------------------------
 RESULT_COLUMNS: tuple[str, ...] = (
     "val_acc_background", "val_acc_grasp", "val_acc_dont_grasp", "val_acc_mean", "val_miou", "val_loss",
-    "penalty", "epochs_run", "train_seconds", "history",
+    "penalty", "epochs_run", "train_seconds", "images_trained", "history",
 )
 """The candidate columns that hold an :class:`~core.results.EvaluationResult` (a cached child copies them)."""
 
@@ -392,6 +405,7 @@ def result_columns(result: EvaluationResult) -> dict[str, Any]:
         "val_acc_background": acc.background, "val_acc_grasp": acc.grasp, "val_acc_dont_grasp": acc.dont_grasp,
         "val_acc_mean": acc.mean, "val_miou": result.val_miou, "val_loss": result.val_loss,
         "penalty": result.penalty, "epochs_run": result.epochs_run, "train_seconds": result.train_seconds,
+        "images_trained": result.n_train * result.epochs_run,
         "history": [record.model_dump() for record in result.history],
     }
 

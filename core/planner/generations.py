@@ -9,13 +9,14 @@ child cached), and after the last generation queue the run's final training.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import random
 from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import datetime
-from typing import Any
+from typing import Any, cast
 
 from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session
@@ -30,8 +31,9 @@ from core.states import ACTIVE, BARRIER_DONE, RANKED, CandidateStatus, FinalStat
 from search_space.cost import genome_cost
 from search_space.devices import DeviceProfile
 from search_space.genome import Genome
-from search_space.mutation import ChildGenerationError, Rejected, spawn_children
+from search_space.mutation import ChildGenerationError, MutationReach, Offspring, Rejected, spawn_children
 from search_space.space import SearchSpace
+from search_space.strategies import AGING, EVOLUTION, RANDOM, Member, aging_children, aging_population, random_children
 
 _NO_SLOT = 1 << 30
 
@@ -119,7 +121,7 @@ def _spawn_generation(
     rng = run_rng(search.seed, run.multiplier, index)
     now = utcnow()
     try:
-        offspring = spawn_children(parent, space, search.children, run.flops_threshold, rng)
+        offspring = _propose(session, search, run, parent, space, rng)
     except ChildGenerationError as exc:
         # Record what was tried, in a generation that closes at once, then say why the run stops.
         generation = Generation(run_id=run.id, index=index, parent_candidate_id=parent_id,
@@ -129,11 +131,12 @@ def _spawn_generation(
         _add_rejected(session, search, run, generation, exc.rejected, device, now)
         fail_run(session, search, run, f"generation {index}: {exc}")
         return None
-    generation = Generation(run_id=run.id, index=index, parent_candidate_id=parent_id, status=GenerationStatus.OPEN,
-                            attempts=offspring.attempts, created_at=now)
+    mutated_from = parent_id if search.strategy == EVOLUTION else None  # one parent for the whole generation
+    generation = Generation(run_id=run.id, index=index, parent_candidate_id=mutated_from,
+                            status=GenerationStatus.OPEN, attempts=offspring.attempts, created_at=now)
     session.add(generation)
     session.flush()
-    _add_rejected(session, search, run, generation, offspring.rejected, device, now)
+    _add_rejected(session, search, run, generation, offspring.rejected, device, now, mutated_from)
     child_training = Recipe.model_validate(search.recipe).child_training()
     dataset = session.get_one(Dataset, search.dataset_id).spec().to_dict()
     keys = [result_cache_key(child.genome.hash(), dataset, child_training) for child in offspring.children]
@@ -141,7 +144,8 @@ def _spawn_generation(
     queued: list[Candidate] = []
     for slot, (child, key) in enumerate(zip(offspring.children, keys, strict=True)):
         row = _candidate_row(search, run, generation, slot, child.genome, child.action, device, now,
-                             status=CandidateStatus.QUEUED, cache_key=key)
+                             status=CandidateStatus.QUEUED, cache_key=key,
+                             parent_candidate_id=child.parent_id if child.parent_id is not None else mutated_from)
         source = sources.get(key)
         if source is not None:
             for column in RESULT_COLUMNS:
@@ -177,14 +181,61 @@ def _trained_with(session: Session, keys: list[str]) -> dict[str, Candidate]:
 
 def _add_rejected(
     session: Session, search: Search, run: Run, generation: Generation, rejected: Sequence[Rejected],
-    device: DeviceProfile, now: datetime,
+    device: DeviceProfile, now: datetime, parent_id: int | None = None,
 ) -> None:
     """Over-threshold children: recorded with their Flops and the reason, never trained."""
     for r in rejected:
         session.add(_candidate_row(
             search, run, generation, None, r.genome, r.action, device, now, status=CandidateStatus.REJECTED,
             rejection_reason=f"{r.reason}: {r.flops} > {run.flops_threshold} flops",
+            parent_candidate_id=r.parent_id if r.parent_id is not None else parent_id,
         ))
+
+
+def _propose(session: Session, search: Search, run: Run, parent: Genome, space: SearchSpace,
+             rng: random.Random) -> Offspring:
+    """The next generation's children as the search's strategy proposes them (:mod:`search_space.strategies`).
+
+    ``evolution`` mutates ``parent`` (the last generation's best) exactly as before strategies
+    existed. ``random`` samples the space; ``aging`` samples it until the run has ``population``
+    trained children, then mutates tournament winners among the most recent of them.
+    Genomes the run already holds are not proposed again by ``random`` and ``aging``.
+    """
+    mutation = cast(MutationReach, search.mutation_reach)
+    if search.strategy == EVOLUTION:
+        return spawn_children(parent, space, search.children, run.flops_threshold, rng, mutation=mutation)
+    seen = frozenset(session.scalars(select(Candidate.canonical).where(Candidate.run_id == run.id)))
+    if search.strategy == RANDOM:
+        return _random_samples(space, search.children, run.flops_threshold, rng, seen)
+    if search.strategy == AGING:
+        params = search.strategy_params or {}
+        population_size, sample_size = int(params["population"]), int(params["sample_size"])
+        ranked = session.scalars(
+            select(Candidate).where(Candidate.run_id == run.id, Candidate.status.in_(RANKED),
+                                    Candidate.penalty.is_not(None))
+            .order_by(Candidate.generation, Candidate.slot, Candidate.id)
+        ).all()
+        history = [Member(id=c.id, genome=Genome.from_dict(c.genome), penalty=float(c.penalty or 0.0), order=i)
+                   for i, c in enumerate(ranked)]
+        population = aging_population(history, population_size)
+        if len(population) < population_size:  # the initial population: random samples
+            return _random_samples(space, search.children, run.flops_threshold, rng, seen)
+        return aging_children(population, sample_size, space, search.children, run.flops_threshold, rng,
+                              mutation=mutation, seen=seen)
+    raise ValueError(f"search {search.id}: unknown strategy {search.strategy!r}")
+
+
+def _random_samples(space: SearchSpace, n: int, threshold: int, rng: random.Random,
+                    seen: frozenset[str]) -> Offspring:
+    """:func:`random_children` with its over-threshold draws counted (``attempts``), not recorded one by one.
+
+    Under a small threshold most uniform draws of the space are over it (about 870 per child
+    at ×0.25 of 13.4 MFlops): they are not mutations of anything worth a row each.
+    """
+    try:
+        return dataclasses.replace(random_children(space, n, threshold, rng, seen=seen), rejected=())
+    except ChildGenerationError as exc:
+        raise ChildGenerationError(str(exc), exc.children, (), exc.attempts) from None
 
 
 def _candidate_row(

@@ -46,6 +46,14 @@ class NewSearch:
     """The dataset's fingerprint as the API saw it (:mod:`core.dataset_snapshot`); ``None``: not checked."""
     measure_on_board: bool = False
     """Whether each final model's ``.tflite`` files are measured by a board agent."""
+    strategy: str = "evolution"
+    """How runs propose children (:mod:`search_space.strategies`)."""
+    mutation_reach: str = "step"
+    """How far a mutation moves (:mod:`search_space.mutation`)."""
+    fidelity: str = "full"
+    inherit: bool = False
+    strategy_params: dict[str, Any] | None = None
+    """The strategy's parameters (aging: ``population`` and ``sample_size``)."""
 
 
 def create_search(session: Session, new: NewSearch) -> int:
@@ -69,6 +77,11 @@ def create_search(session: Session, new: NewSearch) -> int:
         search_space=new.space.to_dict(),
         request=new.request,
         measure_on_board=new.measure_on_board,
+        strategy=new.strategy,
+        mutation_reach=new.mutation_reach,
+        fidelity=new.fidelity,
+        inherit=new.inherit,
+        strategy_params=new.strategy_params,
         dataset_snapshot=new.dataset_snapshot,
     )
     session.add(search)

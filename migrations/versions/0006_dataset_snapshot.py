@@ -4,7 +4,7 @@ Existing searches keep NULL: not recorded, so not checked.
 
 Revision ID: 0006
 Revises: 0005
-Create Date: 2026-12-16
+Create Date: 2026-12-15
 """
 
 from __future__ import annotations

@@ -15,6 +15,7 @@ from search_space.cost import genome_flops
 from search_space.genome import Block, Genome
 from search_space.mutation import (
     ACTION_KINDS,
+    MUTATIONS,
     REJECTED_OVER_THRESHOLD,
     ChildGenerationError,
     Mutation,
@@ -542,3 +543,168 @@ def test_distinct_children_under_a_threshold():
     with pytest.raises(ChildGenerationError):
         spawn_children(parent, space, fits + 1, 200_000, random.Random(1), max_attempts=10_000)
     assert distinct_children(parent, space, 100_000) == 0  # below the parent, nothing one step away fits
+
+
+# -- mutation reach: step and resample --------------------------------------------------------
+
+
+def test_mutation_reaches() -> None:
+    assert MUTATIONS == ("step", "resample")
+
+
+PINNED_STEP_CHAIN = [
+    "blocks[1].activation relu6->hard_swish",
+    "input_size 32->34",
+    "blocks[1].kernel_size 3->4",
+    "add_block at 1",
+    "blocks[0].kernel_size 3->2",
+    "blocks[2].kernel_size 4->3",
+    "blocks[0].kernel_size 2->3",
+    "blocks[1].filters 8->12",
+    "blocks[1].filters 12->16",
+    "remove_block at 1",
+    "blocks[1].activation hard_swish->relu6",
+    "blocks[0].activation relu6->hard_swish",
+]
+"""Twelve mutations from the minimal parent with ``random.Random(0)``, recorded before ``mutation`` existed."""
+
+
+@pytest.mark.parametrize("reach", [(), ("step",)])
+def test_step_gives_the_genomes_it_gave_before_reach_existed(reach: tuple[str, ...]) -> None:
+    rng, g, actions = random.Random(0), minimal_parent(), []
+    for _ in range(len(PINNED_STEP_CHAIN)):
+        m = mutate(g, DEFAULT_SPACE, rng, *reach)  # type: ignore[arg-type]
+        actions.append(m.action)
+        g = m.child
+    assert actions == PINNED_STEP_CHAIN
+    assert g.canonical() == "i34_h4/e8_k3_s2_hs_f8/e8_k3_s2_r6_f8"
+
+
+def test_step_is_the_default_draw_for_draw() -> None:
+    parents = random.Random(11)
+    for seed in range(300):
+        parent = random_genome(parents)
+        a, b = random.Random(seed), random.Random(seed)
+        assert mutate(parent, DEFAULT_SPACE, a, "step") == mutate(parent, DEFAULT_SPACE, b)
+        assert a.random() == b.random(), "the same number of draws"
+        if seed < 20:
+            assert distinct_children(parent, DEFAULT_SPACE, 3_000_000, "step") == distinct_children(
+                parent, DEFAULT_SPACE, 3_000_000
+            )
+    parent = random_genome(random.Random(8))
+    threshold = genome_flops(parent)
+    assert spawn_children(parent, DEFAULT_SPACE, 8, threshold, random.Random(42), mutation="step") == spawn_children(
+        parent, DEFAULT_SPACE, 8, threshold, random.Random(42)
+    )
+
+
+# For each numeric kind: the space that opens only that action (narrow ranges), the parent, every child resample gives.
+RESAMPLE_ONLY = {
+    "input_size": (
+        frozen_space(input_size=IntRange(32, 44, 2)),
+        FROZEN_PARENT,
+        {FROZEN_PARENT.replace(input_size=s) for s in (34, 36, 38, 40, 42, 44)},
+    ),
+    "head_filters": (
+        frozen_space(head_filters=IntRange(4, 12, 2)),
+        FROZEN_PARENT,
+        # every integer of the range, not only the multiples of the step
+        {FROZEN_PARENT.replace(head_filters=h) for h in (4, 5, 6, 7, 9, 10, 11, 12)},
+    ),
+    "block.kernel_size": (
+        frozen_space(kernel_size=IntRange(2, 7)),
+        FROZEN_PARENT,
+        {FROZEN_PARENT.replace(blocks=(block(kernel_size=k), block())) for k in (2, 4, 5, 6, 7)}
+        | {FROZEN_PARENT.replace(blocks=(block(), block(kernel_size=k))) for k in (2, 4, 5, 6, 7)},
+    ),
+    "block.filters": (
+        frozen_space(filters=IntRange(8, 24, 4)),
+        FROZEN_PARENT,
+        {FROZEN_PARENT.replace(blocks=(block(filters=f), block())) for f in range(8, 25) if f != 16}
+        | {FROZEN_PARENT.replace(blocks=(block(), block(filters=f))) for f in range(8, 25) if f != 16},
+    ),
+    "block.expand_filters": (
+        frozen_space(expand_filters=IntRange(10, 20, 8)),
+        FROZEN_PARENT,
+        {FROZEN_PARENT.replace(blocks=(block(expand_filters=e), block())) for e in range(10, 21) if e != 16}
+        | {FROZEN_PARENT.replace(blocks=(block(), block(expand_filters=e))) for e in range(10, 21) if e != 16},
+    ),
+}
+
+
+@pytest.mark.parametrize("kind", sorted(RESAMPLE_ONLY))
+def test_resample_draws_every_other_value_of_the_range(kind: str) -> None:
+    space, parent, expected = RESAMPLE_ONLY[kind]
+    assert in_search_space(parent, space)
+    assert distinct_children(parent, space, mutation="resample") == len(expected)
+    seen = set()
+    for seed in range(400):
+        m = mutate(parent, space, random.Random(seed), "resample")
+        assert diff_kind(parent, m, space) == kind
+        assert m.child in expected, (m.action, m.child.canonical())
+        seen.add(m.child)
+    assert seen == expected
+
+
+@pytest.mark.parametrize("kind", ["add_block", "remove_block", "block.activation", "block.stride"])
+def test_resample_leaves_structural_actions_as_they_are(kind: str) -> None:
+    space, parent, _ = ONLY_ACTION[kind]
+    for seed in range(30):
+        assert mutate(parent, space, random.Random(seed), "resample") == mutate(parent, space, random.Random(seed))
+
+
+def test_resample_reaches_the_whole_default_range_from_the_minimal_parent() -> None:
+    space, parent = DEFAULT_SPACE, minimal_parent()
+    rng = random.Random(3)
+    reached: dict[str, set[int]] = collections.defaultdict(set)
+    for _ in range(2500):
+        m = mutate(parent, space, rng, "resample")
+        kind = diff_kind(parent, m, space)
+        if kind in ("input_size", "head_filters"):
+            reached[kind].add(getattr(m.child, kind))
+        elif kind in ("block.kernel_size", "block.filters", "block.expand_filters"):
+            reached[kind].add(int(m.action.split("->")[1]))
+    assert reached["input_size"] == set(space.input_sizes()) - {parent.input_size}
+    assert reached["head_filters"] == set(range(5, 33))
+    assert reached["block.kernel_size"] == set(range(2, 13)) - {3}
+    # one move goes far beyond one step (filters ±4, expand ±8 under "step")
+    assert min(reached["block.filters"]) <= 10 and max(reached["block.filters"]) >= 60
+    assert min(reached["block.expand_filters"]) <= 12 and max(reached["block.expand_filters"]) >= 240
+    # and every value is an outcome: 16 inputs, 28 heads, 2 insertions, per block 10 + 56 + 248 + 1
+    assert distinct_children(parent, space, mutation="resample") == 16 + 28 + 2 + 2 * (10 + 56 + 248 + 1)
+    assert distinct_children(parent, space) == 14
+
+
+@settings(max_examples=150, deadline=None)
+@given(narrowed_spaces().flatmap(lambda s: st.tuples(st.just(s), genomes(s))), st.integers(0, 2**32 - 1))
+def test_resample_stays_inside_narrowed_spaces(space_and_parent: tuple[SearchSpace, Genome], seed: int) -> None:
+    space, parent = space_and_parent
+    try:
+        m = mutate(parent, space, random.Random(seed), "resample")
+    except ValueError as exc:
+        assert "no mutation is possible" in str(exc)
+        return
+    assert m.child != parent
+    assert in_search_space(m.child, space)
+    assert Genome.from_dict(m.child.to_dict()) == m.child
+    diff_kind(parent, m, space)
+
+
+def test_spawn_children_with_resample() -> None:
+    parent = minimal_parent()
+    threshold = 1_000_000
+    off = spawn_children(parent, DEFAULT_SPACE, 8, threshold, random.Random(0), mutation="resample")
+    assert len({c.genome for c in off.children}) == 8
+    assert all(c.flops <= threshold and in_search_space(c.genome) and c.parent_id is None for c in off.children)
+    assert all(r.flops > threshold and r.parent_id is None for r in off.rejected)
+    for c in off.children:
+        diff_kind(parent, Mutation(c.genome, c.action))
+
+
+def test_an_unknown_reach_is_refused() -> None:
+    with pytest.raises(ValueError, match="mutation: must be one of step, resample"):
+        mutate(minimal_parent(), DEFAULT_SPACE, random.Random(0), "wide")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="mutation: must be one of step, resample"):
+        spawn_children(minimal_parent(), DEFAULT_SPACE, 1, 10**9, random.Random(0), mutation="wide")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="mutation: must be one of step, resample"):
+        distinct_children(minimal_parent(), DEFAULT_SPACE, mutation="wide")  # type: ignore[arg-type]

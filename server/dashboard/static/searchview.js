@@ -18,6 +18,16 @@
     return h("dl", {class: "facts"}, entries.flatMap(([term, value]) => [h("dt", {}, term), h("dd", {}, value)]));
   }
 
+  function strategyText(search) {
+    const names = {evolution: "evolution (1, λ)", random: "random sampling", aging: "aging (regularized evolution)"};
+    const parts = [names[search.strategy] || search.strategy];
+    if (search.strategy === "aging") parts.push(`population ${search.population}, tournament ${search.sample_size}`);
+    if (search.strategy !== "random") parts.push(`mutations: ${search.mutation}`);
+    parts.push(`fidelity: ${search.fidelity}`);
+    if (search.inherit) parts.push("children inherit their parent's weights");
+    return parts.join("; ");
+  }
+
   function summary(search) {
     const p = search.progress;
     return [
@@ -26,11 +36,15 @@
         ["Dataset", search.dataset],
         ["Device", `${search.device} (${fmt.kib(search.device_profile.sram_bytes)} SRAM, ${fmt.kib(search.device_profile.flash_bytes)} flash)`],
         ["Thresholds", search.flops_multipliers.map(fmt.multiplier).join(" ") + ` of ${fmt.mflops(search.base_flops)}`],
-        ["Evolution", `${search.generations} generations × ${search.children} children per run`],
+        ["Strategy", h("span", {id: "strategy"}, strategyText(search))],
+        ["Generations", `${search.generations} generations × ${search.children} children per run`],
         ["Training", `${search.epochs} epoch${search.epochs === 1 ? "" : "s"} per child, batch ${search.batch_size}, lr ${search.lr}, seed ${search.seed}; `
                      + `final training up to ${search.recipe.final_epochs} epochs`],
         ["Children trained", affnas.progressBar(p.children_done, p.children_planned, "children trained")],
         ["Final trainings", affnas.progressBar(p.finals_done, p.finals_planned, "final trainings")],
+        ["Training budget", h("span", {id: "budget"}, `${fmt.count(search.budget.images_trained)} images × epochs, `
+          + `${fmt.seconds(search.budget.train_seconds)} of worker time, over ${search.budget.children_trained} `
+          + "children trained (cached ones cost nothing)")],
         ["Created", fmt.date(search.created_at)],
         ["Duration", fmt.duration(search.started_at, search.finished_at)],
       ]),

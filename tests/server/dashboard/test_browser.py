@@ -83,6 +83,8 @@ def test_search_page_draws_one_point_per_trained_candidate(new_tab, live):
     search = live.get(f"/searches/{search_id}")
     assert tab.page.locator("#runs tbody tr").count() == len(search["runs"])
     assert tab.page.locator("#table-1 tbody tr").count() == len(search["runs"])
+    assert tab.page.inner_text("#strategy").startswith("evolution (1, λ); mutations: step; fidelity: full")
+    assert f"over {search['budget']['children_trained']} children trained" in tab.page.inner_text("#budget")
     text = tab.page.inner_text("main")
     assert "null" not in text and "undefined" not in text and "NaN" not in text
     assert tab.page.locator("#cancel-search").is_hidden()  # a finished search cannot be cancelled
