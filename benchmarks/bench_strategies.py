@@ -30,7 +30,7 @@ import statistics
 import sys
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -38,7 +38,7 @@ from typing import Any
 CONFIGS: dict[str, dict[str, Any]] = {
     "evolution/step": {"strategy": "evolution", "mutation": "step"},
     "evolution/resample": {"strategy": "evolution", "mutation": "resample"},
-    "aging/resample": {"strategy": "aging", "mutation": "resample", "population": 8, "sample_size": 4},
+    "aging/resample": {"strategy": "aging", "mutation": "resample", "population": 6, "sample_size": 3},
     "random": {"strategy": "random"},
 }
 MULTIPLIERS = (0.5, 2.0)
@@ -150,7 +150,14 @@ def main() -> int:
         # the dataset's cache is built once before the searches share it
         run_search_args = [(config, seed, args, work) for seed in range(ns.seeds) for config in ns.configs]
         with ProcessPoolExecutor(max_workers=ns.processes) as pool:
-            results = list(pool.map(run_search, *zip(*run_search_args, strict=True)))
+            futures = [pool.submit(run_search, *a) for a in run_search_args]
+            results = []
+            for future in as_completed(futures):
+                results.append(future.result())
+                r = results[-1]
+                print(f"  {len(results)}/{len(futures)} {r['config']} seed {r['seed']}: {r['seconds']:.0f} s; "
+                      + ", ".join(f"x{run['multiplier']:g} best {run.get('best', '-')}" for run in r["runs"]),
+                      flush=True)
     wall = time.perf_counter() - started
     if ns.out:
         ns.out.write_text(json.dumps(results, indent=1))

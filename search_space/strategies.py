@@ -71,6 +71,11 @@ At 0.25 x 13.4 MFlops a draw fits with p ≈ 0.00115: 10,000 draws miss a single
 probability ≈ (1 - p)^10000 ≈ 1e-5, and 8 children need ≈ 7,000 draws of the 80,000 allowed.
 """
 
+RANDOM_ATTEMPTS_PER_GENERATION = 50_000
+"""At most this many draws for one generation, whatever its size (about 5 s): a search's first generation is
+proposed in the request that submits it, and that request's work stays bounded. A generation that needs more
+(many children under a threshold very few networks fit) fails its run with the reason instead."""
+
 AGING_ATTEMPTS_PER_CHILD = 50
 """Default mutations per child of :func:`aging_children`, as :func:`~search_space.mutation.spawn_children`."""
 
@@ -101,10 +106,12 @@ def random_children(
     Each attempt is one :func:`~search_space.space.random_genome` draw; over-threshold
     draws are recorded once and redrawn, draws in ``seen`` (canonical string or hash) or
     already drawn are redrawn unrecorded. Children have ``action`` ``"random sample"`` and no parent.
-    After ``max_attempts`` draws (default ``RANDOM_ATTEMPTS_PER_CHILD * n_children``)
+    After ``max_attempts`` draws (default ``RANDOM_ATTEMPTS_PER_CHILD * n_children``, at most
+    :data:`RANDOM_ATTEMPTS_PER_GENERATION`)
     without enough children, ``ChildGenerationError``.
     """
-    limit = max_attempts if max_attempts is not None else RANDOM_ATTEMPTS_PER_CHILD * n_children
+    limit = (max_attempts if max_attempts is not None
+             else min(RANDOM_ATTEMPTS_PER_CHILD * n_children, RANDOM_ATTEMPTS_PER_GENERATION))
 
     def propose() -> Proposal:
         return Proposal(random_genome(rng, space), RANDOM_SAMPLE_ACTION)

@@ -18,6 +18,7 @@ from __future__ import annotations
 from core.catalog import DatasetSpec
 from core.dataset_snapshot import cached_snapshot
 from core.settings import Settings
+from search_space.cost import genome_flops
 from search_space.devices import flops_threshold
 from search_space.mutation import distinct_children
 from search_space.space import minimal_parent
@@ -43,17 +44,29 @@ def size_problems(request: SearchRequest, settings: Settings) -> list[Problem]:
 
 
 def feasibility_problems(request: SearchRequest, base_flops: int) -> list[Problem]:
+    """Whether every run's first generation can be proposed: enough distinct mutations of the start genome
+    under each threshold (evolution), or at least the smallest network of the space under it (random and
+    aging, whose first generation samples the space)."""
     space = request.resolved_space()
     start = minimal_parent(space)
     problems: list[Problem] = []
-    everywhere = distinct_children(start, space)
+    if request.strategy != "evolution":
+        smallest = genome_flops(start)
+        for i, multiplier in enumerate(request.flops_multipliers):
+            threshold = flops_threshold(multiplier, base_flops)
+            if smallest > threshold:
+                problems.append((("body", "flops_multipliers", i),
+                                 f"multiplier {multiplier}: no network of this search space fits under its threshold "
+                                 f"of {threshold:,} flops (the smallest, {start.canonical()}, has {smallest:,})"))
+        return problems
+    everywhere = distinct_children(start, space, mutation=request.mutation)
     if everywhere < request.children:
         problems.append((("body", "children"), f"{request.children} children per generation, but the start genome "
                          f"{start.canonical()} has only {everywhere} distinct mutations in this search space"))
         return problems
     for i, multiplier in enumerate(request.flops_multipliers):
         threshold = flops_threshold(multiplier, base_flops)
-        fits = distinct_children(start, space, threshold)
+        fits = distinct_children(start, space, threshold, mutation=request.mutation)
         if fits < request.children:
             problems.append((("body", "flops_multipliers", i),
                              f"multiplier {multiplier}: only {fits} distinct mutations of the start genome "

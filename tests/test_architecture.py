@@ -41,11 +41,16 @@ def _top(name: str) -> str:
     return name.split(".")[0]
 
 
+TFLITE_EXTRA = {"tensorflow", "keras", "ai_edge_litert", "tflite_micro"}
+"""The optional ``affnas[tflite]`` extra: only ``worker/tflite/`` imports it (lazily, by name: see
+tests/server/test_no_torch.py for the process-level check)."""
+
+
 @pytest.mark.parametrize(("package", "forbidden"), [
-    ("core", {"server", "worker", "affnas", "torch"}),
-    ("server", {"worker", "affnas", "torch"}),
+    ("core", {"server", "worker", "affnas", "torch", *TFLITE_EXTRA}),
+    ("server", {"worker", "affnas", "torch", *TFLITE_EXTRA}),
     ("worker", {"server", "affnas"}),
-    ("search_space", {"core", "server", "worker", "affnas"}),
+    ("search_space", {"core", "server", "worker", "affnas", *TFLITE_EXTRA}),
 ])
 def test_imports_follow_the_package_map(package, forbidden):
     offending = {str(path.relative_to(ROOT)): sorted(n for n in imported(path) if _top(n) in forbidden)

@@ -120,18 +120,18 @@ def _spawn_generation(
     device = session.get_one(DeviceProfileRow, search.device_id).profile()
     rng = run_rng(search.seed, run.multiplier, index)
     now = utcnow()
+    mutated_from = parent_id if search.strategy == EVOLUTION else None  # one parent for the whole generation
     try:
         offspring = _propose(session, search, run, parent, space, rng)
     except ChildGenerationError as exc:
         # Record what was tried, in a generation that closes at once, then say why the run stops.
-        generation = Generation(run_id=run.id, index=index, parent_candidate_id=parent_id,
+        generation = Generation(run_id=run.id, index=index, parent_candidate_id=mutated_from,
                                 status=GenerationStatus.CLOSED, attempts=exc.attempts, created_at=now, closed_at=now)
         session.add(generation)
         session.flush()
-        _add_rejected(session, search, run, generation, exc.rejected, device, now)
+        _add_rejected(session, search, run, generation, exc.rejected, device, now, mutated_from)
         fail_run(session, search, run, f"generation {index}: {exc}")
         return None
-    mutated_from = parent_id if search.strategy == EVOLUTION else None  # one parent for the whole generation
     generation = Generation(run_id=run.id, index=index, parent_candidate_id=mutated_from,
                             status=GenerationStatus.OPEN, attempts=offspring.attempts, created_at=now)
     session.add(generation)

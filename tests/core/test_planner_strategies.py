@@ -139,3 +139,22 @@ def test_strategy_fields_are_checked(api_client, auth, store: Store, changes, fi
     assert any(message in e["msg"] and (field is None or e["loc"][-1] == field) for e in errors), errors
     with store.session_factory() as s:
         assert s.scalars(select(Search)).all() == []  # nothing half-written
+
+
+def test_admission_follows_the_strategy(api_client, auth) -> None:
+    """Evolution needs enough distinct mutations of the start genome (more with resample); random and aging need
+    only some network of the space under each threshold."""
+    tight = {"dataset": "synthetic", "flops_multipliers": [0.25], "base_flops": 800_000, "generations": 1,
+             "epochs": 1}
+    refused = api_client.post("/api/v1/searches", headers=auth, json={**tight, "children": 12})
+    assert refused.status_code == 422 and "distinct mutations of the start genome" in refused.text
+    assert api_client.post("/api/v1/searches", headers=auth,
+                           json={**tight, "children": 12, "strategy": "random"}).status_code == 201
+    too_small = api_client.post("/api/v1/searches", headers=auth, json={
+        **tight, "base_flops": 100_000, "children": 2, "strategy": "random"})
+    assert too_small.status_code == 422
+    assert too_small.json()["detail"][0]["loc"] == ["body", "flops_multipliers", 0]
+    assert "no network of this search space fits under its threshold of 25,000 flops" in too_small.text
+    many = {"dataset": "synthetic", "flops_multipliers": [6.0], "generations": 1, "epochs": 1, "children": 40}
+    assert api_client.post("/api/v1/searches", headers=auth, json=many).status_code == 422  # 14 step mutations
+    assert api_client.post("/api/v1/searches", headers=auth, json={**many, "mutation": "resample"}).status_code == 201

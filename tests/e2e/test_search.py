@@ -122,6 +122,37 @@ def test_killed_worker_child_is_retried_and_nothing_is_lost(stack: Stack) -> Non
     assert duplicates == []
 
 
+@pytest.mark.parametrize("strategy", [
+    {"strategy": "random"},
+    {"strategy": "aging", "mutation": "resample", "population": 3, "sample_size": 2},
+])
+def test_every_strategy_completes_through_the_queue_despite_a_killed_worker(stack: Stack, strategy: dict) -> None:
+    """The barrier, retries and recovery are the planner's, whatever the strategy proposes."""
+    stack.start_worker("doomed")
+    stack.wait_workers({"doomed"})
+    submitted = stack.submit(flops_multipliers=[0.25], epochs=8, patience=8, **strategy)
+    assert submitted["strategy"] == strategy["strategy"]
+    victim = wait_for_running(stack, submitted["id"], worker="doomed")
+    wait_for_progress(stack, submitted["id"], victim["id"])
+    stack.kill("doomed", signal.SIGKILL)
+    stack.start_worker("w2")
+    stack.start_worker("w3")
+    search = stack.wait(submitted["id"])
+    assert search["status"] == "succeeded", search
+    candidates = assert_consistent(stack, search, children=SMALL_SEARCH["children"],
+                                   generations=SMALL_SEARCH["generations"])
+    slotted = [c for c in candidates if c["slot"] is not None]
+    if strategy["strategy"] == "random":
+        assert {c["mutation"] for c in slotted} == {"random sample"}
+    else:  # the first generation fills the population of 3 at random, the second mutates tournament winners
+        assert {c["mutation"] for c in slotted if c["generation"] == 1} == {"random sample"}
+        assert all(c["mutation"] != "random sample" for c in slotted if c["generation"] == 2)
+    [(status, attempts)] = db_rows(stack, f"SELECT status, attempts FROM candidates WHERE id = {victim['id']}")
+    assert status == "succeeded" and attempts == 1
+    assert search["budget"]["children_trained"] == sum(c["status"] == "succeeded" for c in slotted)
+    assert search["budget"]["images_trained"] > 0
+
+
 def test_redis_flushed_mid_search_loses_nothing(stack: Stack) -> None:
     stack.start_worker("w1")
     submitted = stack.submit(generations=3)
