@@ -49,32 +49,13 @@ from search_space.arena import (
     predicted_arena_tail_bytes,
     tflite_ops,
 )
-from search_space.build import build_model
 from search_space.cost import genome_cost
 from search_space.genome import Genome
 from search_space.resolve import resolve
 from search_space.space import DEFAULT_SPACE, random_genome
+from tests.support.networks import randomized_model
 from worker.tflite import export_tflite, run_tflm
 from worker.tflite.convert import reference_logits
-
-
-def randomize(model: torch.nn.Module, seed: int, input_size: int) -> torch.nn.Module:
-    """Random BN affine, BN statistics of random inputs (non-trivial, activations normalised); eval mode."""
-    gen = torch.Generator().manual_seed(seed)
-    torch.manual_seed(seed)
-    for module in model.modules():
-        if isinstance(module, torch.nn.Conv2d):
-            module.reset_parameters()
-        if isinstance(module, torch.nn.BatchNorm2d):
-            with torch.no_grad():
-                module.weight.copy_(torch.empty_like(module.weight).uniform_(0.5, 1.5, generator=gen))
-                module.bias.copy_(torch.empty_like(module.bias).uniform_(-0.5, 0.5, generator=gen))
-            module.momentum = None  # cumulative average: the running stats become these batch stats
-            module.reset_running_stats()
-    model.train()
-    with torch.no_grad():
-        model(torch.rand(8, 3, input_size, input_size, generator=gen) * 2 - 1)
-    return model.eval()
 
 
 def ratio_summary(ratios: list[float]) -> dict[str, Any]:
@@ -111,7 +92,7 @@ def measure(genome: Genome, seed: int, n_check: int, n_repr: int) -> dict[str, A
     rng = np.random.default_rng(seed)
     check = rng.uniform(-1, 1, (n_check, 3, size, size)).astype(np.float32)
     representative = rng.uniform(-1, 1, (n_repr, 3, size, size)).astype(np.float32)
-    model = randomize(build_model(genome), seed, size)
+    model = randomized_model(genome, seed)
     start = time.perf_counter()
     models = export_tflite(model, genome, check, representative)
     export_s = time.perf_counter() - start

@@ -431,16 +431,16 @@ def _progress(session: Session, searches: Sequence[Search]) -> dict[int, SearchP
 
 def _budgets(session: Session, ids: Sequence[int]) -> dict[int, TrainingBudget]:
     """For each search: the children a worker trained to a result, their images × epochs and training seconds."""
-    rows = {search_id: (n, images, seconds) for search_id, n, images, seconds in session.execute(
+    budgets = {search_id: TrainingBudget(children_trained=0, images_trained=0, train_seconds=0.0) for search_id in ids}
+    for search_id, n, images, seconds in session.execute(
         select(Candidate.search_id, func.count(), func.coalesce(func.sum(Candidate.images_trained), 0),
                func.coalesce(func.sum(Candidate.train_seconds), 0.0))
         .where(Candidate.search_id.in_(ids), Candidate.status == CandidateStatus.SUCCEEDED)
         .group_by(Candidate.search_id)
-    )}
-    return {search_id: TrainingBudget(children_trained=rows.get(search_id, (0, 0, 0.0))[0],
-                                      images_trained=int(rows.get(search_id, (0, 0, 0.0))[1]),
-                                      train_seconds=float(rows.get(search_id, (0, 0, 0.0))[2]))
-            for search_id in ids}
+    ):
+        budgets[search_id] = TrainingBudget(children_trained=n, images_trained=int(images),
+                                            train_seconds=float(seconds))
+    return budgets
 
 
 def _best_candidates(session: Session, runs: Sequence[Run]) -> dict[int, Candidate]:

@@ -133,7 +133,7 @@ def train_final_model(
         "schedule": {"max_epochs": max_epochs, "lr_factor": LR_FACTOR, "lr_patience": LR_PATIENCE,
                      "stop_patience": STOP_PATIENCE},
         "onnx": onnx_check,
-        "tflite": tflite.metrics,
+        "tflite": tflite,
         "input": "RGB, float32 NCHW, scaled to [-1, 1] (x / 127.5 - 1)",
     })
     tmp = metrics_path.with_suffix(".json.tmp")

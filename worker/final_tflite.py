@@ -18,7 +18,6 @@ from __future__ import annotations
 import functools
 import logging
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ParamSpec
 
@@ -37,8 +36,6 @@ REPRESENTATIVE_CROPS = 128
 """Training crops (an evenly spaced subset) the int8 quantization is calibrated on."""
 CHECK_CROPS = 16
 """Test crops the fp32 file is checked on against PyTorch (the conversion's own check)."""
-TFLM_BATCH = 64
-"""Test crops handed to the TFLM interpreter at a time (it runs them one by one)."""
 NATIVE_OUTPUT_CHARS = 4000
 """How much of the end of TensorFlow's native stderr output the stage logs."""
 
@@ -46,25 +43,17 @@ log = logging.getLogger(__name__)
 P = ParamSpec("P")
 
 
-@dataclass(frozen=True)
-class TFLiteStage:
-    """What the stage adds to a final model: its metrics block and the files it wrote (kind → path)."""
-
-    metrics: dict[str, Any]
-    files: dict[str, Path] = field(default_factory=dict)
-
-
 def evenly_spaced(n: int, k: int) -> torch.Tensor:
     """``min(n, k)`` indices spread evenly over ``range(n)``."""
     return torch.from_numpy(np.unique(np.linspace(0, n - 1, num=min(n, k)).round().astype(np.int64)))
 
 
-def _native_output_logged(stage: Callable[P, TFLiteStage]) -> Callable[P, TFLiteStage]:
+def _native_output_logged(stage: Callable[P, dict[str, Any]]) -> Callable[P, dict[str, Any]]:
     """Run ``stage`` with file descriptor 2 captured, and log what TensorFlow's native code printed there
     (start-up notes, the quantizer's) as one line: the worker's log stays JSON lines."""
 
     @functools.wraps(stage)
-    def logged(*args: P.args, **kwargs: P.kwargs) -> TFLiteStage:
+    def logged(*args: P.args, **kwargs: P.kwargs) -> dict[str, Any]:
         from worker.tflite.tflm import captured_fd2
 
         with captured_fd2() as native:
@@ -86,11 +75,12 @@ def tflite_stage(
     test_batch: Callable[[torch.Tensor], torch.Tensor],
     targets: np.ndarray,
     out_dir: Path,
-) -> TFLiteStage:
+) -> dict[str, Any]:
     """Export ``model`` to fp32 and int8 TFLite in ``out_dir`` and measure both with TFLM on the test crops.
 
     ``train_batch`` / ``test_batch`` give float32 NCHW crops for sample indices; ``targets``
-    are the test masks (``N x m x m`` class ids).
+    are the test masks (``N x m x m`` class ids). Returns the final model's ``metrics["tflite"]``
+    block; the files are written to ``out_dir``.
     """
     from worker.tflite import TFLiteUnavailable, export_tflite, run_tflm  # TensorFlow itself is imported lazily
 
@@ -99,26 +89,23 @@ def tflite_stage(
     net = model.eval()
     n_test = int(targets.shape[0])
     if n_test == 0:
-        return TFLiteStage({"status": TFLiteStatus.FAILED.value,
-                            "error": "the test split is empty: nothing to run TFLM on"})
+        return {"status": TFLiteStatus.FAILED.value, "error": "the test split is empty: nothing to run TFLM on"}
     representative = _numpy(train_batch(evenly_spaced(n_train, REPRESENTATIVE_CROPS)))
-    check = _numpy(test_batch(torch.arange(min(n_test, CHECK_CROPS))))
+    test_inputs = _numpy(test_batch(torch.arange(n_test)))
+    check = test_inputs[:CHECK_CROPS]
     try:
         models = export_tflite(net, genome, check, representative)
     except TFLiteUnavailable as exc:
-        return TFLiteStage({"status": TFLiteStatus.UNAVAILABLE.value, "reason": str(exc)})
+        return {"status": TFLiteStatus.UNAVAILABLE.value, "reason": str(exc)}
     except Exception as exc:  # a conversion that fails is recorded with its reason; the ONNX model stands
-        return TFLiteStage({"status": TFLiteStatus.FAILED.value, "error": f"{type(exc).__name__}: {exc}"[:2000]})
-    files: dict[str, Path] = {}
+        return {"status": TFLiteStatus.FAILED.value, "error": f"{type(exc).__name__}: {exc}"[:2000]}
     measured: dict[str, dict[str, int]] = {}
     precisions: dict[str, dict[str, Any]] = {}
     cost = genome_cost(genome)
     for precision, content in (("fp32", models.fp32), ("int8", models.int8)):
         kind = TFLITE_ARTIFACTS[precision]
-        path = out_dir / ARTIFACT_FILES[kind].name
-        path.write_bytes(content)
-        files[kind] = path
-        run = _run_test_split(run_tflm, content, test_batch, n_test)
+        (out_dir / ARTIFACT_FILES[kind].name).write_bytes(content)
+        run = run_tflm(content, test_inputs)  # one interpreter, every test crop
         preds = run.logits.argmax(axis=1)
         measured[precision] = {"arena_bytes": run.arena_bytes, "flash_bytes": run.flash_bytes}
         precisions[precision] = {
@@ -127,7 +114,7 @@ def tflite_stage(
             "arena_tail_bytes": run.arena_tail_bytes,
             "seconds_per_invoke_host": run.seconds_per_invoke,
         }
-    return TFLiteStage({
+    return {
         "status": TFLiteStatus.EXPORTED.value,
         "measured": measured,
         "predicted": {"peak_ram_bytes": cost.peak_ram_bytes, "flash_bytes": cost.flash_bytes,
@@ -141,34 +128,7 @@ def tflite_stage(
         "how": "TFLite from a Keras model of the same resolved shapes with the trained weights; int8: full-integer "
                "post-training quantization (int8 input and output) calibrated on training crops; every test crop "
                "run by TensorFlow Lite Micro on the host; arena bytes as TFLM's allocator reports them",
-    }, files)
-
-
-@dataclass(frozen=True)
-class _SplitRun:
-    logits: np.ndarray
-    arena_bytes: int
-    arena_head_bytes: int
-    arena_tail_bytes: int
-    flash_bytes: int
-    seconds_per_invoke: float
-
-
-def _run_test_split(run_tflm: Any, content: bytes, test_batch: Callable[[torch.Tensor], torch.Tensor],
-                    n_test: int) -> _SplitRun:
-    """Every test crop through TFLM, a batch at a time; the arena of the largest allocation seen."""
-    logits: list[np.ndarray] = []
-    runs = []
-    for start in range(0, n_test, TFLM_BATCH):
-        run = run_tflm(content, _numpy(test_batch(torch.arange(start, min(n_test, start + TFLM_BATCH)))))
-        logits.append(run.logits)
-        runs.append(run)
-    largest = max(runs, key=lambda r: r.arena_bytes)
-    return _SplitRun(
-        logits=np.concatenate(logits), arena_bytes=largest.arena_bytes, arena_head_bytes=largest.arena_head_bytes,
-        arena_tail_bytes=largest.arena_tail_bytes, flash_bytes=largest.flash_bytes,
-        seconds_per_invoke=float(np.median([r.seconds_per_invoke for r in runs])),
-    )
+    }
 
 
 def _numpy(x: torch.Tensor) -> np.ndarray:

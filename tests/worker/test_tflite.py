@@ -23,6 +23,7 @@ from search_space.build import build_model
 from search_space.genome import Block, Genome
 from search_space.resolve import resolve
 from search_space.space import DEFAULT_SPACE, minimal_parent
+from tests.support.networks import randomized_model
 from worker.tflite import MAX_ABS_DIFF, TFLiteModels, TFLiteUnavailable, export_tflite, measure_file, run_tflm
 from worker.tflite.convert import reference_logits
 from worker.tflite.tflm import AllocationReportError, captured_fd2, parse_allocations
@@ -40,22 +41,7 @@ FAST = Genome.from_canonical("i33_h8/e16_k4_s2_hs_f16/e32_k3_s1_hs_f16/e32_k2_s2
 
 
 def randomized(genome: Genome, seed: int = 0) -> torch.nn.Module:
-    model = build_model(genome)
-    gen = torch.Generator().manual_seed(seed)
-    torch.manual_seed(seed)
-    for module in model.modules():
-        if isinstance(module, torch.nn.Conv2d):
-            module.reset_parameters()
-        if isinstance(module, torch.nn.BatchNorm2d):
-            with torch.no_grad():
-                module.weight.uniform_(0.5, 1.5, generator=gen)
-                module.bias.uniform_(-0.5, 0.5, generator=gen)
-            module.momentum = None
-            module.reset_running_stats()
-    model.train()
-    with torch.no_grad():
-        model(torch.rand(8, 3, genome.input_size, genome.input_size, generator=gen) * 2 - 1)
-    model.eval()
+    model = randomized_model(genome, seed)
     bn = [m for m in model.modules() if isinstance(m, torch.nn.BatchNorm2d)]
     variances = [m.running_var for m in bn if m.running_var is not None]
     assert len(variances) == len(bn) and all(float((v - 1).abs().max()) > 0.1 for v in variances)  # far from 1
