@@ -36,7 +36,7 @@ SUBMIT_FLAGS: dict[str, str] = {
     "dataset": "--dataset", "flops_multipliers": "--multipliers", "generations": "--generations",
     "children": "--children", "epochs": "--epochs", "seed": "--seed", "base_flops": "--base-flops",
     "device": "--device", "strategy": "--strategy", "mutation": "--mutation", "population": "--population",
-    "sample_size": "--sample-size",
+    "sample_size": "--sample-size", "fidelity": "--fidelity", "eta": "--eta", "inherit": "--inherit",
 }
 """Request field → the option of ``affnas submit`` that sets it (the body's names are the API's)."""
 
@@ -99,6 +99,10 @@ def add_parser(sub: Any) -> None:
     submit.add_argument("--mutation", metavar="REACH", help="step (default) or resample")
     submit.add_argument("--population", type=int, metavar="P", help="aging: population")
     submit.add_argument("--sample-size", type=int, metavar="S", help="aging: tournament sample")
+    submit.add_argument("--fidelity", metavar="NAME", help="full (default) or halving")
+    submit.add_argument("--eta", type=int, metavar="N", help="halving: the best 1/N of a rung go on (default 3)")
+    submit.add_argument("--inherit", action="store_const", const=True,
+                        help="children start from their parent's trained weights")
     submit.set_defaults(handler=run_submit)
 
     status = sub.add_parser("status", parents=[server], help="a search's progress, per run",
@@ -140,7 +144,8 @@ def submit_body(args: argparse.Namespace) -> dict[str, Any]:
     values = {"dataset": args.dataset, "flops_multipliers": args.multipliers, "generations": args.generations,
               "children": args.children, "epochs": args.epochs, "seed": args.seed, "base_flops": args.base_flops,
               "device": args.device, "strategy": args.strategy, "mutation": args.mutation,
-              "population": args.population, "sample_size": args.sample_size}
+              "population": args.population, "sample_size": args.sample_size, "fidelity": args.fidelity,
+              "eta": args.eta, "inherit": args.inherit}
     return {name: value for name, value in values.items() if value is not None}
 
 

@@ -59,6 +59,10 @@ def add_parser(sub: Any) -> None:
                    help="how runs propose children (default: %(default)s)")
     p.add_argument("--mutation", choices=("step", "resample"), default=DEMO_SEARCH["mutation"],
                    help="how far a mutation moves (default: %(default)s)")
+    p.add_argument("--fidelity", choices=("full", "halving"), default=DEMO_SEARCH.get("fidelity", "full"),
+                   help="how long children train (default: %(default)s)")
+    p.add_argument("--inherit", action=argparse.BooleanOptionalAction, default=DEMO_SEARCH.get("inherit", False),
+                   help="children start from their parent's trained weights (default: %(default)s)")
     p.add_argument("--serve", action="store_true", help="keep the API and workers running after the search")
     p.add_argument("--timeout", type=float, default=900.0, help="give up after this many seconds")
     p.set_defaults(handler=run_demo)
@@ -142,7 +146,7 @@ def run_demo(args: argparse.Namespace) -> int:
         print(f"  API       {base}/api/v1 (OpenAPI: {base}/docs), {args.workers} workers, logs in {logs_dir}")
         body = {**DEMO_SEARCH, "generations": args.generations, "children": args.children, "epochs": args.epochs,
                 "final_epochs": args.final_epochs, "flops_multipliers": args.multipliers, "strategy": args.strategy,
-                "mutation": args.mutation}
+                "mutation": args.mutation, "fidelity": args.fidelity, "inherit": args.inherit}
         client = httpx.Client(base_url=f"{base}/api/v1", headers={"Authorization": f"Bearer {key}"}, timeout=30)
         response = client.post("/searches", json=body)
         if response.status_code != 201:

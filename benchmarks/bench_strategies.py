@@ -40,8 +40,33 @@ CONFIGS: dict[str, dict[str, Any]] = {
     "evolution/resample": {"strategy": "evolution", "mutation": "resample"},
     "aging/resample": {"strategy": "aging", "mutation": "resample", "population": 6, "sample_size": 3},
     "random": {"strategy": "random"},
+    "evolution/halving": {"strategy": "evolution", "mutation": "step", "fidelity": "halving", "eta": 2},
+    "evolution/halving+inherit": {"strategy": "evolution", "mutation": "step", "fidelity": "halving", "eta": 2,
+                                  "inherit": True},
+    "evolution/halving+inherit@40%": {"strategy": "evolution", "mutation": "step", "fidelity": "halving", "eta": 2,
+                                      "inherit": True, "budget": 0.4},
+    "evolution/resample/halving+inherit": {"strategy": "evolution", "mutation": "resample", "fidelity": "halving",
+                                           "eta": 2, "inherit": True},
 }
+"""Configurations by name. A halving configuration runs as many generations as give it the full-fidelity
+configurations' budget (or the share ``budget`` of it, rounded down), since each of its generations costs less."""
 MULTIPLIERS = (0.5, 2.0)
+
+
+def generations_for(config: dict[str, Any], generations: int, children: int, epochs: int) -> int:
+    """Generations that spend (at most) ``budget`` × the full-fidelity budget of ``generations`` × ``children`` ×
+    ``epochs``: a halving generation trains every child the first rung, then fewer children each rung."""
+    from search_space.fidelity import DEFAULT_ETA, rung_epochs, survivors
+
+    share = float(config.get("budget", 1.0))
+    per_generation = children * epochs
+    if config.get("fidelity") == "halving":
+        eta = int(config.get("eta", DEFAULT_ETA))
+        alive, before, per_generation = children, 0, 0
+        for rung in rung_epochs(epochs, children, eta):
+            per_generation += alive * (rung - before)
+            alive, before = survivors(alive, eta), rung
+    return max(1, int(share * generations * children * epochs / per_generation))
 
 
 def run_search(config: str, seed: int, args: dict[str, Any], work: str) -> dict[str, Any]:
@@ -65,6 +90,7 @@ def run_search(config: str, seed: int, args: dict[str, Any], work: str) -> dict[
     from search_space.genome import Genome
     from server.schemas import SearchRequest
     from server.store import Store
+    from worker.trainer import TorchTrainer
     from worker.training import evaluate
 
     data = Path(work) / f"{config.replace('/', '-')}-{seed}"
@@ -74,10 +100,13 @@ def run_search(config: str, seed: int, args: dict[str, Any], work: str) -> dict[
     store = Store(session_factory_for(settings))
     factory = store.session_factory
     team, _ = store.create_team("bench")
-    request = SearchRequest(dataset="synthetic", flops_multipliers=list(MULTIPLIERS), generations=args["generations"],
-                            children=args["children"], epochs=args["epochs"], seed=seed, **CONFIGS[config])
+    fields = {k: v for k, v in CONFIGS[config].items() if k != "budget"}
+    generations = generations_for(CONFIGS[config], args["generations"], args["children"], args["epochs"])
+    request = SearchRequest(dataset="synthetic", flops_multipliers=list(MULTIPLIERS), generations=generations,
+                            children=args["children"], epochs=args["epochs"], seed=seed, **fields)
     search_id = store.create_search(team.id, request, BUILTIN["synthetic"], STM32F746G_DISCO, request.resolved_space())
     cache = Path(work) / "cache"  # the preprocessed dataset, shared by every search
+    trainer = TorchTrainer(cache_dir=cache, threads=1)  # the worker's: rungs resume, children inherit
     started = time.perf_counter()
     jobs = in_transaction(factory, lambda s: planner.start_search(s, search_id))
     while jobs:
@@ -86,7 +115,7 @@ def run_search(config: str, seed: int, args: dict[str, Any], work: str) -> dict[
             continue  # final trainings are not part of the comparison
         task = in_transaction(factory, partial(planner.claim, job=job, worker="bench"))
         assert task is not None
-        result = evaluate(task.genome, task.dataset, task.recipe, cache_dir=cache, threads=1)
+        result = trainer.train_child(task, lambda epoch, loss: None, lambda: False)
         jobs += in_transaction(factory, partial(planner.finish, job=job, outcome=result))
     search_seconds = time.perf_counter() - started
     retrain = Recipe(epochs=args["retrain_epochs"], seed=0, patience=args["retrain_epochs"])
@@ -100,12 +129,12 @@ def run_search(config: str, seed: int, args: dict[str, Any], work: str) -> dict[
             for c in children:
                 if c.status == CandidateStatus.SUCCEEDED:
                     spent += c.images_trained or 0
-                if c.penalty is not None:
+                if c.penalty is not None and c.fully_trained:  # a lower rung's penalty is not the recipe's
                     best = min(best, c.penalty)
                 curve.append((spent, best))
             best_row = session.get(Candidate, run.best_candidate_id) if run.best_candidate_id else None
             entry: dict[str, Any] = {"multiplier": run.multiplier, "status": str(run.status), "budget": spent,
-                                     "curve": curve, "children": len(children)}
+                                     "curve": curve, "children": len(children), "generations": generations}
             if best_row is not None:
                 genome = Genome.from_dict(best_row.genome)
                 again = evaluate(genome, BUILTIN["synthetic"], retrain, cache_dir=cache, threads=1)

@@ -31,10 +31,11 @@ class JobKind(StrEnum):
 _JOB_ID_PREFIX: dict[JobKind, str] = {JobKind.TRAIN: "cand", JobKind.FINAL: "final", JobKind.MEASURE: "measure"}
 
 
-def job_id_for(kind: JobKind, target_id: int, attempt: int) -> str:
+def job_id_for(kind: JobKind, target_id: int, attempt: int, rung: int = 0) -> str:
     """The RQ job id of one attempt: ``affnas-cand-<id>-a<n>``, ``affnas-final-<run>-a<n>`` or
-    ``affnas-measure-<id>-a<n>``."""
-    return f"affnas-{_JOB_ID_PREFIX[kind]}-{target_id}-a{attempt}"
+    ``affnas-measure-<id>-a<n>``; a child's later rung of successive halving is ``affnas-cand-<id>-r<k>-a<n>``."""
+    rung_part = f"-r{rung}" if rung else ""
+    return f"affnas-{_JOB_ID_PREFIX[kind]}-{target_id}{rung_part}-a{attempt}"
 
 
 @dataclass(frozen=True, slots=True)
@@ -42,6 +43,16 @@ class Job:
     kind: JobKind
     target_id: int
     job_id: str
+
+
+@dataclass(frozen=True, slots=True)
+class ParentWeights:
+    """A child's parent, trained: where an ``inherit`` search's child takes its starting weights from."""
+
+    candidate_id: int
+    """The candidate whose checkpoint this is (the parent, or the child the parent's result was cached from)."""
+    genome: Genome
+    checkpoint: bytes
 
 
 @dataclass(frozen=True, slots=True)
@@ -56,6 +67,16 @@ class TrainingTask:
     recipe: Recipe
     dataset_snapshot: str | None = None
     """The dataset's fingerprint the search recorded (:mod:`core.dataset_snapshot`); ``None``: not checked."""
+    epochs: int | None = None
+    """A child's epochs in all, up to which this job trains (a halving rung's); ``None``: the recipe's."""
+    rung: int = 0
+    """A child's rung of successive halving (0: the first, or full fidelity)."""
+    resume: bytes | None = None
+    """The child's checkpoint after its previous rung; a job of rung > 0 without it fails."""
+    parent: ParentWeights | None = None
+    """Under weight inheritance, the trained parent to start from (``None``: fresh weights)."""
+    keep_checkpoint: bool = False
+    """Whether the result carries the checkpoint after the last epoch (halving, inheritance)."""
 
 
 @dataclass(frozen=True, slots=True)

@@ -68,6 +68,11 @@ class EvaluationResult(_Frozen):
     n_train: int = Field(default=0, description="Training crops")
     n_val: int = Field(default=0, description="Validation crops")
     history: list[EpochRecord] = Field(default_factory=list, description="Every epoch trained, in order")
+    inherited: dict[str, Any] | None = Field(
+        default=None, description="What the child took from its parent's trained weights (weight inheritance)")
+    checkpoint: bytes | None = Field(
+        default=None, exclude=True, repr=False,
+        description="The training checkpoint after the last epoch, when the job was asked to keep it")
 
 
 class FinalTrainingResult(_Frozen):

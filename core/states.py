@@ -9,7 +9,8 @@ Lifecycles:
 - search, run and final model: ``queued → running → succeeded | failed | cancelled``;
 - candidate: ``queued → running → succeeded | failed``, or written final as ``rejected``
   (over its run's Flops threshold, never trained) or ``cached`` (an identical genome's
-  result reused);
+  result reused); under successive halving a ``succeeded`` child that goes on to the next
+  rung is ``queued`` again (``candidates.fully_trained`` tells a lower rung's result apart);
 - generation: ``open → closed`` (closed once its children are done and A_b is chosen);
 - board measurement of a final model's ``.tflite``: ``queued → running → succeeded | failed``.
 """

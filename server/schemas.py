@@ -56,6 +56,7 @@ from search_space.devices import (
     DeviceProfile,
     default_base_flops,
 )
+from search_space.fidelity import DEFAULT_ETA, MAX_ETA, MIN_ETA, Fidelity
 from search_space.genome import ACTIVATIONS, STRIDES, Activation, Genome
 from search_space.mutation import MUTATIONS, MutationReach
 from search_space.space import DEFAULT_SPACE, RANGE_LIMITS, SearchSpace
@@ -69,7 +70,7 @@ MAX_BASE_FLOPS = 10**13
 MAX_POPULATION = 10_000
 AGING_POPULATION_PER_CHILD = 4
 """An aging search's default population: this many children per generation (its first generations sample it)."""
-FidelityName = Literal["full", "halving"]
+FidelityName = Fidelity
 
 FLOPS_TEXT = "Flops (2 × MAC of every convolution)"
 T = TypeVar("T")
@@ -211,11 +212,17 @@ class SearchRequest(BaseModel):
         default="step", description="How far a mutation moves: step (one step, e.g. ±4 filters; default) or "
         "resample (the changed value drawn uniformly from its whole range)")
     fidelity: FidelityName = Field(
-        default="full", description="How long children train: full (the recipe's epochs; default). halving "
-        "(successive halving over the recipe's epochs) is not available yet and is refused")
+        default="full", description="How long children train: full (every child the recipe's epochs; default) or "
+        "halving (successive halving within each generation: every child trains a first rung of epochs, only the "
+        "best 1/eta go on from their checkpoint, up to the recipe's epochs; only fully trained children may be the "
+        "parent or the best)")
+    eta: int | None = Field(
+        default=None, ge=MIN_ETA, le=MAX_ETA, strict=True,
+        description=f"halving only: the share 1/eta of a rung's children that go on (default {DEFAULT_ETA})")
     inherit: bool = Field(
-        default=False, strict=True, description="Children start from their parent's trained weights: not "
-        "available yet, refused when true (default false)")
+        default=False, strict=True, description="Children start from their parent's trained weights for every "
+        "tensor whose shape the mutation left unchanged, the rest freshly initialised (evolution and aging; "
+        "final training still starts from scratch; default false)")
     population: int | None = Field(
         default=None, ge=2, le=MAX_POPULATION, strict=True,
         description=f"aging only: the population P (default {AGING_POPULATION_PER_CHILD} × children)")
@@ -227,20 +234,6 @@ class SearchRequest(BaseModel):
         description="Measure each final model's fp32 and int8 .tflite on the team's board: a measure job per file "
         "on the board queue, taken by `affnas board-agent --command CMD` (default false)")
 
-    @field_validator("fidelity")
-    @classmethod
-    def _available_fidelity(cls, value: str) -> str:
-        if value != "full":
-            raise ValueError(f"{value!r} is not available yet; only 'full' is")
-        return value
-
-    @field_validator("inherit")
-    @classmethod
-    def _available_inherit(cls, value: bool) -> bool:
-        if value:
-            raise ValueError("weight inheritance is not available yet; only false is")
-        return value
-
     @model_validator(mode="after")
     def _strategy_parameters(self) -> SearchRequest:
         if self.strategy != "aging" and (self.population is not None or self.sample_size is not None):
@@ -250,6 +243,10 @@ class SearchRequest(BaseModel):
             population, sample_size = self.aging_parameters()
             if sample_size > population:
                 raise ValueError(f"sample_size: at most population ({population}), got {sample_size}")
+        if self.eta is not None and self.fidelity != "halving":
+            raise ValueError(f"eta is a parameter of fidelity 'halving', not of {self.fidelity!r}")
+        if self.inherit and self.strategy == "random":
+            raise ValueError("inherit: a random sample has no parent to inherit from; use evolution or aging")
         return self
 
     def aging_parameters(self) -> tuple[int, int]:
@@ -258,11 +255,14 @@ class SearchRequest(BaseModel):
         return population, self.sample_size or max(2, population // 4)
 
     def strategy_params(self) -> dict[str, int] | None:
-        """What the search records of its strategy's parameters (``None``: the strategy has none)."""
-        if self.strategy != "aging":
-            return None
-        population, sample_size = self.aging_parameters()
-        return {"population": population, "sample_size": sample_size}
+        """What the search records of its strategy's and fidelity's parameters (``None``: they have none)."""
+        params: dict[str, int] = {}
+        if self.strategy == "aging":
+            population, sample_size = self.aging_parameters()
+            params |= {"population": population, "sample_size": sample_size}
+        if self.fidelity == "halving":
+            params["eta"] = self.eta or DEFAULT_ETA
+        return params or None
 
     @field_validator("flops_multipliers")
     @classmethod
@@ -309,6 +309,17 @@ class JudgedBy(_Out):
     flops_threshold: int = Field(description=f"Its run's threshold, {FLOPS_TEXT}: a child above it is rejected")
 
 
+class Inherited(_Out):
+    """What a child of an ``inherit`` search took from its parent's trained weights."""
+
+    parent_candidate_id: int = Field(description="The candidate whose trained weights it started from")
+    tensors: int = Field(description="Tensors (weights and batch-norm statistics) copied from the parent")
+    tensors_total: int = Field(description="Tensors of its network")
+    params: int = Field(description="Trainable parameters copied from the parent (count)")
+    params_total: int = Field(description="Trainable parameters of its network (count)")
+    fresh_layers: list[str] = Field(description="Layers (module paths) with a freshly initialised tensor")
+
+
 class CandidateOut(_Out):
     id: int = Field(description="Candidate id")
     run: int = Field(description="Id of the run (multiplier) the candidate belongs to")
@@ -338,6 +349,13 @@ class CandidateOut(_Out):
     penalty: float | None = Field(description=_result_text("penalty"))
     epochs_run: int | None = Field(description=_result_text("epochs_run"))
     train_seconds: float | None = Field(description=_result_text("train_seconds"))
+    rung: int | None = Field(description="halving: its rung, 0 first (null under full fidelity)")
+    epochs_target: int | None = Field(description="The epochs in all its (last) training job trains up to: its "
+                                      "rung's under halving (null: the recipe's)")
+    fully_trained: bool = Field(description="Whether its result stands for the recipe's whole training (false: a "
+                                "halving child at a lower rung, which may not be the parent or the best)")
+    inherited: Inherited | None = Field(description="What it took from its parent's trained weights (inherit; "
+                                        "null: fresh weights)")
     worker: str | None = Field(description="Name of the worker that trained it")
     progress: Progress | None = Field(description="Training progress while running")
     cached_from: int | None = Field(description="Id of the candidate whose result a cached child reuses")
@@ -478,7 +496,11 @@ class SearchSummary(_Out):
     dataset: str = Field(description="Dataset name")
     strategy: StrategyName = Field(description=f"How runs propose children: {', '.join(STRATEGIES)}")
     mutation: MutationReach = Field(description=f"How far a mutation moves: {', '.join(MUTATIONS)}")
-    fidelity: FidelityName = Field(description="How long children train: full (the recipe's epochs)")
+    fidelity: FidelityName = Field(description="How long children train: full (the recipe's epochs) or halving "
+                                   "(successive halving within each generation)")
+    eta: int | None = Field(description="halving: the share 1/eta of a rung's children that go on")
+    rung_epochs: list[int] = Field(description="The epochs each rung trains a child up to (one rung, the recipe's "
+                                   "epochs, under full fidelity)")
     inherit: bool = Field(description="Whether children start from their parent's trained weights")
     population: int | None = Field(description="aging: the population P (the most recent trained children)")
     sample_size: int | None = Field(description="aging: the tournament sample S")

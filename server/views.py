@@ -12,6 +12,7 @@ from core.db.models import BoardMeasurement, Candidate, DeviceProfileRow, FinalM
 from core.recipe import Recipe
 from core.results import EpochRecord
 from core.states import FinalStatus, TFLiteStatus
+from search_space.fidelity import HALVING, rung_epochs
 from search_space.genome import Genome
 from search_space.mutation import MutationReach
 from search_space.resolve import resolve
@@ -25,6 +26,7 @@ from server.schemas import (
     FidelityName,
     FinalFits,
     FinalOut,
+    Inherited,
     JudgedBy,
     Measured,
     NetworkOut,
@@ -69,6 +71,8 @@ def candidate_out(row: CandidateLike, device_names: Mapping[int, str]) -> Candid
         judged_by=judged_by(row, device_names), rejection_reason=row.rejection_reason,
         val_accuracy=val_accuracy_of(row), val_miou=row.val_miou,
         val_loss=row.val_loss, penalty=row.penalty, epochs_run=row.epochs_run, train_seconds=row.train_seconds,
+        rung=row.rung, epochs_target=row.epochs_target, fully_trained=row.fully_trained,
+        inherited=Inherited.model_construct(**row.inherited) if row.inherited else None,
         worker=row.worker, progress=progress(row.progress_epoch, row.progress_loss), cached_from=row.cached_from_id,
         error=row.error, created_at=row.created_at, started_at=row.started_at, finished_at=row.finished_at,
         heartbeat_at=row.heartbeat_at,
@@ -144,6 +148,9 @@ def search_summary(row: Search, dataset_name: str, device_name: str, progress: S
         status_reason=row.status_reason, dataset=dataset_name, dataset_snapshot=row.dataset_snapshot,
         measure_on_board=row.measure_on_board, strategy=cast(StrategyName, row.strategy),
         mutation=cast(MutationReach, row.mutation_reach), fidelity=cast(FidelityName, row.fidelity),
+        eta=(row.strategy_params or {}).get("eta") if row.fidelity == HALVING else None,
+        rung_epochs=list(rung_epochs(recipe.epochs, row.children, int((row.strategy_params or {}).get("eta", 0)))
+                         if row.fidelity == HALVING else (recipe.epochs,)),
         inherit=row.inherit, population=(row.strategy_params or {}).get("population"),
         sample_size=(row.strategy_params or {}).get("sample_size"), budget=budget,
         device=device_name,

@@ -25,6 +25,10 @@ class TrainingCancelled(Exception):
     """Raised at an epoch end when ``should_stop()`` says the job was withdrawn or lost its row."""
 
 
+class MissingCheckpoint(RuntimeError):
+    """A halving child's later rung was claimed, but its checkpoint of the rung before is not in the store."""
+
+
 class Trainer(Protocol):
     def train_child(self, task: TrainingTask, on_epoch: EpochCallback, should_stop: ShouldStop) -> EvaluationResult:
         """Train ``task.genome`` as a search trains a child and score it on the validation split."""
@@ -48,8 +52,13 @@ class TorchTrainer:
     def train_child(self, task: TrainingTask, on_epoch: EpochCallback, should_stop: ShouldStop) -> EvaluationResult:
         from worker import training
 
+        if task.rung and task.resume is None:
+            raise MissingCheckpoint(f"rung {task.rung} goes on from the child's checkpoint of rung {task.rung - 1}, "
+                                    f"and the store has none")
         return training.evaluate(task.genome, task.dataset, task.recipe, cache_dir=self.cache_dir,
-                                 threads=self.threads, progress=on_epoch, should_stop=should_stop)
+                                 threads=self.threads, progress=on_epoch, should_stop=should_stop,
+                                 epochs=task.epochs, resume=task.resume, parent=task.parent,
+                                 keep_checkpoint=task.keep_checkpoint)
 
     def train_final(
         self, task: TrainingTask, out_dir: Path, on_epoch: EpochCallback, should_stop: ShouldStop

@@ -12,11 +12,9 @@ from __future__ import annotations
 
 import copy
 import json
-import math
 import time
 from collections import OrderedDict
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -25,13 +23,16 @@ import torch.nn.functional as F
 from torch import nn
 
 from core.catalog import DatasetSpec
+from core.jobs import ParentWeights
 from core.recipe import Recipe
 from core.results import EpochRecord, EvaluationResult, ValAccuracy
 from search_space.build import build_model
 from search_space.genome import Genome
+from worker import checkpoints
 from worker.datasets import SplitArrays, load_splits
 from worker.metrics import confusion_matrix, mean_iou, per_class_accuracy
 from worker.trainer import EpochCallback, ShouldStop, TrainingCancelled
+from worker.training_state import FitState
 
 EVAL_BATCH = 256
 MAX_FLOAT_BYTES = 1 << 30
@@ -113,27 +114,6 @@ def predict(model: nn.Module, data: TensorData, batch_size: int = EVAL_BATCH) ->
     return loss_sum / data.masks.numel(), np.concatenate(preds)
 
 
-@dataclass
-class FitState:
-    """The best epoch so far of a training run (lowest validation loss)."""
-
-    best_loss: float = math.inf
-    best_epoch: int = 0
-    best_confusion: np.ndarray | None = None
-    best_weights: dict[str, torch.Tensor] | None = None
-    epochs_run: int = 0
-    train_loss: float = math.nan
-    history: list[EpochRecord] = field(default_factory=list)
-    """Every epoch's losses and validation accuracy (the learning curve)."""
-
-    def best_confusion_matrix(self) -> np.ndarray:
-        """The validation confusion matrix of the best epoch; raises when no epoch had a finite loss."""
-        if self.best_confusion is None:
-            raise RuntimeError(f"training diverged: the validation loss was not finite in any of "
-                               f"{self.epochs_run} epochs (a smaller lr may help)")
-        return self.best_confusion
-
-
 def fit(
     model: nn.Module,
     optimizer: torch.optim.Optimizer,
@@ -148,17 +128,21 @@ def fit(
     scheduler: torch.optim.lr_scheduler.ReduceLROnPlateau | None = None,
     progress: EpochCallback | None = None,
     should_stop: ShouldStop | None = None,
+    state: FitState | None = None,
+    generator: torch.Generator | None = None,
 ) -> FitState:
     """Train with early stopping on validation loss; ``progress(epoch, val_loss)`` after every epoch.
 
     ``should_stop()`` is asked after every epoch; when it says True, :class:`TrainingCancelled`
     is raised. With ``keep_weights`` the best epoch's weights are kept in the returned state.
+    Given the ``state`` and shuffling ``generator`` of an earlier call (a resumed checkpoint),
+    training goes on after ``state.epochs_run`` epochs up to ``max_epochs`` in all.
     """
     step = make_train_step(model, optimizer)
-    generator = torch.Generator().manual_seed(seed)
-    state = FitState()
+    generator = generator if generator is not None else torch.Generator().manual_seed(seed)
+    state = state if state is not None else FitState()
     model.train()
-    for epoch in range(1, max_epochs + 1):
+    for epoch in range(state.epochs_run + 1, max_epochs + 1):
         state.train_loss = train_epoch(step, train, batch_size, generator)
         val_loss, preds = predict(model, val)
         state.epochs_run = epoch
@@ -220,11 +204,19 @@ def evaluate(
     threads: int = 1,
     progress: EpochCallback | None = None,
     should_stop: ShouldStop | None = None,
+    epochs: int | None = None,
+    resume: bytes | None = None,
+    parent: ParentWeights | None = None,
+    keep_checkpoint: bool = False,
 ) -> EvaluationResult:
     """Train ``genome`` on ``spec`` as a search trains a child and score it on validation.
 
-    Adam(lr), up to ``recipe.epochs`` epochs with early stopping on validation loss
-    (``recipe.patience``), seeded by ``recipe.seed``; scores are those of the best epoch.
+    Adam(lr), up to ``epochs`` (default ``recipe.epochs``) epochs with early stopping on
+    validation loss (``recipe.patience``), seeded by ``recipe.seed``; scores are those of the
+    best epoch. ``resume`` (a checkpoint of this genome, :mod:`worker.checkpoints`) goes on
+    from where an earlier rung stopped; ``parent`` starts from the parent's trained weights
+    wherever the shapes match (the result says what was inherited). With ``keep_checkpoint``
+    the result carries the checkpoint after the last epoch.
     ``progress(epoch, val_loss)`` is called after every epoch; ``should_stop()`` is checked
     after every epoch and raises :class:`TrainingCancelled`. Dataset problems raise
     :class:`worker.datasets.DatasetError`.
@@ -236,10 +228,17 @@ def evaluate(
     torch.manual_seed(recipe.seed)
     model = build_model(genome, channels_last=True)
     optimizer = make_optimizer(model, recipe.lr)
+    generator = torch.Generator().manual_seed(recipe.seed)
+    state, seconds_before, inherited = FitState(), 0.0, None
+    if resume is not None:
+        state, seconds_before = checkpoints.resume(resume, genome, model, optimizer, generator)
+    elif parent is not None:
+        inherited = checkpoints.inherit(model, genome, parent.genome, parent.checkpoint, parent.candidate_id)
     start = time.perf_counter()
-    state = fit(model, optimizer, train, val, max_epochs=recipe.epochs, patience=recipe.patience,
-                batch_size=recipe.batch_size, seed=recipe.seed, progress=progress, should_stop=should_stop)
-    train_seconds = time.perf_counter() - start
+    state = fit(model, optimizer, train, val, max_epochs=epochs or recipe.epochs, patience=recipe.patience,
+                batch_size=recipe.batch_size, seed=recipe.seed, progress=progress, should_stop=should_stop,
+                state=state, generator=generator)
+    train_seconds = seconds_before + time.perf_counter() - start
     confusion = state.best_confusion_matrix()
     accuracy = per_class_accuracy(confusion)
     return EvaluationResult(
@@ -255,4 +254,7 @@ def evaluate(
         n_train=len(train),
         n_val=len(val),
         history=state.history,
+        inherited=None if inherited is None else inherited.to_dict(),
+        checkpoint=(checkpoints.save_checkpoint(genome, model, optimizer, generator, state, train_seconds)
+                    if keep_checkpoint else None),
     )

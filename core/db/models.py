@@ -4,7 +4,8 @@ Tables: ``teams`` and ``api_keys`` (only a sha256 of each key is stored), ``data
 (snapshots of the catalog entries a search named), ``device_profiles`` (snapshots of the
 built-in boards, and each team's own profiles), ``searches``,
 ``runs`` (one per Flops multiplier), ``generations``, ``candidates`` (every child ever
-proposed, trained, cached or rejected) and ``final_models`` (one per run).
+proposed, trained, cached or rejected), ``candidate_checkpoints`` (a halving or inheriting
+child's training state) and ``final_models`` (one per run).
 
 Statuses are short strings checked by a constraint built from the enums of
 :mod:`core.states`, and read back as members of those enums. Every timestamp is
@@ -36,6 +37,7 @@ from sqlalchemy import (
     UniqueConstraint,
     false,
     text,
+    true,
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
@@ -230,6 +232,8 @@ class Generation(Base):
         ForeignKey("candidates.id", use_alter=True, ondelete="SET NULL"), default=None
     )
     attempts: Mapped[int] = mapped_column(Integer, default=0)
+    rung: Mapped[int] = mapped_column(Integer, default=0, server_default=text("0"))
+    """The rung of successive halving its children are at (0 under full fidelity)."""
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     closed_at: Mapped[datetime | None] = mapped_column(default=None)
 
@@ -294,6 +298,14 @@ class Candidate(Base):
     """Training crops × epochs it was trained for: its share of the search's training budget."""
     history: Mapped[list[Any] | None] = mapped_column(default=None)
     """The learning curve: one :class:`~core.results.EpochRecord` (as JSON) per epoch trained."""
+    rung: Mapped[int | None] = mapped_column(Integer, default=None)
+    """Its rung of successive halving (0 first; NULL under full fidelity)."""
+    epochs_target: Mapped[int | None] = mapped_column(Integer, default=None)
+    """The epochs in all its (last) training job trains up to: its rung's, or the recipe's."""
+    fully_trained: Mapped[bool] = mapped_column(Boolean, default=True, server_default=true())
+    """False while its result is of a halving rung below the recipe's epochs: it may not be a parent or best."""
+    inherited: Mapped[dict[str, Any] | None] = mapped_column(default=None)
+    """What it took from its parent's trained weights (weight inheritance; NULL: fresh weights)."""
     worker: Mapped[str | None] = mapped_column(Text, default=None)
     job_id: Mapped[str | None] = mapped_column(Text, default=None)
     attempts: Mapped[int] = mapped_column(Integer, default=0)
@@ -335,6 +347,20 @@ class FinalModel(Base):
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     started_at: Mapped[datetime | None] = mapped_column(default=None)
     finished_at: Mapped[datetime | None] = mapped_column(default=None)
+
+
+class CandidateCheckpoint(Base):
+    """A child's training checkpoint (:mod:`worker.checkpoints`): to go on at its next rung, or to be inherited."""
+
+    __tablename__ = "candidate_checkpoints"
+
+    candidate_id: Mapped[int] = mapped_column(ForeignKey("candidates.id", ondelete="CASCADE"), primary_key=True)
+    epochs: Mapped[int] = mapped_column(Integer)
+    """Epochs trained when it was taken."""
+    size_bytes: Mapped[int] = mapped_column(BigInteger)
+    sha256: Mapped[str] = mapped_column(String(64))
+    content: Mapped[bytes] = mapped_column(LargeBinary, deferred=True)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
 
 
 class FinalArtifact(Base):

@@ -24,6 +24,7 @@ from sqlalchemy.orm import Session
 from core.db.models import RESULT_COLUMNS, Candidate, Dataset, DeviceProfileRow, FinalModel, Generation, Run, Search
 from core.db.types import utcnow
 from core.jobs import Job, JobKind, job_id_for
+from core.planner.rungs import drop_checkpoints, first_rung, next_rung
 from core.planner.runs import fail_run
 from core.planner.statements import updated
 from core.recipe import Recipe
@@ -54,8 +55,8 @@ def result_cache_key(genome_hash: str, dataset: dict[str, Any], child_training: 
 
 
 def select_best(candidates: Sequence[Candidate]) -> Candidate | None:
-    """A_b = argmin P_f over the ranked children (ties: the lower slot, then id)."""
-    ranked = [c for c in candidates if c.status in RANKED and c.penalty is not None]
+    """A_b = argmin P_f over the ranked, fully trained children (ties: the lower slot, then id)."""
+    ranked = [c for c in candidates if c.status in RANKED and c.penalty is not None and c.fully_trained]
     if not ranked:
         return None
     return min(ranked, key=lambda c: (c.penalty, c.slot if c.slot is not None else _NO_SLOT, c.id))
@@ -106,6 +107,9 @@ def settle_generation(session: Session, generation: Generation) -> list[Job]:
     )
     if pending:
         return []
+    promoted = next_rung(session, search, generation)  # successive halving: the best go on, the rest stop here
+    if promoted:
+        return promoted
     selected = _close_generation(session, search, run, generation)
     if selected is None:
         return []
@@ -139,13 +143,14 @@ def _spawn_generation(
     _add_rejected(session, search, run, generation, offspring.rejected, device, now, mutated_from)
     child_training = Recipe.model_validate(search.recipe).child_training()
     dataset = session.get_one(Dataset, search.dataset_id).spec().to_dict()
-    keys = [result_cache_key(child.genome.hash(), dataset, child_training) for child in offspring.children]
+    parents = [child.parent_id if child.parent_id is not None else mutated_from for child in offspring.children]
+    keys = _cache_keys(session, search, offspring, parents, dataset, child_training)
     sources = _trained_with(session, keys)
     queued: list[Candidate] = []
-    for slot, (child, key) in enumerate(zip(offspring.children, keys, strict=True)):
+    for slot, (child, key, parent_of) in enumerate(zip(offspring.children, keys, parents, strict=True)):
         row = _candidate_row(search, run, generation, slot, child.genome, child.action, device, now,
-                             status=CandidateStatus.QUEUED, cache_key=key,
-                             parent_candidate_id=child.parent_id if child.parent_id is not None else mutated_from)
+                             status=CandidateStatus.QUEUED, cache_key=key, parent_candidate_id=parent_of,
+                             **first_rung(search))
         source = sources.get(key)
         if source is not None:
             for column in RESULT_COLUMNS:
@@ -153,6 +158,8 @@ def _spawn_generation(
             row.status = CandidateStatus.CACHED
             row.cached_from_id = source.id
             row.finished_at = now
+            row.rung, row.epochs_target, row.fully_trained = None, source.epochs_target, True
+            row.inherited = source.inherited
         else:
             queued.append(row)
         session.add(row)
@@ -163,13 +170,29 @@ def _spawn_generation(
     return generation, jobs
 
 
+def _cache_keys(session: Session, search: Search, offspring: Offspring, parents: Sequence[int | None],
+                dataset: dict[str, Any], child_training: dict[str, Any]) -> list[str]:
+    """Each child's dedup key; under weight inheritance the result also depends on the parent's (by its key)."""
+    if not search.inherit:
+        return [result_cache_key(child.genome.hash(), dataset, child_training) for child in offspring.children]
+    ids = {p for p in parents if p is not None}
+    parent_keys = dict(session.execute(select(Candidate.id, Candidate.cache_key).where(Candidate.id.in_(ids))).all())
+    return [result_cache_key(child.genome.hash(), dataset,
+                             {**child_training, "inherit_from": parent_keys.get(parent) if parent else None})
+            for child, parent in zip(offspring.children, parents, strict=True)]
+
+
 def _trained_with(session: Session, keys: list[str]) -> dict[str, Candidate]:
-    """For each dedup key, the first ``succeeded`` candidate trained under it (one query for a generation)."""
+    """For each dedup key, the first ``succeeded``, fully trained candidate under it (one query for a generation).
+
+    A halving child stopped at a lower rung is ``succeeded`` too, but its result is not the recipe's.
+    """
     if not keys:
         return {}
     first = session.execute(
         select(Candidate.cache_key, func.min(Candidate.id))
-        .where(Candidate.cache_key.in_(set(keys)), Candidate.status == CandidateStatus.SUCCEEDED)
+        .where(Candidate.cache_key.in_(set(keys)), Candidate.status == CandidateStatus.SUCCEEDED,
+               Candidate.fully_trained.is_(True))
         .group_by(Candidate.cache_key)
     ).all()
     ids = {candidate_id: key for key, candidate_id in first if key is not None}
@@ -212,7 +235,7 @@ def _propose(session: Session, search: Search, run: Run, parent: Genome, space: 
         population_size, sample_size = int(params["population"]), int(params["sample_size"])
         ranked = session.scalars(
             select(Candidate).where(Candidate.run_id == run.id, Candidate.status.in_(RANKED),
-                                    Candidate.penalty.is_not(None))
+                                    Candidate.penalty.is_not(None), Candidate.fully_trained.is_(True))
             .order_by(Candidate.generation, Candidate.slot, Candidate.id)
         ).all()
         history = [Member(id=c.id, genome=Genome.from_dict(c.genome), penalty=float(c.penalty or 0.0), order=i)
@@ -270,10 +293,14 @@ def _close_generation(session: Session, search: Search, run: Run, generation: Ge
     ).all()
     best = select_best(children)
     if best is None:
-        errors = "; ".join(sorted({c.error or c.status for c in children}))[:500]
-        fail_run(session, search, run, f"generation {generation.index}: every child failed ({errors})")
+        errors = "; ".join(sorted({c.error or c.status for c in children if c.status not in RANKED}))[:500]
+        stopped = sum(c.status in RANKED and not c.fully_trained for c in children)
+        what = (f"no child was fully trained ({stopped} stopped at a lower rung; those that went on failed: "
+                f"{errors})" if stopped else f"every child failed ({errors})")
+        fail_run(session, search, run, f"generation {generation.index}: {what}")
         return None
     updated(session, update(Generation).where(Generation.id == generation.id).values(selected_candidate_id=best.id))
+    drop_checkpoints(session, search, generation)
     run.generation = generation.index
     run.parent_candidate_id = best.id
     current_best = session.get(Candidate, run.best_candidate_id) if run.best_candidate_id else None

@@ -23,6 +23,7 @@ from core.db.types import utcnow
 from core.jobs import MAX_ATTEMPTS, Job, JobKind, Liveness, StaleJob, TrainingTask, job_id_for
 from core.planner.generations import settle_generation
 from core.planner.measurements import queue_measurements, waiting_measurements
+from core.planner.rungs import child_inputs, store_checkpoint, trained_columns
 from core.planner.runs import fail_run, mark_started, succeed_run
 from core.planner.statements import updated
 from core.recipe import Recipe
@@ -78,6 +79,7 @@ def claim(session: Session, job: Job, worker: str) -> TrainingTask | None:
         job=job, search_id=search.id, run_id=candidate.run_id, genome=Genome.from_dict(candidate.genome),
         dataset=session.get_one(Dataset, search.dataset_id).spec(), recipe=Recipe.model_validate(search.recipe),
         dataset_snapshot=search.dataset_snapshot,
+        **(child_inputs(session, search, candidate) if job.kind is JobKind.TRAIN else {}),
     )
 
 
@@ -105,12 +107,18 @@ def finish_candidate(session: Session, job: Job, outcome: TrainingOutcome) -> li
         return []
     generation = session.get_one(Generation, candidate.generation_id, with_for_update=True)
     values: dict[str, Any] = {"finished_at": utcnow(), "heartbeat_at": None}
+    search = session.get_one(Search, candidate.search_id)
     if isinstance(outcome, EvaluationResult):
-        values |= {"status": CandidateStatus.SUCCEEDED, **result_columns(outcome), "error": None}
+        values |= {"status": CandidateStatus.SUCCEEDED, **result_columns(outcome), "error": None,
+                   **trained_columns(search, candidate, outcome.epochs_run)}
+        if outcome.inherited is not None:
+            values["inherited"] = outcome.inherited
     else:
         values |= {"status": CandidateStatus.FAILED, "error": outcome.error}
     if not updated(session, update(Candidate).where(*_owned_by(job)).values(**values)):
         return []
+    if isinstance(outcome, EvaluationResult) and outcome.checkpoint is not None:
+        store_checkpoint(session, candidate.id, outcome.epochs_run, outcome.checkpoint)
     session.expire_all()
     return settle_generation(session, generation)
 
@@ -235,7 +243,8 @@ def retry_stale(session: Session, stale: StaleJob) -> list[Job]:
     if gives_up(stale):
         return finish(session, stale.job, Failure(f"gave up: {lost}"))
     kind, target = stale.job.kind, stale.job.target_id
-    retry = Job(kind, target, job_id_for(kind, target, stale.attempts + 1))
+    rung = (session.scalar(select(Candidate.rung).where(Candidate.id == target)) or 0) if kind is JobKind.TRAIN else 0
+    retry = Job(kind, target, job_id_for(kind, target, stale.attempts + 1, rung=rung))
     table = _TABLES[kind]
     won = updated(session, update(table.model).where(*_owned_by(stale.job)).values(
         status=table.queued, attempts=stale.attempts + 1, job_id=retry.job_id, worker=None, started_at=None,

@@ -122,9 +122,11 @@ def test_the_budget_counts_trained_children_only(store: Store, api_client, auth)
 
 
 @pytest.mark.parametrize(("changes", "field", "message"), [
-    ({"fidelity": "halving"}, "fidelity", "'halving' is not available yet"),
+    ({"eta": 3}, None, "eta is a parameter of fidelity 'halving', not of 'full'"),
+    ({"fidelity": "halving", "eta": 1}, "eta", "greater than or equal to 2"),
+    ({"strategy": "random", "inherit": True}, None, "a random sample has no parent to inherit from"),
     ({"fidelity": "sometimes"}, "fidelity", "Input should be 'full' or 'halving'"),
-    ({"inherit": True}, "inherit", "weight inheritance is not available yet"),
+    ({"inherit": "yes"}, "inherit", "Input should be a valid boolean"),
     ({"strategy": "annealing"}, "strategy", "Input should be 'evolution', 'random' or 'aging'"),
     ({"mutation": "leap"}, "mutation", "Input should be 'step' or 'resample'"),
     ({"population": 8}, None, "population and sample_size are parameters of the aging strategy"),

@@ -39,7 +39,7 @@ def assert_consistent(stack: Stack, search: dict[str, Any], *, children: int, ge
             else:
                 assert c["flops"] <= threshold
             assert c["predicted_latency_s"] == pytest.approx(c["flops"] / 1e6 * 0.054 + 0.2648, rel=1e-9)
-        ranked = [c for c in rows if c["status"] in ("succeeded", "cached")]
+        ranked = [c for c in rows if c["status"] in ("succeeded", "cached") and c["fully_trained"]]
         best = min(ranked, key=lambda c: c["penalty"])
         assert run["best"] is not None
         assert run["best"]["penalty"] == pytest.approx(best["penalty"])

@@ -153,6 +153,44 @@ def test_every_strategy_completes_through_the_queue_despite_a_killed_worker(stac
     assert search["budget"]["images_trained"] > 0
 
 
+def test_halving_with_inheritance_survives_a_worker_killed_mid_rung(stack: Stack) -> None:
+    """A later rung's child whose worker dies is retried from its checkpoint of the rung before."""
+    stack.start_worker("doomed")
+    stack.wait_workers({"doomed"})
+    # rungs of 13 and 40 epochs (eta 3, three children: one goes on); the second is long enough to be killed in
+    submitted = stack.submit(flops_multipliers=[1.0], epochs=40, patience=40, fidelity="halving", inherit=True)
+    assert (submitted["fidelity"], submitted["eta"], submitted["rung_epochs"], submitted["inherit"]) == (
+        "halving", 3, [13, 40], True)
+    deadline = time.monotonic() + 300
+    victim = None
+    while victim is None and time.monotonic() < deadline:
+        running = [c for c in stack.candidates(submitted["id"], status="running") if c["rung"] == 1]
+        victim = next((c for c in running if c["progress"] and c["progress"]["epoch"] > 13), None)
+        time.sleep(0.2)
+    assert victim is not None, "no child reached its second rung"
+    stack.kill("doomed", signal.SIGKILL)
+    stack.start_worker("w2")
+    search = stack.wait(submitted["id"])
+    assert search["status"] == "succeeded", search
+    candidates = assert_consistent(stack, search, children=SMALL_SEARCH["children"],
+                                   generations=SMALL_SEARCH["generations"])
+    [(status, attempts, rung, epochs_run, history)] = db_rows(
+        stack, f"SELECT status, attempts, rung, epochs_run, history FROM candidates WHERE id = {victim['id']}")
+    assert (status, attempts, rung) == ("succeeded", 1, 1)
+    # resumed from its rung-0 checkpoint after 13 epochs: one learning curve, each epoch once
+    assert [point["epoch"] for point in history] == list(range(1, epochs_run + 1))
+    for generation in (1, 2):
+        mine = [c for c in candidates if c["generation"] == generation and c["slot"] is not None]
+        assert sorted(c["rung"] for c in mine if c["status"] == "succeeded") in ([0, 0, 1], [0, 1], [1], [])
+        assert all(c["fully_trained"] == (c["rung"] == 1 or c["epochs_run"] < c["epochs_target"])
+                   for c in mine if c["status"] == "succeeded")
+    second = [c for c in candidates if c["generation"] == 2 and c["status"] == "succeeded"]
+    best_first = next(r["best"] for r in search["runs"])
+    assert second and all(c["inherited"]["parent_candidate_id"] > 0 for c in second)
+    assert all(c["inherited"]["params"] > 0 for c in second), [c["inherited"] for c in second]
+    assert best_first["fully_trained"]
+
+
 def test_redis_flushed_mid_search_loses_nothing(stack: Stack) -> None:
     stack.start_worker("w1")
     submitted = stack.submit(generations=3)

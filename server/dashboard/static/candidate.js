@@ -70,6 +70,16 @@
                    ["Epochs", String(candidate.epochs_run)], ["Training time", fmt.seconds(candidate.train_seconds)],
                    ["Worker", candidate.worker || fmt.DASH]);
     }
+    if (candidate.rung !== null) {
+      entries.push(["Halving rung", `${candidate.rung} (trains up to ${candidate.epochs_target} epochs)`
+        + (candidate.fully_trained ? "; fully trained" : "; stopped below the recipe's epochs: never a parent")]);
+    }
+    if (candidate.inherited) {
+      const inh = candidate.inherited;
+      entries.push(["Inherited", h("span", {id: "inherited"}, candidateLink(inh.parent_candidate_id),
+        ` ${fmt.count(inh.params)} of ${fmt.count(inh.params_total)} parameters`
+        + (inh.fresh_layers.length ? `; fresh: ${inh.fresh_layers.join(", ")}` : ""))]);
+    }
     const resources = h("div", {id: "resources", class: "chart small-chart"});
     const curve = h("div", {id: "training-curve", class: "chart"});
     const history = candidate.history || [];

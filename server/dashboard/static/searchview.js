@@ -23,7 +23,9 @@
     const parts = [names[search.strategy] || search.strategy];
     if (search.strategy === "aging") parts.push(`population ${search.population}, tournament ${search.sample_size}`);
     if (search.strategy !== "random") parts.push(`mutations: ${search.mutation}`);
-    parts.push(`fidelity: ${search.fidelity}`);
+    parts.push(search.fidelity === "halving"
+      ? `fidelity: halving (eta ${search.eta}, rungs of ${search.rung_epochs.join(" → ")} epochs)`
+      : `fidelity: ${search.fidelity}`);
     if (search.inherit) parts.push("children inherit their parent's weights");
     return parts.join("; ");
   }

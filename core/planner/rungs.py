@@ -1,0 +1,129 @@
+"""Successive halving inside a generation: what each child trains to, and who goes on to the next rung.
+
+Under ``fidelity: halving`` a generation's children are spawned at rung 0 with the first
+rung's epochs (:func:`search_space.fidelity.rung_epochs`). When the last of them is done,
+:func:`next_rung` re-queues the best ``1/eta`` that are not yet fully trained, at the next
+rung, from their checkpoints; the generation closes when no child goes on. Under ``full``
+every child trains to the recipe's epochs at once, and nothing here changes it.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from sqlalchemy import delete, select, update
+from sqlalchemy.orm import Session
+
+from core.artifacts import sha256_hex
+from core.db.models import Candidate, CandidateCheckpoint, Generation, Search
+from core.db.types import utcnow
+from core.jobs import Job, JobKind, ParentWeights, job_id_for
+from core.planner.statements import updated
+from core.recipe import Recipe
+from core.states import CandidateStatus
+from search_space.fidelity import DEFAULT_ETA, HALVING, RungResult, fully_trained, promoted, rung_epochs
+from search_space.genome import Genome
+
+
+def eta_of(search: Search) -> int:
+    """The halving rate of a search (its ``eta`` parameter)."""
+    return int((search.strategy_params or {}).get("eta", DEFAULT_ETA))
+
+
+def rungs_of(search: Search) -> tuple[int, ...]:
+    """The epochs of each rung of ``search``'s generations: one rung, the recipe's epochs, under full fidelity."""
+    epochs = Recipe.model_validate(search.recipe).epochs
+    if search.fidelity != HALVING:
+        return (epochs,)
+    return rung_epochs(epochs, search.children, eta_of(search))
+
+
+def first_rung(search: Search) -> dict[str, Any]:
+    """The rung columns of a freshly spawned child of ``search`` (none under full fidelity)."""
+    if search.fidelity != HALVING:
+        return {}
+    rungs = rungs_of(search)
+    return {"rung": 0, "epochs_target": rungs[0], "fully_trained": len(rungs) == 1}
+
+
+def trained_columns(search: Search, candidate: Candidate, epochs_run: int) -> dict[str, Any]:
+    """``fully_trained`` of a child that just finished its job after ``epochs_run`` epochs in all."""
+    if search.fidelity != HALVING or candidate.epochs_target is None:
+        return {}
+    recipe_epochs = Recipe.model_validate(search.recipe).epochs
+    return {"fully_trained": fully_trained(epochs_run, candidate.epochs_target, recipe_epochs)}
+
+
+def next_rung(session: Session, search: Search, generation: Generation) -> list[Job]:
+    """Re-queue the children that go on from ``generation``'s current rung; their jobs (none: close it).
+
+    Caller holds the generation's row lock, and every slotted child of the rung is done.
+    """
+    rungs = rungs_of(search)
+    if search.fidelity != HALVING or generation.rung + 1 >= len(rungs):
+        return []
+    at_rung = session.scalars(select(Candidate).where(
+        Candidate.generation_id == generation.id, Candidate.slot.is_not(None), Candidate.rung == generation.rung,
+        Candidate.status.in_((CandidateStatus.SUCCEEDED, CandidateStatus.FAILED)),
+    )).all()
+    contenders = [RungResult(c.id, float(c.penalty), c.slot or 0) for c in at_rung
+                  if c.status == CandidateStatus.SUCCEEDED and not c.fully_trained and c.penalty is not None]
+    if not contenders:
+        return []
+    rung = generation.rung + 1
+    now = utcnow()
+    jobs = []
+    for candidate_id in promoted(contenders, len(at_rung), eta_of(search)):
+        job = Job(JobKind.TRAIN, candidate_id, job_id_for(JobKind.TRAIN, candidate_id, 0, rung=rung))
+        if updated(session, update(Candidate).where(
+                Candidate.id == candidate_id, Candidate.status == CandidateStatus.SUCCEEDED,
+                Candidate.rung == generation.rung,
+        ).values(status=CandidateStatus.QUEUED, rung=rung, epochs_target=rungs[rung], attempts=0,
+                 job_id=job.job_id, worker=None, started_at=None, finished_at=None, heartbeat_at=now,
+                 progress_epoch=None, progress_loss=None, error=None)):
+            jobs.append(job)
+    updated(session, update(Generation).where(Generation.id == generation.id).values(rung=rung))
+    return jobs
+
+
+def store_checkpoint(session: Session, candidate_id: int, epochs: int, content: bytes) -> None:
+    """The child's checkpoint after ``epochs`` epochs, replacing an earlier rung's."""
+    session.execute(delete(CandidateCheckpoint).where(CandidateCheckpoint.candidate_id == candidate_id))
+    session.add(CandidateCheckpoint(candidate_id=candidate_id, epochs=epochs, size_bytes=len(content),
+                                    sha256=sha256_hex(content), content=content))
+
+
+def drop_checkpoints(session: Session, search: Search, generation: Generation) -> None:
+    """A closed generation's checkpoints, unless children of later generations may inherit them."""
+    if search.inherit:
+        return
+    ids = select(Candidate.id).where(Candidate.generation_id == generation.id).scalar_subquery()
+    session.execute(delete(CandidateCheckpoint).where(CandidateCheckpoint.candidate_id.in_(ids)))
+
+
+def _checkpoint(session: Session, candidate_id: int) -> bytes | None:
+    return session.scalar(select(CandidateCheckpoint.content).where(CandidateCheckpoint.candidate_id == candidate_id))
+
+
+def child_inputs(session: Session, search: Search, candidate: Candidate) -> dict[str, Any]:
+    """The :class:`~core.jobs.TrainingTask` fields of a child beyond its genome: rung, checkpoint, parent weights.
+
+    None under full fidelity without inheritance (the task is as it always was). A child at
+    a rung above 0 resumes from its own checkpoint; a rung-0 child of an ``inherit`` search
+    starts from its parent's checkpoint (a cached parent's is its source's), if the parent
+    was trained.
+    """
+    if search.fidelity != HALVING and not search.inherit:
+        return {}
+    inputs: dict[str, Any] = {"keep_checkpoint": True, "epochs": candidate.epochs_target,
+                              "rung": candidate.rung or 0}
+    if candidate.rung:
+        inputs["resume"] = _checkpoint(session, candidate.id)
+    elif search.inherit and candidate.parent_candidate_id is not None:
+        parent = session.get_one(Candidate, candidate.parent_candidate_id)
+        trained_id = parent.cached_from_id if parent.status == CandidateStatus.CACHED else parent.id
+        content = _checkpoint(session, trained_id) if trained_id is not None else None
+        if content is not None:
+            inputs["parent"] = ParentWeights(candidate_id=parent.id, genome=Genome.from_dict(parent.genome),
+                                             checkpoint=content)
+    return inputs
