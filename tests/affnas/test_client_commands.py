@@ -95,6 +95,19 @@ def test_submit_prints_the_id_alone_and_the_search_has_the_fields_given(capsys, 
     assert orchestrator.started == [search["id"]]
 
 
+def test_submit_takes_the_fidelity_and_inheritance(capsys, base, team_key):
+    status, out, err = run(capsys, "submit", "--url", base, "--key", team_key, "--dataset", "synthetic",
+                           "--generations", "1", "--children", "4", "--epochs", "8", "--fidelity", "halving",
+                           "--eta", "2", "--inherit")
+    assert (status, err) == (0, "")
+    search = api_get(base, team_key, f"/searches/{int(out)}")
+    assert (search["fidelity"], search["eta"], search["rung_epochs"], search["inherit"]) == (
+        "halving", 2, [2, 4, 8], True)
+    status, _, err = run(capsys, "submit", "--url", base, "--key", team_key, "--dataset", "synthetic",
+                         "--generations", "1", "--children", "4", "--epochs", "8", "--eta", "2")
+    assert status == 2 and "eta is a parameter of fidelity 'halving'" in err
+
+
 def test_submit_leaves_the_fields_left_out_to_the_server(capsys, base, team_key):
     status, out, _ = run(capsys, "submit", "--url", base, "--key", team_key, "--dataset", "synthetic",
                          "--generations", "1", "--children", "1", "--epochs", "1")
