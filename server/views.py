@@ -9,10 +9,11 @@ from sqlalchemy import Row
 
 from core.artifacts import TFLITE_ARTIFACTS, Precision
 from core.db.models import BoardMeasurement, Candidate, DeviceProfileRow, FinalModel, Run, Search, val_accuracy_of
+from core.planner.rungs import eta_of, rungs_of
 from core.recipe import Recipe
 from core.results import EpochRecord
 from core.states import FinalStatus, TFLiteStatus
-from search_space.fidelity import HALVING, rung_epochs
+from search_space.fidelity import HALVING
 from search_space.genome import Genome
 from search_space.mutation import MutationReach
 from search_space.resolve import resolve
@@ -148,9 +149,7 @@ def search_summary(row: Search, dataset_name: str, device_name: str, progress: S
         status_reason=row.status_reason, dataset=dataset_name, dataset_snapshot=row.dataset_snapshot,
         measure_on_board=row.measure_on_board, strategy=cast(StrategyName, row.strategy),
         mutation=cast(MutationReach, row.mutation_reach), fidelity=cast(FidelityName, row.fidelity),
-        eta=(row.strategy_params or {}).get("eta") if row.fidelity == HALVING else None,
-        rung_epochs=list(rung_epochs(recipe.epochs, row.children, int((row.strategy_params or {}).get("eta", 0)))
-                         if row.fidelity == HALVING else (recipe.epochs,)),
+        eta=eta_of(row) if row.fidelity == HALVING else None, rung_epochs=list(rungs_of(row)),
         inherit=row.inherit, population=(row.strategy_params or {}).get("population"),
         sample_size=(row.strategy_params or {}).get("sample_size"), budget=budget,
         device=device_name,
