@@ -147,10 +147,11 @@ def _spawn_generation(
     keys = _cache_keys(session, search, offspring, parents, dataset, child_training)
     sources = _trained_with(session, keys)
     queued: list[Candidate] = []
+    rung_columns = first_rung(search)
     for slot, (child, key, parent_of) in enumerate(zip(offspring.children, keys, parents, strict=True)):
         row = _candidate_row(search, run, generation, slot, child.genome, child.action, device, now,
                              status=CandidateStatus.QUEUED, cache_key=key, parent_candidate_id=parent_of,
-                             **first_rung(search))
+                             **rung_columns)
         source = sources.get(key)
         if source is not None:
             for column in RESULT_COLUMNS:

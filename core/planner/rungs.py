@@ -46,9 +46,15 @@ def first_rung(search: Search) -> dict[str, Any]:
     return {"rung": 0, "epochs_target": rungs[0], "fully_trained": len(rungs) == 1}
 
 
-def trained_columns(search: Search, candidate: Candidate, epochs_run: int) -> dict[str, Any]:
-    """``fully_trained`` of a child that just finished its job after ``epochs_run`` epochs in all."""
-    if search.fidelity != HALVING or candidate.epochs_target is None:
+def trained_columns(session: Session, candidate: Candidate, epochs_run: int) -> dict[str, Any]:
+    """``fully_trained`` of a child that just finished its job after ``epochs_run`` epochs in all.
+
+    Only a halving child has an ``epochs_target``; under full fidelity nothing is looked up.
+    """
+    if candidate.epochs_target is None:
+        return {}
+    search = session.get_one(Search, candidate.search_id)
+    if search.fidelity != HALVING:
         return {}
     recipe_epochs = Recipe.model_validate(search.recipe).epochs
     return {"fully_trained": fully_trained(epochs_run, candidate.epochs_target, recipe_epochs)}

@@ -107,10 +107,9 @@ def finish_candidate(session: Session, job: Job, outcome: TrainingOutcome) -> li
         return []
     generation = session.get_one(Generation, candidate.generation_id, with_for_update=True)
     values: dict[str, Any] = {"finished_at": utcnow(), "heartbeat_at": None}
-    search = session.get_one(Search, candidate.search_id)
     if isinstance(outcome, EvaluationResult):
         values |= {"status": CandidateStatus.SUCCEEDED, **result_columns(outcome), "error": None,
-                   **trained_columns(search, candidate, outcome.epochs_run)}
+                   **trained_columns(session, candidate, outcome.epochs_run)}
         if outcome.inherited is not None:
             values["inherited"] = outcome.inherited
     else:
