@@ -29,16 +29,24 @@ from core.states import ACTIVE, BARRIER_DONE, FINISHED, CandidateStatus, RunStat
 DEMO_SEARCH: dict[str, Any] = {
     "dataset": "synthetic",
     "flops_multipliers": [0.25, 1.0],
-    "generations": 8,
+    "generations": 6,
     "children": 4,
-    "epochs": 8,
+    "epochs": 2,
     "batch_size": 32,
     "seed": 0,
-    "final_epochs": 30,
+    "final_epochs": 20,
     "strategy": "evolution",
-    "mutation": "step",
+    "mutation": "resample",
+    "fidelity": "full",
+    "inherit": True,
 }
-"""A search small enough for a few minutes on two cores, large enough to show the loop."""
+"""A search of a few minutes on two cores that still ends with a network worth deploying.
+
+The benchmark's best evolution (BENCHMARKS.md, "strategies"): ``resample`` mutations, so a
+short search can reach its budget from the minimal network, and children that inherit their
+parent's weights, so two epochs a child are enough to rank them. With four children of two
+epochs halving has a single rung, so the fidelity stays ``full``.
+"""
 
 
 def add_parser(sub: Any) -> None:
@@ -59,9 +67,9 @@ def add_parser(sub: Any) -> None:
                    help="how runs propose children (default: %(default)s)")
     p.add_argument("--mutation", choices=("step", "resample"), default=DEMO_SEARCH["mutation"],
                    help="how far a mutation moves (default: %(default)s)")
-    p.add_argument("--fidelity", choices=("full", "halving"), default=DEMO_SEARCH.get("fidelity", "full"),
+    p.add_argument("--fidelity", choices=("full", "halving"), default=DEMO_SEARCH["fidelity"],
                    help="how long children train (default: %(default)s)")
-    p.add_argument("--inherit", action=argparse.BooleanOptionalAction, default=DEMO_SEARCH.get("inherit", False),
+    p.add_argument("--inherit", action=argparse.BooleanOptionalAction, default=DEMO_SEARCH["inherit"],
                    help="children start from their parent's trained weights (default: %(default)s)")
     p.add_argument("--serve", action="store_true", help="keep the API and workers running after the search")
     p.add_argument("--timeout", type=float, default=900.0, help="give up after this many seconds")
