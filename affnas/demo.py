@@ -40,7 +40,7 @@ DEMO_SEARCH: dict[str, Any] = {
     "fidelity": "full",
     "inherit": True,
 }
-"""A search of a few minutes on two cores that still ends with a network worth deploying.
+"""A search of about ten minutes on two cores (BENCHMARKS.md, "The demo") that ends with a network worth deploying.
 
 The benchmark's best evolution (BENCHMARKS.md, "strategies"): ``resample`` mutations, so a
 short search can reach its budget from the minimal network, and children that inherit their

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import sqlite3
 import subprocess
 import sys
@@ -35,6 +36,10 @@ def _seconds(start: str | None, end: str | None) -> float | None:
     if start is None or end is None:
         return None
     return (datetime.fromisoformat(end) - datetime.fromisoformat(start)).total_seconds()
+
+
+def _shown(seconds: float | None) -> str:
+    return "not recorded" if seconds is None else f"{seconds:.0f} s"
 
 
 def _phases(db: sqlite3.Connection) -> dict[str, float | None]:
@@ -97,8 +102,8 @@ def main() -> int:
     phases, runs = _phases(db), _runs(db, data_dir)
     db.close()
     print(f"exit status {proc.returncode}; its output: {log}")
-    print(f"wall time, set-up included: {total_s:.0f} s; search {phases['search_s'] or 0:.0f} s, "
-          f"final trainings after it {phases['finals_s'] or 0:.0f} s\n")
+    print(f"wall time, set-up included: {total_s:.0f} s; search {_shown(phases['search_s'])}, "
+          f"final trainings after it {_shown(phases['finals_s'])}\n")
     print("| × | status | best genome | gen. | MFlops | final epochs | final train s "
           "| test acc bg / grasp / dont / mean |")
     print("|---|---|---|---|---|---|---|---|")
@@ -114,7 +119,7 @@ def main() -> int:
     if args.keep or proc.returncode != 0:
         print(f"the clone is kept: {clone}")
     else:
-        subprocess.run(["rm", "-rf", str(clone)], check=False)
+        shutil.rmtree(clone)
     return proc.returncode
 
 
