@@ -72,12 +72,21 @@ def add_parser(sub: Any) -> None:
     p.set_defaults(handler=run_worker)
 
 
+def _keep_freed_memory() -> None:
+    """What ``affnas worker`` does to its allocator, so that these commands time and train as a worker does."""
+    from core.settings import get_settings
+    from worker import allocator
+
+    allocator.configure(get_settings().worker_keep_freed_memory)
+
+
 def run_bench_train(args: argparse.Namespace) -> int:
     from affnas.inputs import load_genome_file
 
     genome = load_genome_file(args.genome)
     from worker.bench import bench_train
 
+    _keep_freed_memory()
     threads = args.threads or _default_threads()
     result = bench_train(genome, seconds=args.seconds, threads=threads, batch=args.batch)
     print(json.dumps(result.to_dict()))
@@ -110,6 +119,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
     except ValidationError as exc:
         error = exc.errors()[0]
         raise CommandError(f"--{error['loc'][0]}: {error['msg']}") from None
+    _keep_freed_memory()
     try:
         result = evaluate(genome, spec, recipe, cache_dir=settings.cache_dir,
                           threads=args.threads or settings.torch_threads)

@@ -33,6 +33,11 @@ class Settings(BaseSettings):
         default=10, ge=0, le=19,
         description="CPU niceness of a worker process: training yields the CPU to the API on a shared machine",
     )
+    worker_keep_freed_memory: bool = Field(
+        default=True,
+        description="a worker keeps freed activation memory (glibc malloc thresholds) instead of faulting it in anew "
+        "every training step",
+    )
     db_outage_s: float = Field(
         default=60.0, ge=0,
         description="seconds workers and the reconciler wait out an unreachable database before a transition fails",

@@ -19,7 +19,7 @@ def work(*, threads: int, name: str | None, burst: bool) -> int:
     """Take jobs from the queue until stopped (or, with ``burst``, until it is empty); the exit status."""
     import torch
 
-    from worker import context
+    from worker import allocator, context
 
     settings = get_settings()
     if settings.worker_nice:
@@ -28,5 +28,6 @@ def work(*, threads: int, name: str | None, burst: bool) -> int:
     context.configure(name=name, threads=threads)
     ctx = context.get_context()
     configure_logging()  # JSON lines; RQ finds the root handler and adds none of its own
+    allocator.configure(settings.worker_keep_freed_memory)
     connection = get_redis(settings)
     return serve_queue(get_queue(settings, connection), connection, name=ctx.worker_name, burst=burst)
