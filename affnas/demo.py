@@ -34,18 +34,21 @@ DEMO_SEARCH: dict[str, Any] = {
     "epochs": 2,
     "batch_size": 32,
     "seed": 0,
-    "final_epochs": 20,
+    "final_epochs": 15,
     "strategy": "evolution",
     "mutation": "resample",
     "fidelity": "full",
     "inherit": True,
 }
-"""A search of about ten minutes on two cores (BENCHMARKS.md, "The demo") that ends with a network worth deploying.
+"""A search of 10 to 13 minutes on two cores, set-up included (BENCHMARKS.md, "The demo"), that ends with a network
+worth deploying.
 
 The benchmark's best evolution (BENCHMARKS.md, "strategies"): ``resample`` mutations, so a
 short search can reach its budget from the minimal network, and children that inherit their
 parent's weights, so two epochs a child are enough to rank them. With four children of two
-epochs halving has a single rung, so the fidelity stays ``full``.
+epochs halving has a single rung, so the fidelity stays ``full``. Final training stops at 15
+epochs: the ×1 network's test grasp accuracy is 0.49 there (0.59 at 20 epochs, for a third
+more of the final training that ends the demo).
 """
 
 
