@@ -61,9 +61,8 @@ def makespan(children: dict[int, dict[int, list[float]]], finals: dict[int, floa
              order: str, largest: int) -> float:
     """When the last job ends, simulating ``workers`` workers on one queue in ``order`` (``largest``: that run's id)."""
     queue: list[tuple[int, int, Work]] = []  # (priority, sequence, work): a heap; smaller goes first
-    last_generation = {run: max(gens) for run, gens in children.items()}
-    current = {run: 1 for run in children}
-    pending = {run: len(children[run][1]) for run in children}
+    current = {run: min(gens) for run, gens in children.items()}  # a generation of only cached children takes no time
+    pending = {run: len(children[run][current[run]]) for run in children}
     searching = set(children)
     sequence = 0
 
@@ -81,7 +80,7 @@ def makespan(children: dict[int, dict[int, list[float]]], finals: dict[int, floa
             push(work, front)
 
     for run in sorted(children):
-        enqueue(run, 1)
+        enqueue(run, current[run])
     running: list[tuple[float, int, Work]] = []
     now, free, started = 0.0, workers, 0
     while queue or running:
@@ -97,10 +96,9 @@ def makespan(children: dict[int, dict[int, list[float]]], finals: dict[int, floa
         pending[done.run] -= 1
         if pending[done.run]:
             continue
-        if done.generation < last_generation[done.run]:
-            nxt = done.generation + 1
-            while nxt not in children[done.run] and nxt < last_generation[done.run]:
-                nxt += 1  # a generation of only cached children closes at once
+        later = [g for g in children[done.run] if g > done.generation]
+        if later:
+            nxt = min(later)
             current[done.run] = nxt
             pending[done.run] = len(children[done.run][nxt])
             enqueue(done.run, nxt)
@@ -124,10 +122,10 @@ def main() -> int:
                           (args.search,)).fetchone()[0]
     print(f"search {args.search}: {sum(len(g) for gens in children.values() for g in gens.values())} trained "
           f"children and {len(finals)} final trainings, {work:.0f} s of measured work on {args.workers} workers")
-    fifo = makespan(children, finals, args.workers, FIFO, largest)
-    for order in (FIFO, LAGGING_FIRST, LARGEST_FIRST):
-        seconds = makespan(children, finals, args.workers, order, largest)
-        print(f"  {order + ':':<25} {seconds:.0f} s ({seconds / fifo - 1:+.0%})")
+    seconds = {order: makespan(children, finals, args.workers, order, largest)
+               for order in (FIFO, LAGGING_FIRST, LARGEST_FIRST)}
+    for order, makespan_s in seconds.items():
+        print(f"  {order + ':':<25} {makespan_s:.0f} s ({makespan_s / seconds[FIFO] - 1:+.0%})")
     return 0
 
 
