@@ -60,9 +60,10 @@ def check_counts(g: Genome, device: str) -> None:
         assert torch.isfinite(y).all()
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=40, deadline=None)
 @given(genomes())
 def test_built_network_matches_the_analytic_counters(g: Genome) -> None:
+    # the fast sample (about 0.2 s a genome); the slow test below checks the same counts on 200 genomes
     check_counts(g, "meta")
 
 
