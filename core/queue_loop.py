@@ -25,6 +25,8 @@ RESTART_BACKOFF_S = (1.0, 2.0, 5.0, 10.0, 30.0)
 """Waits before starting RQ's loop again after it ended without being asked to (the last one repeats)."""
 HEALTHY_LOOP_S = 60.0
 """A loop that ran this long before it ended starts the waits over."""
+LISTENER_WAKE_S = 0.5
+"""How often the command-channel listener looks whether it is asked to end (a stop waits at most this)."""
 
 
 class QueueWorker(SimpleWorker):
@@ -37,6 +39,20 @@ class QueueWorker(SimpleWorker):
     def request_stop(self, signum: Any, frame: Any) -> None:
         self.stopping.set()
         super().request_stop(signum, frame)
+
+    def subscribe(self) -> None:
+        """RQ's subscription to the worker's command channel, with a listener that wakes every :data:`LISTENER_WAKE_S`.
+
+        RQ's listener waits up to 60 s at a time. On stopping, RQ unsubscribes and then joins
+        the listener, and redis-py 8 waits for it to end; a listener that has read the
+        unsubscribe reply first waits out those 60 s for a subscription that never comes, so an
+        idle worker sometimes took a minute to stop on SIGTERM.
+        """
+        self.log.info("Worker %s: subscribing to channel %s", self.name, self.pubsub_channel_name)
+        self.pubsub = self.connection.pubsub()
+        self.pubsub.subscribe(**{self.pubsub_channel_name: self.handle_payload})
+        self.pubsub_thread = self.pubsub.run_in_thread(  # type: ignore[assignment]  # RQ declares it as None
+            sleep_time=LISTENER_WAKE_S, daemon=True, exception_handler=self._pubsub_exception_handler)
 
 
 def serve_queue(queue: Queue, connection: Redis, *, name: str, burst: bool) -> int:
