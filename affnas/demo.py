@@ -40,7 +40,7 @@ DEMO_SEARCH: dict[str, Any] = {
     "fidelity": "full",
     "inherit": True,
 }
-"""A search of 10 to 13 minutes on two cores, set-up included (BENCHMARKS.md, "The demo"), that ends with a network
+"""A search of about 6 minutes on two cores, set-up included (BENCHMARKS.md, "The demo"), that ends with a network
 worth deploying.
 
 The benchmark's best evolution (BENCHMARKS.md, "strategies"): ``resample`` mutations, so a
