@@ -43,14 +43,23 @@ def _faults(mode: str) -> dict[str, object]:
     return result
 
 
+EXPANSION_PAGES = 32 * 214 * 32 * 32 * 4 // 4096
+"""The 4 KiB pages of the batch's 214-channel expansion at 32x32 (28 MB, float32): 6,848."""
+
+
 @pytest.mark.slow
 def test_a_training_step_reuses_kept_memory():
-    """Five steps of a wide network after three: glibc's defaults fault its activations in anew every step."""
-    default, kept = _faults("default"), _faults("keep")
+    """Five steps of a wide network after three: with the worker's setting its activations are not faulted in anew.
+
+    Measured with the setting: no faults in most runs, at most 1,400 a step. glibc's defaults
+    gave 13,000 to 41,000 a step (50 to 160 MB) in most runs, but under 1,000 in some: their
+    adaptive threshold sometimes keeps these blocks too, so only the kept side is bounded here
+    (``benchmarks/bench_malloc.py`` compares the two).
+    """
+    kept = _faults("keep")
     assert kept["problem"] is None  # this host's C library is glibc
-    assert isinstance(default["faults"], int) and isinstance(kept["faults"], int)
-    assert default["faults"] >= 5 * 1000  # measured: 13,000 to 41,000 page faults a step (50 to 160 MB)
-    assert kept["faults"] * 5 < default["faults"]  # measured: none in most runs, at most 1,400 a step
+    assert isinstance(kept["faults"], int)
+    assert kept["faults"] < 5 * EXPANSION_PAGES // 2  # under half of one expansion's pages a step
 
 
 def test_configure_logs_what_it_did(caplog):
