@@ -33,6 +33,12 @@ CONFIG = """\
 expected-statuses = ["400", "401", "403", "404", "405", "406", "409", "413", "415", "422", "428", "429", "5xx"]
 """
 
+REQUEST_TIMEOUT_S = 60
+"""Schemathesis' 10 s default read timeout would make a slow answer a failure. This test looks for
+server errors and undocumented answers, not speed: a POST of a random or aging search with many
+children under a small threshold plans its first generations in the request, and took over 10 s
+on a busy host."""
+
 
 @pytest.mark.parametrize("db_url", ["postgresql"], indirect=True)
 def test_no_server_error_and_no_undocumented_answer(settings, tmp_path):
@@ -52,7 +58,8 @@ def test_no_server_error_and_no_undocumented_answer(settings, tmp_path):
             [str(SCHEMATHESIS), "--config-file", str(config), "run", f"http://127.0.0.1:{port}/openapi.json",
              "--header",
              f"Authorization: Bearer {key}", "--checks", "all", "--exclude-checks", "positive_data_acceptance",
-             "--max-time", SECONDS, "--workers", "1", "--seed", SEED, "--no-color"],
+             "--max-time", SECONDS, "--workers", "1", "--seed", SEED, "--no-color",
+             "--request-timeout", str(REQUEST_TIMEOUT_S)],
             capture_output=True, text=True, timeout=int(SECONDS) * 3 + 120, cwd=tmp_path,
         )
     finally:
