@@ -39,7 +39,7 @@ from worker.export import export_onnx
 from worker.final_tflite import tflite_stage
 from worker.metrics import BETA2, confusion_matrix, mean_iou, per_class_accuracy, per_class_iou, weighted_f_per_class
 from worker.overlay import save_overlay
-from worker.trainer import EpochCallback, ShouldStop
+from worker.progress import EpochCallback, ShouldStop
 from worker.training import TensorData, fit, make_optimizer, predict
 
 LR_FACTOR = 0.5
@@ -85,7 +85,7 @@ def train_final_model(
     """Train ``genome`` to convergence, score it on the test split, and write its artifacts to ``out_dir``.
 
     Up to ``recipe.final_epochs`` epochs. ``progress(epoch, val_loss)`` after every epoch;
-    ``should_stop()`` after every epoch raises :class:`worker.trainer.TrainingCancelled`.
+    ``should_stop()`` after every epoch raises :class:`worker.progress.TrainingCancelled`.
     Raises ``RuntimeError`` when the ONNX export disagrees with PyTorch by more than the tolerance.
     """
     max_epochs = recipe.final_epochs

@@ -25,7 +25,7 @@ from core.logs import log_context
 from core.orchestrator import Orchestrator, is_outage
 from core.results import EvaluationResult, Failure, FinalTrainingResult
 from worker.context import WorkerContext, get_context
-from worker.trainer import TrainingCancelled
+from worker.progress import TrainingCancelled
 
 log = logging.getLogger(__name__)
 

@@ -7,22 +7,13 @@ trains); tests of the job functions put a stub in its place. This module is torc
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
 
 from core.jobs import TrainingTask
 from core.results import EvaluationResult, FinalTrainingResult
-
-EpochCallback = Callable[[int, float], None]
-"""Called after every epoch with (epoch, validation loss)."""
-ShouldStop = Callable[[], bool]
-"""Asked after every epoch; when it says True, training raises :class:`TrainingCancelled`."""
-
-
-class TrainingCancelled(Exception):
-    """Raised at an epoch end when ``should_stop()`` says the job was withdrawn or lost its row."""
+from worker.progress import EpochCallback, ShouldStop
 
 
 class MissingCheckpoint(RuntimeError):

@@ -31,7 +31,7 @@ from search_space.genome import Genome
 from worker import checkpoints
 from worker.datasets import SplitArrays, load_splits
 from worker.metrics import confusion_matrix, mean_iou, per_class_accuracy
-from worker.trainer import EpochCallback, ShouldStop, TrainingCancelled
+from worker.progress import EpochCallback, ShouldStop, TrainingCancelled
 from worker.training_state import FitState
 
 EVAL_BATCH = 256

@@ -13,7 +13,7 @@ from core.orchestrator import in_transaction
 from core.results import EvaluationResult, FinalTrainingResult
 from server.store import Store
 from tests.support.planning import stand_in_final, stand_in_result
-from worker.trainer import EpochCallback, ShouldStop
+from worker.progress import EpochCallback, ShouldStop
 
 
 @dataclass
@@ -51,7 +51,7 @@ class StubTrainer:
     entered: threading.Event = field(default_factory=threading.Event)
 
     def _epochs(self, task: TrainingTask, on_epoch: EpochCallback, should_stop: ShouldStop) -> None:
-        from worker.trainer import TrainingCancelled
+        from worker.progress import TrainingCancelled
 
         self.calls.append(task)
         self.entered.set()

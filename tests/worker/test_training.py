@@ -10,7 +10,7 @@ from search_space.build import build_model
 from search_space.genome import Genome
 from tests.worker.fixtures import TINY_GENOME
 from worker.datasets import SplitArrays
-from worker.trainer import TrainingCancelled
+from worker.progress import TrainingCancelled
 from worker.training import FitState, TensorData, evaluate, make_optimizer, make_train_step
 
 SMALL = DatasetSpec("syn-small", "synthetic", options={"n_images": 120})
