@@ -21,7 +21,7 @@ def _positive_float(text: str) -> float:
 
 
 def add_parser(sub: Any) -> None:
-    from affnas.board_agent import DEFAULT_TIMEOUT_S
+    from board_agent.agent import DEFAULT_TIMEOUT_S
 
     p = sub.add_parser(
         "board-agent", help="measure final models on a board wired to this machine",
@@ -48,7 +48,7 @@ def add_parser(sub: Any) -> None:
 
 
 def run_board_agent(args: argparse.Namespace) -> int:
-    from affnas.board_agent import run_agent
+    from board_agent.agent import run_agent
     from core.board import parse_command
 
     try:

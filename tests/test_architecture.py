@@ -15,7 +15,7 @@ import pytest
 from core.states import CandidateStatus, GenerationStatus, SearchStatus
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("affnas", "core", "search_space", "server", "worker")
+PACKAGES = ("affnas", "board_agent", "core", "search_space", "server", "worker")
 STATE_MODULE = ROOT / "core" / "states.py"
 PLANNER = ROOT / "core" / "planner"
 STATUS_VALUES = {m.value for enum in (SearchStatus, CandidateStatus, GenerationStatus) for m in enum}
@@ -47,10 +47,11 @@ tests/server/test_no_torch.py for the process-level check)."""
 
 
 @pytest.mark.parametrize(("package", "forbidden"), [
-    ("core", {"server", "worker", "affnas", "torch", *TFLITE_EXTRA}),
-    ("server", {"worker", "affnas", "torch", *TFLITE_EXTRA}),
-    ("worker", {"server", "affnas"}),
-    ("search_space", {"core", "server", "worker", "affnas", *TFLITE_EXTRA}),
+    ("core", {"server", "worker", "board_agent", "affnas", "torch", *TFLITE_EXTRA}),
+    ("server", {"worker", "board_agent", "affnas", "torch", *TFLITE_EXTRA}),
+    ("worker", {"server", "board_agent", "affnas"}),
+    ("board_agent", {"server", "worker", "affnas", "torch", *TFLITE_EXTRA}),
+    ("search_space", {"core", "server", "worker", "board_agent", "affnas", *TFLITE_EXTRA}),
 ])
 def test_imports_follow_the_package_map(package, forbidden):
     offending = {str(path.relative_to(ROOT)): sorted(n for n in imported(path) if _top(n) in forbidden)

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import os
-import socket
 from dataclasses import dataclass
 from functools import lru_cache
 
+from core.job_runner import worker_name
 from core.orchestrator import Orchestrator, build_orchestrator
 from core.settings import Settings, get_settings
 from worker.trainer import TorchTrainer, Trainer
@@ -37,7 +36,7 @@ def configure(*, name: str | None = None, threads: int | None = None) -> None:
 def get_context() -> WorkerContext:
     """The context every job of this process runs in (built on the first job)."""
     settings = get_settings()
-    name = str(_overrides.get("name") or f"{socket.gethostname()}:{os.getpid()}")
+    name = worker_name(str(_overrides["name"]) if "name" in _overrides else None)
     threads = int(_overrides.get("threads") or settings.torch_threads)
     return WorkerContext(settings=settings, orchestrator=build_orchestrator(settings), worker_name=name,
                          threads=threads, trainer=TorchTrainer(cache_dir=settings.cache_dir, threads=threads))

@@ -1,12 +1,11 @@
-"""The RQ job functions. Arguments are ids; everything else is read from SQL by the planner.
+"""The RQ job functions of the training queue. Arguments are ids; everything else is read from SQL by the planner.
 
-``train_candidate(candidate_id)`` and ``final_train(run_id)`` both run :func:`run_job`:
-claim the row under the job's own id (``queued → running``), train while a heartbeat
-thread keeps the row alive and watches for a cancel, then report the outcome once, and
-the planner moves the generation (or the run) on in the same transaction. A job that
-runs twice, or a stale job whose row was re-queued under a new job id, claims nothing
-and writes nothing. The worker only decides *when*; every change of state is the
-planner's (through :class:`core.orchestrator.Orchestrator`).
+``train_candidate(candidate_id)`` and ``final_train(run_id)`` both run :func:`run_job`: the
+shared claim → work → finish loop (:func:`core.job_runner.run_job`) with
+:class:`TrainingWork`, which trains while a heartbeat thread keeps the row alive and watches
+for a cancel; the planner moves the generation (or the run) on in the same transaction as the
+outcome. The worker only decides *when*; every change of state is the planner's (through
+:class:`core.orchestrator.Orchestrator`).
 """
 
 from __future__ import annotations
@@ -14,28 +13,26 @@ from __future__ import annotations
 import contextvars
 import logging
 import threading
-import traceback
 from pathlib import Path
 from types import TracebackType
 
+from core import job_runner
 from core.artifacts import ARTIFACT_FILES
 from core.dataset_snapshot import check_snapshot
 from core.jobs import Job, JobKind, TrainingTask, cancelled_during
-from core.logs import log_context
-from core.orchestrator import Orchestrator, is_outage
+from core.orchestrator import Orchestrator
 from core.results import EvaluationResult, Failure, FinalTrainingResult
 from worker.context import WorkerContext, get_context
 from worker.progress import TrainingCancelled
 
 log = logging.getLogger(__name__)
 
-# What a job function returns (RQ keeps it with the finished job for a while; SQL holds the outcome).
-NOT_CLAIMED = "not claimed: another job owns this row, or it is finished"
-LOST = "stopped: the row was re-queued under another job"
+# What a job function returns besides job_runner's NOT_CLAIMED, LOST and RECORDING_FAILED.
 RECORDED_RESULT = "result recorded"
 RECORDED_ERROR = "error recorded"
 RECORDED_CANCEL = "stopped by the search's cancel"
-RECORDING_FAILED = "its outcome could not be recorded: the job and its run are failed with the reason"
+
+Outcome = EvaluationResult | FinalTrainingResult | Failure
 
 
 def train_candidate(candidate_id: int) -> str:
@@ -49,47 +46,44 @@ def final_train(run_id: int) -> str:
 
 
 def run_job(ctx: WorkerContext, job: Job) -> str:
-    """Claim ``job``'s row, train with ``ctx.trainer``, report the outcome once; a word on how it went.
-
-    Every line logged meanwhile carries the job's ids (:func:`core.logs.log_context`).
-    """
-    candidate_id = job.target_id if job.kind is JobKind.TRAIN else None
-    with log_context(job_id=job.job_id, candidate_id=candidate_id):
-        task = ctx.orchestrator.claim(job, ctx.worker_name)
-        if task is None:
-            log.info("%s: not claimed (another worker has it, or it is no longer wanted)", job.job_id)
-            return NOT_CLAIMED
-        with log_context(search_id=task.search_id, run_id=task.run_id):
-            log.info("%s: claimed by %s", job.job_id, ctx.worker_name)
-            word = _run_claimed(ctx, job, task)
-            log.info("%s: %s", job.job_id, word)
-            return word
+    """Claim ``job``'s row, train with ``ctx.trainer``, report the outcome once; a word on how it went."""
+    return job_runner.run_job(TrainingWork(ctx), job, ctx.worker_name)
 
 
-def _run_claimed(ctx: WorkerContext, job: Job, task: TrainingTask) -> str:
-    heartbeat = Heartbeat(ctx.orchestrator, task, ctx.settings.heartbeat_s)
-    outcome: EvaluationResult | FinalTrainingResult | Failure
-    try:
-        with heartbeat:
-            outcome = _train(ctx, task, heartbeat)
-    except TrainingCancelled:
-        if heartbeat.lost:
-            return LOST
-        outcome = Failure(cancelled_during(job.kind))
-    except Exception as exc:
-        log.exception("%s failed", job.job_id)
-        outcome = Failure(_error_text(exc))
-    try:
-        ctx.orchestrator.finish(job, outcome)
-    except Exception as exc:
-        if is_outage(exc):
-            raise  # still unreachable after the orchestrator's wait: the reconciler retries the job later
-        log.exception("recording the outcome of %s failed", job.job_id)
-        ctx.orchestrator.fail_job(job, f"recording its outcome failed: {_error_text(exc)}")
-        return RECORDING_FAILED
-    if isinstance(outcome, Failure):
-        return RECORDED_CANCEL if heartbeat.cancelled else RECORDED_ERROR
-    return RECORDED_RESULT
+class TrainingWork:
+    """One training job between claim and finish (:class:`core.job_runner.JobWork`): train under a heartbeat."""
+
+    def __init__(self, ctx: WorkerContext) -> None:
+        self.ctx = ctx
+        self.cancelled = False
+        """Whether the heartbeat saw the search cancelled while it trained."""
+
+    def claim(self, job: Job, worker: str) -> TrainingTask | None:
+        return self.ctx.orchestrator.claim(job, worker)
+
+    def work(self, task: TrainingTask) -> Outcome:
+        heartbeat = Heartbeat(self.ctx.orchestrator, task, self.ctx.settings.heartbeat_s)
+        try:
+            with heartbeat:
+                return _train(self.ctx, task, heartbeat)
+        except TrainingCancelled:
+            if heartbeat.lost:
+                raise job_runner.JobLost from None
+            return Failure(cancelled_during(task.job.kind))
+        finally:
+            self.cancelled = heartbeat.cancelled
+
+    def failed(self, task: TrainingTask, reason: str) -> Outcome:
+        return Failure(reason)
+
+    def finish(self, job: Job, outcome: Outcome) -> str:
+        self.ctx.orchestrator.finish(job, outcome)
+        if isinstance(outcome, Failure):
+            return RECORDED_CANCEL if self.cancelled else RECORDED_ERROR
+        return RECORDED_RESULT
+
+    def fail(self, job: Job, reason: str) -> None:
+        self.ctx.orchestrator.fail_job(job, reason)
 
 
 def artifacts_dir(ctx: WorkerContext, task: TrainingTask) -> Path:
@@ -115,17 +109,7 @@ class ArtifactTooLarge(ValueError):
 
 
 def _current_job_id() -> str:
-    from rq import get_current_job
-
-    job = get_current_job()
-    if job is None:
-        raise RuntimeError("a job function runs inside an RQ worker (`affnas worker`); call run_job() directly")
-    return str(job.id)
-
-
-def _error_text(exc: BaseException) -> str:
-    lines = traceback.format_exception_only(type(exc), exc)
-    return "".join(lines).strip()[:2000]
+    return job_runner.current_job_id("an RQ worker (`affnas worker`); call run_job() directly")
 
 
 class Heartbeat:

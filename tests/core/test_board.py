@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import sys
-import time
 from pathlib import Path
 
 import pytest
 
 from core.board import parse_command, parse_reading, run_command
+from tests.support.waiting import process_ended, wait_until
 
 
 def test_the_last_non_empty_line_is_the_reading():
@@ -66,18 +66,23 @@ def test_a_crash_keeps_its_exit_status_and_stderr(tmp_path):
 
 
 def test_a_hang_is_stopped_at_the_timeout_with_its_children(tmp_path):
-    marker = tmp_path / "child-alive"
+    """The command and the process it started are stopped: the child is seen running first, and gone after."""
+    pid_file = tmp_path / "child.pid"
     child = tmp_path / "child.py"
-    child.write_text(f"import time\ntime.sleep(3)\nopen({str(marker)!r}, 'w').close()\n")
-    argv = _script(tmp_path, "import subprocess\n"
+    child.write_text("import os, time\n"
+                     f"open({str(pid_file) + '.tmp'!r}, 'w').write(str(os.getpid()))\n"
+                     f"os.replace({str(pid_file) + '.tmp'!r}, {str(pid_file)!r})\ntime.sleep(600)\n")
+    argv = _script(tmp_path, "import os, subprocess\n"
                    f"subprocess.Popen([sys.executable, {str(child)!r}])\n"
-                   "print('waiting for the board', file=sys.stderr, flush=True)\ntime.sleep(60)\n")
-    outcome = run_command(argv, tmp_path / "m.tflite", timeout_s=1)
+                   f"while not os.path.exists({str(pid_file)!r}):\n    time.sleep(0.01)\n"
+                   "print('waiting for the board', file=sys.stderr, flush=True)\ntime.sleep(600)\n")
+    outcome = run_command(argv, tmp_path / "m.tflite", timeout_s=3)
     assert outcome.reading is None
-    assert outcome.error == "the board command did not finish within 1 s and was stopped"
-    assert "waiting for the board" in outcome.stderr
-    time.sleep(3.5)
-    assert not marker.exists()  # its process group was stopped too
+    assert outcome.error == "the board command did not finish within 3 s and was stopped"
+    assert "waiting for the board" in outcome.stderr  # printed once its child ran: the child was alive
+    pid = int(pid_file.read_text())
+    wait_until(lambda: process_ended(pid), timeout_s=10,
+               what=f"the board command's child (pid {pid}) to be stopped with its process group")
 
 
 def test_a_command_that_cannot_start_is_a_failure(tmp_path):

@@ -21,7 +21,7 @@ PROGRAM = f"HEAVY = {HEAVY!r}\n" + PROGRAM
 AGENT = f"""
 import json, sys
 HEAVY = {HEAVY!r}
-import affnas.board_agent, affnas.board_commands, core.board
+import affnas.board_commands, board_agent.agent, core.board
 from affnas.cli import build_parser
 build_parser()
 print(json.dumps(sorted(m for m in sys.modules if m.split(".")[0] in HEAVY)))

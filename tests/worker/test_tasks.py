@@ -8,12 +8,12 @@ functions in real worker processes with real training.
 
 from __future__ import annotations
 
-import time
 from collections.abc import Iterator
 
 import pytest
 from sqlalchemy import select
 
+from core import job_runner
 from core.db.models import Candidate, FinalArtifact, FinalModel, Search
 from core.jobs import Job, JobKind, StaleJob
 from core.orchestrator import Orchestrator
@@ -22,6 +22,7 @@ from core.settings import Settings
 from server.store import Store
 from tests.support.doubles import StubTrainer
 from tests.support.planning import make_search, stand_in_final
+from tests.support.waiting import wait_until
 from worker import tasks
 from worker.context import WorkerContext
 
@@ -76,7 +77,7 @@ def test_a_job_claims_trains_and_writes_its_result_once(ctx, store, search_id, s
     assert done.progress_epoch == stub.epochs and done.heartbeat_at is None and done.error is None
     assert [t.job for t in stub.calls] == [job]
     assert stub.calls[0].genome.canonical() == done.canonical and stub.calls[0].recipe.epochs == 1
-    assert tasks.run_job(ctx, job) == tasks.NOT_CLAIMED  # the job ran twice: nothing changes
+    assert tasks.run_job(ctx, job) == job_runner.NOT_CLAIMED  # the job ran twice: nothing changes
     assert row(store, job.target_id).finished_at == done.finished_at and len(stub.calls) == 1
     with store.session_factory() as s:
         assert s.get_one(Search, search_id).status == "running"
@@ -102,7 +103,8 @@ def test_heartbeats_refresh_the_row_while_it_trains_and_record_progress(ctx, sto
 
     def look(epoch: int) -> None:  # mid-epoch: only the heartbeat thread writes the row now
         before = heartbeat_at()
-        time.sleep(HEARTBEAT_S * 6)
+        wait_until(lambda: heartbeat_at() > before, timeout_s=30,
+                   what=f"the heartbeat thread to refresh the row during epoch {epoch}")
         current = row(store, job.target_id)
         seen.append((current.status, current.progress_epoch, before, heartbeat_at()))
 
@@ -123,7 +125,7 @@ def test_a_claim_lost_to_the_reconciler_stops_training_and_writes_nothing(ctx, s
 
     stub.during_epoch = requeued_meanwhile
     stub.epochs = 5
-    assert tasks.run_job(ctx, job) == tasks.LOST
+    assert tasks.run_job(ctx, job) == job_runner.LOST
     lost = row(store, job.target_id)
     assert (lost.status, lost.attempts, lost.job_id) == ("queued", 1, f"affnas-cand-{job.target_id}-a1")
     assert lost.penalty is None and "stopped sending heartbeats" in (lost.error or "")
@@ -148,7 +150,7 @@ def test_a_cancel_seen_mid_training_is_recorded_and_nothing_follows(ctx, store, 
     running = rows[jobs[0].target_id]
     assert (running.status, running.error) == ("failed", "cancelled during training")
     assert {rows[j.target_id].error for j in jobs[1:]} == {"cancelled before training"}
-    assert tasks.run_job(ctx, jobs[1]) == tasks.NOT_CLAIMED
+    assert tasks.run_job(ctx, jobs[1]) == job_runner.NOT_CLAIMED
     # the queued children's jobs are withdrawn; the one this test ran by hand was never taken off the queue
     assert orchestrator_real.queue.queue.get_job_ids() == [jobs[0].job_id]
 
@@ -203,7 +205,7 @@ def test_an_outcome_that_cannot_be_recorded_fails_the_job_and_its_run(ctx, store
 
     monkeypatch.setattr(ctx.orchestrator, "finish", broken)
     job = queued_jobs(store, search_id)[0]
-    assert tasks.run_job(ctx, job) == tasks.RECORDING_FAILED
+    assert tasks.run_job(ctx, job) == job_runner.RECORDING_FAILED
     failed = row(store, job.target_id)
     assert failed.status == "failed" and "recording its outcome failed" in (failed.error or "")
     with store.session_factory() as s:
@@ -223,10 +225,11 @@ def test_every_line_a_job_logs_carries_its_ids(ctx, store, search_id, monkeypatc
     stream = io.StringIO()
     handler = logging.StreamHandler(stream)
     handler.setFormatter(JsonFormatter())
-    logger = logging.getLogger("worker.tasks")
-    logger.addHandler(handler)
-    level = logger.level
-    logger.setLevel(logging.INFO)
+    loggers = [logging.getLogger(name) for name in ("worker.tasks", "core.job_runner")]  # the heartbeat, the loop
+    levels = [logger.level for logger in loggers]
+    for logger in loggers:
+        logger.addHandler(handler)
+        logger.setLevel(logging.INFO)
 
     def broken_beat(*args: object) -> None:
         raise RuntimeError("database away")
@@ -236,8 +239,9 @@ def test_every_line_a_job_logs_carries_its_ids(ctx, store, search_id, monkeypatc
     try:
         assert tasks.run_job(ctx, job) == tasks.RECORDED_RESULT
     finally:
-        logger.removeHandler(handler)
-        logger.setLevel(level)
+        for logger, level in zip(loggers, levels, strict=True):
+            logger.removeHandler(handler)
+            logger.setLevel(level)
     lines = [json.loads(line) for line in stream.getvalue().splitlines()]
     run_id = row(store, job.target_id).run_id
     assert any("heartbeat" in line["message"] for line in lines), lines

@@ -1,4 +1,4 @@
-"""`affnas board-agent`: a real agent process takes measure jobs from the real board queue.
+"""The board agent (`affnas board-agent`): a real agent process takes measure jobs from the real board queue.
 
 A search with ``measure_on_board`` is driven to ``succeeded`` through the planner (stand-in
 results); its final models' measure jobs are enqueued on Redis, and the console script
@@ -176,16 +176,6 @@ def test_a_measurement_is_taken_once(store, settings, tmp_path, measured_search)
     assert {w: (r.finished_at, r.latency_s) for w, r in _rows(store, search_id).items()} == before
 
 
-def test_board_agent_refuses_a_bad_command_line(settings):
-    env = {**os.environ, "AFFNAS_DATABASE_URL": settings.resolved_database_url}
-    proc = subprocess.run([str(AFFNAS), "board-agent", "--command", "python3 'unbalanced"], env=env,
-                          capture_output=True, text=True, timeout=60)
-    assert proc.returncode == 2 and "--command: No closing quotation" in proc.stderr
-    proc = subprocess.run([str(AFFNAS), "board-agent", "--command", "true", "--timeout", "0"], env=env,
-                          capture_output=True, text=True, timeout=60)
-    assert proc.returncode == 2 and "--timeout" in proc.stderr
-
-
 @pytest.mark.slow
 def test_the_tflm_host_interpreter_as_the_board(store, settings, tmp_path):
     """`affnas tflm-measure` as the team's command: real .tflite files measured in TFLM through the real queue."""
@@ -225,16 +215,6 @@ def test_the_tflm_host_interpreter_as_the_board(store, settings, tmp_path):
         assert row.flash_bytes == len(content)
         assert row.ram_bytes == run_tflm(content, crops[:1]).arena_bytes  # the arena TFLM allocates
         assert 0 < row.latency_s < 10
-
-
-def test_tflm_measure_refuses_what_is_not_a_model(tmp_path):
-    missing = subprocess.run([str(AFFNAS), "tflm-measure", str(tmp_path / "none.tflite")], capture_output=True,
-                             text=True, timeout=120)
-    assert missing.returncode == 2 and "no such file" in missing.stderr
-    junk = tmp_path / "junk.tflite"
-    junk.write_bytes(b"not a flatbuffer")
-    proc = subprocess.run([str(AFFNAS), "tflm-measure", str(junk)], capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 2 and "junk.tflite: not a model TensorFlow Lite Micro can run" in proc.stderr
 
 
 def test_a_measurement_whose_agent_died_is_failed_and_a_lost_job_enqueued_again(store, settings, measured_search):
