@@ -43,7 +43,7 @@ from core.states import RANKED, CandidateStatus, GenerationStatus  # noqa: E402
 from search_space.cost import genome_cost  # noqa: E402
 from search_space.devices import STM32F746G_DISCO  # noqa: E402
 from search_space.space import random_genome  # noqa: E402
-from server.schemas import SearchRequest  # noqa: E402
+from server.schemas.searches import SearchRequest  # noqa: E402
 from server.store import Store  # noqa: E402
 from tests.support import services  # noqa: E402
 from tests.support.services import free_port  # noqa: E402

@@ -52,7 +52,7 @@ from core.db.models import Candidate, Run, Search  # noqa: E402
 from core.db.session import dispose_engines, sessionmaker_for  # noqa: E402
 from core.states import CandidateStatus, SearchStatus  # noqa: E402
 from search_space.devices import STM32F746G_DISCO  # noqa: E402
-from server.schemas import SearchRequest  # noqa: E402
+from server.schemas.searches import SearchRequest  # noqa: E402
 from server.store import Store  # noqa: E402
 from tests.server.factories import add_generation  # noqa: E402
 from tests.server.livehttp import wait_for  # noqa: E402

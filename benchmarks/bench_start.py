@@ -25,7 +25,7 @@ from core.db.migrate import upgrade
 from core.db.session import dispose_engines, sessionmaker_for
 from core.orchestrator import in_transaction
 from search_space.devices import STM32F746G_DISCO
-from server.schemas import SearchRequest
+from server.schemas.searches import SearchRequest
 from server.store import Store
 from tests.support import services
 

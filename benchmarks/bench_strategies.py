@@ -88,7 +88,7 @@ def run_search(config: str, seed: int, args: dict[str, Any], work: str) -> dict[
     from core.states import CandidateStatus
     from search_space.devices import STM32F746G_DISCO
     from search_space.genome import Genome
-    from server.schemas import SearchRequest
+    from server.schemas.searches import SearchRequest
     from server.store import Store
     from worker.trainer import TorchTrainer
     from worker.training import evaluate

@@ -22,7 +22,7 @@ from search_space.cost import genome_flops
 from search_space.devices import flops_threshold
 from search_space.mutation import distinct_children
 from search_space.space import minimal_parent
-from server.schemas import SearchRequest
+from server.schemas.searches import SearchRequest
 
 Problem = tuple[tuple[str | int, ...], str]
 

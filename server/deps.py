@@ -13,8 +13,9 @@ from fastapi import Depends, HTTPException, Request, status
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
 from core.settings import Settings
-from server.device_store import DeviceStore
-from server.store import Store, TeamInfo
+from server.store import Store
+from server.store.devices import DeviceStore
+from server.store.teams import TeamInfo
 
 __all__ = ["CurrentTeam", "DeviceStoreDep", "SearchControl", "SearchControlDep", "SettingsDep", "StoreDep"]
 

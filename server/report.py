@@ -18,7 +18,8 @@ from importlib.metadata import PackageNotFoundError, version
 
 from server.dashboard.assets import PLOTLY_JS, read_asset
 from server.dashboard.vocabulary import script_json, vocabulary
-from server.schemas import CandidateColumns, SearchOut
+from server.schemas.candidates import CandidateColumns
+from server.schemas.searches import SearchOut
 
 REPORT_SCRIPTS = (PLOTLY_JS, "common.js", "charts.js", "searchview.js", "report.js")
 _SCRIPT_END = re.compile(r"</(script)", re.IGNORECASE)

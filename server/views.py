@@ -18,27 +18,12 @@ from search_space.genome import Genome
 from search_space.mutation import MutationReach
 from search_space.resolve import resolve
 from search_space.strategies import StrategyName
-from server.schemas import (
-    Artifacts,
-    BoardMeasurementOut,
-    CandidateDetail,
-    CandidateOut,
-    DeviceOut,
-    FidelityName,
-    FinalFits,
-    FinalOut,
-    Inherited,
-    JudgedBy,
-    Measured,
-    NetworkOut,
-    PredictedFigures,
-    Progress,
-    ResolvedBlockOut,
-    RunOut,
-    SearchProgress,
-    SearchSummary,
-    TrainingBudget,
-)
+from server.schemas.candidates import CandidateDetail, CandidateOut, Inherited, JudgedBy, NetworkOut, ResolvedBlockOut
+from server.schemas.common import Progress
+from server.schemas.devices import DeviceOut
+from server.schemas.measurements import BoardMeasurementOut
+from server.schemas.runs import Artifacts, FinalFits, FinalOut, Measured, PredictedFigures, RunOut
+from server.schemas.searches import FidelityName, SearchProgress, SearchSummary, TrainingBudget
 from server.urls import ARTIFACT_FILES, artifact_url
 
 CandidateLike = Candidate | Row[Any]

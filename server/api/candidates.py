@@ -11,8 +11,8 @@ from core.states import CandidateStatus
 from server.api.errors import AUTH_RESPONSES, NOT_FOUND_RESPONSE, invalid, not_found
 from server.api.params import CandidateId, Offset, SearchId
 from server.deps import CurrentTeam, StoreDep
-from server.schemas import CandidateColumns, CandidateDetail, CandidatePage
-from server.store import SORT_COLUMNS, CandidateQuery
+from server.schemas.candidates import CandidateColumns, CandidateDetail, CandidatePage
+from server.store.candidates import SORT_COLUMNS, CandidateQuery
 
 router = APIRouter(prefix="/searches", tags=["candidates"], responses=AUTH_RESPONSES)
 

@@ -27,7 +27,7 @@ from core.settings import Settings
 from server.api.errors import AUTH_RESPONSES, conflict, error_response, invalid, invalid_many
 from server.deps import CurrentTeam, SettingsDep
 from server.limits import BodyTooLarge
-from server.schemas import ClassBalance, DatasetCounts, DatasetOut
+from server.schemas.datasets import ClassBalance, DatasetCounts, DatasetOut
 from server.uploads import FileTooLarge, FormError, FormReader
 
 router = APIRouter(tags=["datasets"], responses=AUTH_RESPONSES)

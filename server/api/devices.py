@@ -15,7 +15,8 @@ from fastapi import APIRouter, HTTPException, Path, status
 from search_space.devices import DeviceProfile, ProfileFit, fit_profile
 from server.api.errors import AUTH_RESPONSES, NOT_FOUND_RESPONSE, TOO_LARGE_RESPONSE, conflict, invalid, not_found
 from server.deps import CurrentTeam, DeviceStoreDep
-from server.device_schemas import (
+from server.schemas.common import ErrorOut
+from server.schemas.devices import (
     MAX_INTERCEPT_S,
     MAX_NAME_CHARS,
     MAX_SECONDS_PER_MFLOP,
@@ -25,8 +26,7 @@ from server.device_schemas import (
     DeviceProfileOut,
     DeviceRequest,
 )
-from server.device_store import DuplicateDevice
-from server.schemas import ErrorOut
+from server.store.devices import DuplicateDevice
 
 router = APIRouter(prefix="/devices", tags=["devices"], responses=AUTH_RESPONSES)
 

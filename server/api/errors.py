@@ -20,7 +20,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from core.orchestrator import is_outage
 from server.limits import BodyTooLarge, too_large_message
-from server.schemas import ErrorOut
+from server.schemas.common import ErrorOut
 
 log = logging.getLogger(__name__)
 

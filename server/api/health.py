@@ -9,7 +9,7 @@ from fastapi.responses import JSONResponse
 
 from core.queueing import get_redis
 from server.deps import SettingsDep, StoreDep
-from server.schemas import HealthOut
+from server.schemas.health import HealthOut
 
 router = APIRouter(tags=["health"])
 

@@ -16,15 +16,15 @@ from server.api.devices import DUPLICATE_RESPONSE, fit_calibration, taken
 from server.api.errors import AUTH_RESPONSES, NOT_FOUND_RESPONSE, TOO_LARGE_RESPONSE, invalid, not_found
 from server.api.params import SearchId
 from server.deps import CurrentTeam, DeviceStoreDep, StoreDep
-from server.device_schemas import (
+from server.schemas.devices import (
     MIN_MEASUREMENTS,
     CalibrationRequest,
     DeviceProfileOut,
     Measurement,
     SearchCalibrationRequest,
 )
-from server.device_store import DuplicateDevice
-from server.schemas import BoardMeasurementOut
+from server.schemas.measurements import BoardMeasurementOut
+from server.store.devices import DuplicateDevice
 
 router = APIRouter(prefix="/searches", tags=["board"], responses={**AUTH_RESPONSES, **NOT_FOUND_RESPONSE})
 

@@ -21,7 +21,7 @@ from server.api.errors import (
 )
 from server.api.params import Offset, SearchId
 from server.deps import CurrentTeam, DeviceStoreDep, SearchControlDep, SettingsDep, StoreDep
-from server.schemas import SearchOut, SearchPage, SearchRequest
+from server.schemas.searches import SearchOut, SearchPage, SearchRequest
 
 log = logging.getLogger(__name__)
 router = APIRouter(prefix="/searches", tags=["searches"], responses=AUTH_RESPONSES)

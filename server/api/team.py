@@ -6,7 +6,7 @@ from fastapi import APIRouter
 
 from server.api.errors import AUTH_RESPONSES
 from server.deps import CurrentTeam
-from server.schemas import TeamOut
+from server.schemas.teams import TeamOut
 
 router = APIRouter(tags=["team"], responses=AUTH_RESPONSES)
 

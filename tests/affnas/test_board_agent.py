@@ -23,7 +23,7 @@ from core.db.models import BoardMeasurement, FinalArtifact, FinalModel, Run, Sea
 from core.queueing import JobQueue
 from core.states import FinalStatus, MeasurementStatus, SearchStatus
 from search_space.devices import STM32F746G_DISCO
-from server.schemas import SearchRequest
+from server.schemas.searches import SearchRequest
 from tests.server.api.helpers import API
 from tests.support.planning import SMALL_SEARCH, drive, hashed_result
 

@@ -16,9 +16,9 @@ from core.catalog import BUILTIN
 from core.db.models import Candidate, DeviceProfileRow, Run
 from core.orchestrator import in_transaction
 from search_space.devices import STM32F746G_DISCO, DeviceProfile
-from server.device_store import DeviceStore
-from server.schemas import SearchRequest
+from server.schemas.searches import SearchRequest
 from server.store import Store
+from server.store.devices import DeviceStore
 from tests.support.planning import SMALL_SEARCH, make_search
 
 BOARD = DeviceProfile("myboard", seconds_per_mflop=0.02, intercept_s=0.05, sram_bytes=512 * 1024,

@@ -15,7 +15,7 @@ from sqlalchemy import select
 
 from core import planner
 from core.db.models import Candidate, Run
-from server.schemas import SearchRequest
+from server.schemas.searches import SearchRequest
 from tests.server.api.helpers import API
 from tests.support.golden import check_golden
 from tests.support.planning import PINNED_SEARCH, PINNED_WORKER, drive, hashed_result

@@ -10,8 +10,8 @@ from sqlalchemy import func, select
 from core.catalog import BUILTIN, DatasetSpec
 from core.db.models import Dataset, DeviceProfileRow, Run, Search
 from search_space.devices import STM32F746G_DISCO
-from server.schemas import SearchRequest
-from server.store import KEY_PREFIX_CHARS, hash_key
+from server.schemas.searches import SearchRequest
+from server.store.teams import KEY_PREFIX_CHARS, hash_key
 
 
 def test_team_names_are_unique(store):

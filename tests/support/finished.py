@@ -27,7 +27,7 @@ from core.jobs import Job, JobKind
 from core.orchestrator import in_transaction
 from core.results import EvaluationResult, FinalTrainingResult
 from search_space.devices import STM32F746G_DISCO
-from server.schemas import SearchRequest
+from server.schemas.searches import SearchRequest
 from server.store import Store
 from tests.support.planning import claim, run_child
 from worker.final import read_artifacts, score_predictions

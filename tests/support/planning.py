@@ -21,7 +21,7 @@ from core.jobs import Job, JobKind
 from core.orchestrator import in_transaction
 from core.results import EvaluationResult, Failure, FinalTrainingResult
 from search_space.devices import STM32F746G_DISCO
-from server.schemas import SearchRequest
+from server.schemas.searches import SearchRequest
 from server.store import Store
 
 SMALL_SEARCH: dict[str, Any] = {"dataset": "synthetic", "flops_multipliers": [0.25, 1.0], "generations": 2,

@@ -22,7 +22,7 @@ from core.orchestrator import Orchestrator
 from core.queueing import JobQueue, get_queue
 from core.settings import Settings
 from search_space.devices import STM32F746G_DISCO
-from server.schemas import SearchRequest
+from server.schemas.searches import SearchRequest
 from server.store import Store
 from tests.support.doubles import StubTrainer
 from tests.worker.fixtures import write_folder

@@ -61,7 +61,7 @@ def test_only_the_hash_of_a_key_is_stored(store, team_key):
     from sqlalchemy import select
 
     from core.db.models import ApiKey
-    from server.store import hash_key
+    from server.store.teams import hash_key
 
     with store.session_factory() as session:
         rows = session.execute(select(ApiKey.key_hash, ApiKey.key_prefix)).all()

@@ -6,7 +6,7 @@ import itertools
 
 import pytest
 
-from server.store import SORT_COLUMNS
+from server.store.candidates import SORT_COLUMNS
 from tests.server.api.helpers import API, search_body
 from tests.server.factories import add_generation
 

@@ -8,7 +8,7 @@
 - Rows are written once and never updated, so a profile cannot change under the searches
   that use it: a new calibration of the same board takes a new name (``myboard-v2``).
 
-Like :class:`server.store.Store`, this returns frozen API models, never ORM rows.
+Like every store of :mod:`server.store`, this returns frozen API models, never ORM rows.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from core.db.models import DeviceProfileRow
 from search_space.devices import DEVICES, DeviceProfile, ProfileFit
-from server.device_schemas import CalibrationOut, DeviceProfileOut, Measurement
+from server.schemas.devices import CalibrationOut, DeviceProfileOut, Measurement
 
 
 class DuplicateDevice(Exception):

@@ -13,7 +13,7 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from server.schemas import FLOPS_TEXT, DeviceOut
+from server.schemas.common import FLOPS_TEXT, Out, StrictIn
 
 INT64_MAX = 2**63 - 1
 MAX_NAME_CHARS = 64
@@ -42,12 +42,15 @@ InterceptS = Annotated[float, Field(
 SramBytes = Annotated[int, Field(strict=True, ge=1, le=INT64_MAX, description="SRAM for activations, bytes")]
 FlashBytes = Annotated[int, Field(strict=True, ge=1, le=INT64_MAX, description="Flash for weights, bytes")]
 
+class DeviceOut(Out):
+    name: str = Field(description="Device profile name")
+    seconds_per_mflop: float = Field(description="Slope of the Flops → latency model, seconds per MFlop")
+    intercept_s: float = Field(description="Fixed cost of an inference, seconds")
+    sram_bytes: int = Field(description="SRAM for activations, bytes")
+    flash_bytes: int = Field(description="Flash for weights, bytes")
 
-class _StrictIn(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
-
-class DeviceRequest(_StrictIn):
+class DeviceRequest(StrictIn):
     """A team's device profile, given by its latency model and memories."""
 
     name: DeviceName
@@ -57,7 +60,7 @@ class DeviceRequest(_StrictIn):
     flash_bytes: FlashBytes
 
 
-class Measurement(_StrictIn):
+class Measurement(StrictIn):
     """One network measured on the board: its Flops and its inference latency."""
 
     flops: int = Field(strict=True, ge=1, le=INT64_MAX, description=FLOPS_TEXT)
@@ -65,7 +68,7 @@ class Measurement(_StrictIn):
                              description="Measured inference latency, seconds")
 
 
-class CalibrationRequest(_StrictIn):
+class CalibrationRequest(StrictIn):
     """A team's device profile fitted by least squares to measured (flops, latency_s) pairs (the paper's Fig. 2)."""
 
     name: DeviceName
@@ -82,7 +85,7 @@ class CalibrationRequest(_StrictIn):
         return [(m.flops, m.latency_s) for m in self.measurements]
 
 
-class SearchCalibrationRequest(_StrictIn):
+class SearchCalibrationRequest(StrictIn):
     """A team's device profile fitted to a search's board measurements (``POST /searches/{id}/calibrate``)."""
 
     name: DeviceName

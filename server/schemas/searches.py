@@ -1,0 +1,301 @@
+"""Bodies of ``/searches``: the search request (CONTRACT §4) and a search as the API answers it.
+
+The training recipe's fields, bounds and defaults are :class:`core.recipe.Recipe`'s; the
+search space's ranges are :mod:`search_space.space`'s.
+"""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Annotated, Any
+
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, field_validator, model_validator
+
+from core.recipe import (
+    DEFAULT_RECIPE,
+    BatchSize,
+    Epochs,
+    FinalEpochs,
+    LearningRate,
+    Patience,
+    Penalty,
+    PenaltyName,
+    Recipe,
+    Seed,
+)
+from core.states import SearchStatus, spelled
+from search_space.devices import (
+    BASE_FLOPS,
+    BASE_LATENCY_S,
+    DEFAULT_DEVICE,
+    MAX_MULTIPLIER,
+    MIN_MULTIPLIER,
+    PAPER_MULTIPLIERS,
+    DeviceProfile,
+    default_base_flops,
+)
+from search_space.fidelity import DEFAULT_ETA, MAX_ETA, MIN_ETA, Fidelity
+from search_space.genome import ACTIVATIONS, STRIDES, Activation
+from search_space.mutation import MUTATIONS, MutationReach
+from search_space.space import DEFAULT_SPACE, RANGE_LIMITS, SearchSpace
+from search_space.strategies import STRATEGIES, StrategyName
+from server.schemas.common import FLOPS_TEXT, Out, Page, StrictIn
+from server.schemas.devices import DeviceOut
+from server.schemas.runs import RunOut
+
+MAX_GENERATIONS = 1000
+MAX_CHILDREN = 256
+MAX_MULTIPLIERS = 32
+MAX_BASE_FLOPS = 10**13
+
+MAX_POPULATION = 10_000
+AGING_POPULATION_PER_CHILD = 4
+"""An aging search's default population: this many children per generation (its first generations sample it)."""
+FidelityName = Fidelity
+
+
+def recipe_text(name: str) -> str | None:
+    return Recipe.model_fields[name].description
+
+
+_RANGE_BOUND = max(high for _, high in RANGE_LIMITS.values())
+RangeBound = Annotated[int, Field(strict=True, ge=0, le=_RANGE_BOUND)]
+Stride = Annotated[int, Field(strict=True, ge=1, le=2)]
+Multiplier = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=MIN_MULTIPLIER, le=MAX_MULTIPLIER)]
+
+
+class RangeOverride(StrictIn):
+    """An integer range of the search space; a part left out keeps the default space's value."""
+
+    low: RangeBound | None = Field(default=None, description="Smallest admissible value")
+    high: RangeBound | None = Field(default=None, description="Largest admissible value")
+    step: RangeBound | None = Field(default=None, description="How far one mutation moves the value (at least 1)")
+
+
+def _range_text(name: str) -> str:
+    low, high = RANGE_LIMITS[name]
+    default = getattr(DEFAULT_SPACE, name)
+    return f"within [{low}, {high}]; default {default.low}..{default.high}, step {default.step}"
+
+
+class SearchSpaceOverrides(StrictIn):
+    """Fields of the default search space to replace; the result must lie within the genome's structural limits."""
+
+    input_size: RangeOverride | None = Field(
+        default=None, description=f"Input side, pixels, {_range_text('input_size')}")
+    num_blocks: RangeOverride | None = Field(default=None, description=f"Backbone blocks, {_range_text('num_blocks')}")
+    kernel_size: RangeOverride | None = Field(
+        default=None, description=f"Depthwise kernel side, pixels, {_range_text('kernel_size')}")
+    expand_filters: RangeOverride | None = Field(
+        default=None, description=f"Channels of a block's expansion, {_range_text('expand_filters')}")
+    filters: RangeOverride | None = Field(
+        default=None, description=f"Output channels of a block, {_range_text('filters')}")
+    head_filters: RangeOverride | None = Field(
+        default=None, description=f"Width of the LR-ASPP head, {_range_text('head_filters')}")
+    strides: list[Stride] | None = Field(
+        default=None, min_length=1, max_length=len(STRIDES),
+        description="Depthwise strides a block may have: distinct values of 1 and 2, 2 included",
+    )
+    activations: list[Activation] | None = Field(
+        default=None, min_length=1, max_length=len(ACTIVATIONS), description="Activations a block may use, distinct",
+    )
+    even_input_size: StrictBool | None = Field(default=None, description="Whether input sizes must be even")
+
+    @model_validator(mode="after")
+    def _a_valid_space(self) -> SearchSpaceOverrides:
+        self.resolve()  # raises ValueError naming the field
+        return self
+
+    def resolve(self) -> SearchSpace:
+        """The default search space with these fields replaced."""
+        return SearchSpace.from_overrides(self.model_dump(exclude_none=True))
+
+
+class SearchRequest(BaseModel):
+    """A search to submit: one run per Flops multiplier, each a (1, λ) evolution under its threshold."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    dataset: str = Field(description="Name of a dataset from GET /datasets", min_length=1, max_length=64)
+    flops_multipliers: list[Multiplier] = Field(
+        default_factory=lambda: list(PAPER_MULTIPLIERS),
+        min_length=1,
+        max_length=MAX_MULTIPLIERS,
+        description=f"Multipliers of base_flops, one run each, each in [{MIN_MULTIPLIER}, {MAX_MULTIPLIER}], "
+        "no duplicates (default: the paper's seven)",
+    )
+    generations: int = Field(ge=1, le=MAX_GENERATIONS, strict=True, description="Generations per run")
+    children: int = Field(ge=1, le=MAX_CHILDREN, strict=True, description="Children (λ) per generation")
+    epochs: Epochs
+    seed: Seed = DEFAULT_RECIPE.seed
+    base_flops: int | None = Field(
+        default=None, ge=1, le=MAX_BASE_FLOPS, strict=True,
+        description=f"{FLOPS_TEXT} of multiplier 1 (default: the most the device runs within {BASE_LATENCY_S} s "
+        f"by its latency model, about 1 s: {BASE_FLOPS:,} on the STM32F746G-DISCO)",
+    )
+    device: str = Field(
+        default=DEFAULT_DEVICE, min_length=1, max_length=64,
+        description="Name of a device profile from GET /devices (a built-in or one of the team's own): its latency "
+        "model and memories judge every candidate (default: the STM32F746G-DISCO of the paper's eq. 4)",
+    )
+    search_space: SearchSpaceOverrides | None = Field(
+        default=None,
+        description='Overrides of the default search space, e.g. {"input_size": {"low": 40, "high": 48}}'
+    )
+    batch_size: BatchSize = DEFAULT_RECIPE.batch_size
+    lr: LearningRate = DEFAULT_RECIPE.lr
+    patience: Patience = DEFAULT_RECIPE.patience
+    penalty: PenaltyName = DEFAULT_RECIPE.penalty
+    final_epochs: FinalEpochs = DEFAULT_RECIPE.final_epochs
+    strategy: StrategyName = Field(
+        default="evolution", description="How each run proposes children: evolution (the paper's (1, λ): "
+        "mutations of the best child of the last generation; default), random (uniform samples of the space under "
+        "the threshold: the baseline) or aging (regularized evolution: a tournament of sample_size among the "
+        "population most recent children, the oldest removed)")
+    mutation: MutationReach = Field(
+        default="step", description="How far a mutation moves: step (one step, e.g. ±4 filters; default) or "
+        "resample (the changed value drawn uniformly from its whole range)")
+    fidelity: FidelityName = Field(
+        default="full", description="How long children train: full (every child the recipe's epochs; default) or "
+        "halving (successive halving within each generation: every child trains a first rung of epochs, only the "
+        "best 1/eta go on from their checkpoint, up to the recipe's epochs; only fully trained children may be the "
+        "parent or the best)")
+    eta: int | None = Field(
+        default=None, ge=MIN_ETA, le=MAX_ETA, strict=True,
+        description=f"halving only: the share 1/eta of a rung's children that go on (default {DEFAULT_ETA})")
+    inherit: bool = Field(
+        default=False, strict=True, description="Children start from their parent's trained weights for every "
+        "tensor whose shape the mutation left unchanged, the rest freshly initialised (evolution and aging; "
+        "final training still starts from scratch; default false)")
+    population: int | None = Field(
+        default=None, ge=2, le=MAX_POPULATION, strict=True,
+        description=f"aging only: the population P (default {AGING_POPULATION_PER_CHILD} × children)")
+    sample_size: int | None = Field(
+        default=None, ge=1, le=MAX_POPULATION, strict=True,
+        description="aging only: the tournament sample S, at most population (default population / 4, at least 2)")
+    measure_on_board: bool = Field(
+        default=False, strict=True,
+        description="Measure each final model's fp32 and int8 .tflite on the team's board: a measure job per file "
+        "on the board queue, taken by `affnas board-agent --command CMD` (default false)")
+
+    @model_validator(mode="after")
+    def _strategy_parameters(self) -> SearchRequest:
+        if self.strategy != "aging" and (self.population is not None or self.sample_size is not None):
+            raise ValueError(f"population and sample_size are parameters of the aging strategy, not of "
+                             f"{self.strategy!r}")
+        if self.strategy == "aging":
+            population, sample_size = self.aging_parameters()
+            if sample_size > population:
+                raise ValueError(f"sample_size: at most population ({population}), got {sample_size}")
+        if self.eta is not None and self.fidelity != "halving":
+            raise ValueError(f"eta is a parameter of fidelity 'halving', not of {self.fidelity!r}")
+        if self.inherit and self.strategy == "random":
+            raise ValueError("inherit: a random sample has no parent to inherit from; use evolution or aging")
+        return self
+
+    def aging_parameters(self) -> tuple[int, int]:
+        """(population, sample_size) of an aging search, the defaults filled in."""
+        population = self.population or max(2, AGING_POPULATION_PER_CHILD * self.children)
+        return population, self.sample_size or max(2, population // 4)
+
+    def strategy_params(self) -> dict[str, int] | None:
+        """What the search records of its strategy's and fidelity's parameters (``None``: they have none)."""
+        params: dict[str, int] = {}
+        if self.strategy == "aging":
+            population, sample_size = self.aging_parameters()
+            params |= {"population": population, "sample_size": sample_size}
+        if self.fidelity == "halving":
+            params["eta"] = self.eta or DEFAULT_ETA
+        return params or None
+
+    @field_validator("flops_multipliers")
+    @classmethod
+    def _distinct_multipliers(cls, values: list[float]) -> list[float]:
+        duplicates = sorted({v for v in values if values.count(v) > 1})
+        if duplicates:
+            raise ValueError(f"duplicate multipliers: {duplicates}")
+        return values
+
+    def resolved_space(self) -> SearchSpace:
+        return self.search_space.resolve() if self.search_space is not None else DEFAULT_SPACE
+
+    def base_flops_on(self, device: DeviceProfile) -> int:
+        """The base threshold of the search on ``device``: the one given, else the device's default.
+
+        Raises ``ValueError`` naming ``base_flops`` when the device's latency model gives none
+        (see :func:`search_space.devices.default_base_flops`).
+        """
+        return self.base_flops if self.base_flops is not None else default_base_flops(device)
+
+    def recipe(self) -> Recipe:
+        """The training recipe of the request (``val_fraction`` is the same for every search)."""
+        return Recipe(epochs=self.epochs, batch_size=self.batch_size, lr=self.lr, patience=self.patience,
+                      penalty=self.penalty, seed=self.seed, final_epochs=self.final_epochs)
+
+
+class SearchProgress(Out):
+    """How far a search has got: its children trained (or cached, or failed) and its final trainings ended."""
+
+    children_done: int = Field(description="Children of every run that are trained, cached or failed")
+    children_planned: int = Field(description="Children the search trains at most: runs × generations × children")
+    finals_done: int = Field(description="Final trainings that have ended (succeeded, failed or cancelled)")
+    finals_planned: int = Field(description="Final trainings the search holds: one per run")
+
+
+class TrainingBudget(Out):
+    """The training a search's children have cost so far (cached children cost nothing; final trainings apart)."""
+
+    children_trained: int = Field(description="Children a worker trained to a result")
+    images_trained: int = Field(description="Training crops × epochs over those children (images × epochs)")
+    train_seconds: float = Field(description="Their training time summed, worker seconds (one torch thread each: "
+                                 "CPU seconds)")
+
+
+class SearchSummary(Out):
+    id: int = Field(description="Search id")
+    status: SearchStatus = Field(description=spelled(SearchStatus))
+    status_reason: str | None = Field(description="Why the search ended as it did")
+    dataset: str = Field(description="Dataset name")
+    strategy: StrategyName = Field(description=f"How runs propose children: {', '.join(STRATEGIES)}")
+    mutation: MutationReach = Field(description=f"How far a mutation moves: {', '.join(MUTATIONS)}")
+    fidelity: FidelityName = Field(description="How long children train: full (the recipe's epochs) or halving "
+                                   "(successive halving within each generation)")
+    eta: int | None = Field(description="halving: the share 1/eta of a rung's children that go on")
+    rung_epochs: list[int] = Field(description="The epochs each rung trains a child up to (one rung, the recipe's "
+                                   "epochs, under full fidelity)")
+    inherit: bool = Field(description="Whether children start from their parent's trained weights")
+    population: int | None = Field(description="aging: the population P (the most recent trained children)")
+    sample_size: int | None = Field(description="aging: the tournament sample S")
+    budget: TrainingBudget = Field(description="The training its children have cost so far")
+    measure_on_board: bool = Field(description="Whether final models are measured on the team's board")
+    dataset_snapshot: str | None = Field(description=(
+        "Fingerprint (sha256 hex) of the dataset's files as the API saw them at submission (synthetic: of its "
+        "generator's version and options); every worker checks its own copy against it before it trains and "
+        "fails the job with the reason on a mismatch. null: not recorded (an older search, or the API could not "
+        "list the dataset's files), not checked"))
+    device: str = Field(description="Device profile name")
+    flops_multipliers: list[float] = Field(description="Multipliers of base_flops, one run each")
+    base_flops: int = Field(description=f"{FLOPS_TEXT} of multiplier 1")
+    generations: int = Field(description="Generations per run")
+    children: int = Field(description="Children (λ) per generation")
+    epochs: int = Field(description=recipe_text("epochs"))
+    seed: int = Field(description=recipe_text("seed"))
+    batch_size: int = Field(description=recipe_text("batch_size"))
+    lr: float = Field(description=recipe_text("lr"))
+    patience: int = Field(description=recipe_text("patience"))
+    penalty: Penalty = Field(description=recipe_text("penalty"))
+    recipe: Recipe = Field(description="The full training recipe the workers use")
+    search_space: dict[str, Any] = Field(description="The resolved search space")
+    progress: SearchProgress = Field(description="Children and final trainings done, against those planned")
+    created_at: datetime = Field(description="UTC")
+    started_at: datetime | None = Field(description="UTC")
+    finished_at: datetime | None = Field(description="UTC")
+
+
+class SearchOut(SearchSummary):
+    device_profile: DeviceOut = Field(description="The device profile the search's latencies and limits are of")
+    runs: list[RunOut] = Field(description="One per multiplier, in the order submitted")
+
+
+SearchPage = Page[SearchSummary]
+"""The pages the API answers with (parametrized once: pydantic would build the class again on every use)."""

@@ -1,0 +1,29 @@
+"""The API's reads and writes, one module per resource; every public method is one transaction.
+
+Routes and the command line call a store and get frozen snapshots (pydantic models or
+dataclasses) back, never ORM rows. The stores write only teams and keys themselves
+(:mod:`server.store.teams`); a submitted search is recorded by
+:func:`core.planner.create_search`, and every later change of state is the planner's too.
+
+:class:`Store` is every resource's store on one session factory, as the app, the command
+line and the tests hold it; device profiles are :class:`server.store.devices.DeviceStore`'s.
+"""
+
+from __future__ import annotations
+
+from sqlalchemy import text
+
+from server.store.artifacts import ArtifactStore
+from server.store.candidates import CandidateStore
+from server.store.measurements import MeasurementStore
+from server.store.searches import SearchStore
+from server.store.teams import TeamStore
+
+
+class Store(TeamStore, SearchStore, CandidateStore, ArtifactStore, MeasurementStore):
+    """The SQL store as the API sees it."""
+
+    def ping(self) -> None:
+        """Raise if the database cannot answer a trivial query."""
+        with self.session_factory() as session:
+            session.execute(text("SELECT 1"))

@@ -1,0 +1,166 @@
+"""A team's searches as the API reads them, with their runs, best candidates, progress and budget.
+
+A submitted search is recorded by :func:`core.planner.create_search`, and every later change
+of state is the planner's too.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session
+
+from core import planner
+from core.catalog import DatasetSpec
+from core.db.models import BoardMeasurement, Candidate, DeviceProfileRow, FinalModel, Run, Search
+from core.states import BARRIER_DONE, FINISHED, RANKED, CandidateStatus, SearchStatus
+from search_space.devices import DeviceProfile
+from search_space.space import SearchSpace
+from server import views
+from server.schemas.searches import SearchOut, SearchPage, SearchProgress, SearchRequest, TrainingBudget
+from server.store.common import SessionStore, device_names, search_select
+
+
+class SearchStore(SessionStore):
+    """Searches: recorded through the planner, read with their runs."""
+
+    def create_search(
+        self, team_id: int, request: SearchRequest, dataset: DatasetSpec, device: DeviceProfile, space: SearchSpace,
+        device_id: int | None = None, dataset_snapshot: str | None = None,
+    ) -> int:
+        """Record a validated search (status ``queued``) and one run per multiplier; the search id.
+
+        ``device_id``: the row of the team's own profile ``device`` is (``None``: a built-in).
+        ``dataset_snapshot``: the dataset's fingerprint (:mod:`core.dataset_snapshot`; ``None``: not checked).
+        """
+        new = planner.NewSearch(
+            team_id=team_id, dataset=dataset, device=device, space=space, base_flops=request.base_flops_on(device),
+            flops_multipliers=tuple(request.flops_multipliers), generations=request.generations,
+            children=request.children, recipe=request.recipe(),
+            request=request.model_dump(mode="json", exclude_unset=True), device_id=device_id,
+            measure_on_board=request.measure_on_board, strategy=request.strategy, mutation_reach=request.mutation,
+            fidelity=request.fidelity, inherit=request.inherit, strategy_params=request.strategy_params(),
+            dataset_snapshot=dataset_snapshot,
+        )
+        with self.session_factory.begin() as session:
+            return planner.create_search(session, new)
+
+    def list_searches(self, team_id: int, limit: int, offset: int) -> SearchPage:
+        """The team's searches, newest first."""
+        with self.session_factory() as session:
+            total = session.scalar(select(func.count()).select_from(Search).where(Search.team_id == team_id)) or 0
+            rows = session.execute(
+                search_select().where(Search.team_id == team_id)
+                .order_by(Search.created_at.desc(), Search.id.desc()).limit(limit).offset(offset)
+            ).all()
+            progress = _progress(session, [s for s, _, _ in rows])
+            budgets = _budgets(session, [s.id for s, _, _ in rows])
+            items = [views.search_summary(s, dataset, device.name, progress[s.id], budgets[s.id])
+                     for s, dataset, device in rows]
+            return SearchPage(items=items, total=total, limit=limit, offset=offset)
+
+    def search_status(self, team_id: int, search_id: int) -> SearchStatus | None:
+        """The status of the team's search (None when it has no such search)."""
+        with self.session_factory() as session:
+            return session.scalar(select(Search.status).where(Search.id == search_id, Search.team_id == team_id))
+
+    def get_search(self, team_id: int, search_id: int) -> SearchOut | None:
+        """The team's search with its runs, each with its best candidate, counts and final model."""
+        with self.session_factory() as session:
+            row = session.execute(
+                search_select().where(Search.id == search_id, Search.team_id == team_id)
+            ).first()
+            if row is None:
+                return None
+            search, dataset, device = row
+            runs = session.scalars(select(Run).where(Run.search_id == search_id).order_by(Run.id)).all()
+            counts = _candidate_counts(session, search_id)
+            finals = {f.run_id: f for f in session.scalars(
+                select(FinalModel).join(Run, FinalModel.run_id == Run.id).where(Run.search_id == search_id)
+            )}
+            bests = _best_candidates(session, runs)
+            names = device_names(session, list(bests.values()))
+            board: dict[int, list[BoardMeasurement]] = {}
+            for measurement in session.scalars(select(BoardMeasurement).where(
+                    BoardMeasurement.search_id == search_id).order_by(BoardMeasurement.id)):
+                board.setdefault(measurement.run_id, []).append(measurement)
+            run_views = [
+                views.run_out(run, device, bests.get(run.id), counts.get(run.id, _zero_counts()), finals.get(run.id),
+                              names, board.get(run.id, []))
+                for run in runs
+            ]
+            summary = views.search_summary(search, dataset, device.name, _progress(session, [search])[search.id],
+                                           _budgets(session, [search.id])[search.id])
+            return SearchOut(**dict(summary), device_profile=views.device_out(device), runs=run_views)
+
+    def search_device(self, team_id: int, search_id: int) -> DeviceProfile | None:
+        """The device profile the team's search is judged on (None when it has no such search)."""
+        with self.session_factory() as session:
+            device = session.scalars(select(DeviceProfileRow).join(Search, Search.device_id == DeviceProfileRow.id)
+                                     .where(Search.id == search_id, Search.team_id == team_id)).first()
+            return device.profile() if device is not None else None
+
+
+def _zero_counts() -> dict[str, int]:
+    return {status.value: 0 for status in CandidateStatus}
+
+
+def _candidate_counts(session: Session, search_id: int) -> dict[int, dict[str, int]]:
+    counts: dict[int, dict[str, int]] = {}
+    rows = session.execute(
+        select(Candidate.run_id, Candidate.status, func.count())
+        .where(Candidate.search_id == search_id).group_by(Candidate.run_id, Candidate.status)
+    ).all()
+    for run_id, status, n in rows:
+        counts.setdefault(run_id, _zero_counts())[status] = n
+    return counts
+
+
+def _progress(session: Session, searches: Sequence[Search]) -> dict[int, SearchProgress]:
+    """For each search: children done (trained, cached or failed) and final trainings ended, against planned."""
+    ids = [s.id for s in searches]
+    done: dict[int, int] = {search_id: n for search_id, n in session.execute(
+        select(Candidate.search_id, func.count()).where(
+            Candidate.search_id.in_(ids), Candidate.slot.is_not(None), Candidate.status.in_(BARRIER_DONE))
+        .group_by(Candidate.search_id)
+    )}
+    finals: dict[int, int] = {search_id: n for search_id, n in session.execute(
+        select(Run.search_id, func.count()).join(FinalModel, FinalModel.run_id == Run.id)
+        .where(Run.search_id.in_(ids), FinalModel.status.in_(FINISHED)).group_by(Run.search_id)
+    )}
+    return {s.id: SearchProgress(children_done=done.get(s.id, 0),
+                                 children_planned=len(s.flops_multipliers) * s.generations * s.children,
+                                 finals_done=finals.get(s.id, 0), finals_planned=len(s.flops_multipliers))
+            for s in searches}
+
+
+def _budgets(session: Session, ids: Sequence[int]) -> dict[int, TrainingBudget]:
+    """For each search: the children a worker trained to a result, their images × epochs and training seconds."""
+    budgets = {search_id: TrainingBudget(children_trained=0, images_trained=0, train_seconds=0.0) for search_id in ids}
+    for search_id, n, images, seconds in session.execute(
+        select(Candidate.search_id, func.count(), func.coalesce(func.sum(Candidate.images_trained), 0),
+               func.coalesce(func.sum(Candidate.train_seconds), 0.0))
+        .where(Candidate.search_id.in_(ids), Candidate.status == CandidateStatus.SUCCEEDED)
+        .group_by(Candidate.search_id)
+    ):
+        budgets[search_id] = TrainingBudget(children_trained=n, images_trained=int(images),
+                                            train_seconds=float(seconds))
+    return budgets
+
+
+def _best_candidates(session: Session, runs: Sequence[Run]) -> dict[int, Candidate]:
+    """Each run's best: ``runs.best_candidate_id`` once the planner set it (one query for all), else the
+    lowest penalty (then id) with a result."""
+    chosen = [run.best_candidate_id for run in runs if run.best_candidate_id is not None]
+    found = {c.run_id: c for c in session.scalars(select(Candidate).where(Candidate.id.in_(chosen)))} if chosen else {}
+    for run in runs:
+        if run.best_candidate_id is None:
+            best = session.scalar(
+                select(Candidate)
+                .where(Candidate.run_id == run.id, Candidate.status.in_(RANKED), Candidate.penalty.is_not(None))
+                .order_by(Candidate.penalty, Candidate.id).limit(1)
+            )
+            if best is not None:
+                found[run.id] = best
+    return found
