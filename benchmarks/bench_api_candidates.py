@@ -39,12 +39,14 @@ from core.catalog import BUILTIN  # noqa: E402
 from core.db.migrate import upgrade  # noqa: E402
 from core.db.models import Candidate, Generation  # noqa: E402
 from core.db.session import dispose_engines, sessionmaker_for  # noqa: E402
+from core.orchestrator import create_search  # noqa: E402
 from core.states import RANKED, CandidateStatus, GenerationStatus  # noqa: E402
 from search_space.cost import genome_cost  # noqa: E402
 from search_space.devices import STM32F746G_DISCO  # noqa: E402
 from search_space.space import random_genome  # noqa: E402
 from server.schemas.searches import SearchRequest  # noqa: E402
 from server.store import Store  # noqa: E402
+from server.submission import new_search  # noqa: E402
 from tests.support import services  # noqa: E402
 from tests.support.services import free_port  # noqa: E402
 
@@ -90,8 +92,8 @@ def seed_database(url: str, seed: int) -> tuple[int, list[int], str, float]:
     team, key = store.create_team("bench")
     request = SearchRequest(dataset="synthetic", flops_multipliers=list(RUNS), generations=GENERATIONS_PER_RUN,
                             children=CHILDREN, epochs=5)
-    search_id = store.create_search(team.id, request, BUILTIN["synthetic"], STM32F746G_DISCO,
-                                    request.resolved_space())
+    search_id = create_search(store.session_factory, new_search(team.id, request, BUILTIN["synthetic"],
+                                                                STM32F746G_DISCO, request.resolved_space()))
     rng = random.Random(seed)
     genomes = [(g, genome_cost(g)) for g in (random_genome(rng) for _ in range(2000))]
     started = time.perf_counter()

@@ -50,10 +50,12 @@ from core.catalog import BUILTIN  # noqa: E402
 from core.db.migrate import upgrade  # noqa: E402
 from core.db.models import Candidate, Run, Search  # noqa: E402
 from core.db.session import dispose_engines, sessionmaker_for  # noqa: E402
+from core.orchestrator import create_search  # noqa: E402
 from core.states import CandidateStatus, SearchStatus  # noqa: E402
 from search_space.devices import STM32F746G_DISCO  # noqa: E402
 from server.schemas.searches import SearchRequest  # noqa: E402
 from server.store import Store  # noqa: E402
+from server.submission import new_search  # noqa: E402
 from tests.server.factories import add_generation  # noqa: E402
 from tests.server.livehttp import wait_for  # noqa: E402
 from tests.support import services  # noqa: E402
@@ -93,8 +95,8 @@ def seed(url: str) -> tuple[int, str, int, float]:
     team, key = store.create_team("bench-dashboard")
     request = SearchRequest(dataset="synthetic", flops_multipliers=list(MULTIPLIERS), generations=GENERATIONS,
                             children=CHILDREN, epochs=5)
-    search_id = store.create_search(team.id, request, BUILTIN["synthetic"], STM32F746G_DISCO,
-                                    request.resolved_space())
+    search_id = create_search(store.session_factory, new_search(team.id, request, BUILTIN["synthetic"],
+                                                                STM32F746G_DISCO, request.resolved_space()))
     factory = store.session_factory
     started = time.perf_counter()
     with factory() as session:

@@ -23,10 +23,11 @@ from core import planner
 from core.catalog import BUILTIN
 from core.db.migrate import upgrade
 from core.db.session import dispose_engines, sessionmaker_for
-from core.orchestrator import in_transaction
+from core.orchestrator import create_search, in_transaction
 from search_space.devices import STM32F746G_DISCO
 from server.schemas.searches import SearchRequest
 from server.store import Store
+from server.submission import new_search
 from tests.support import services
 
 SPACE = {"num_blocks": {"low": 16, "high": 20}}
@@ -46,8 +47,8 @@ def main() -> int:
             thresholds, children = (int(part) for part in size.split("x"))
             request = SearchRequest(dataset="synthetic", flops_multipliers=[0.25 + i * 0.15 for i in range(thresholds)],
                                     generations=1, children=children, epochs=1, search_space=SPACE)
-            search_id = store.create_search(team.id, request, BUILTIN["synthetic"], STM32F746G_DISCO,
-                                            request.resolved_space())
+            search_id = create_search(store.session_factory, new_search(team.id, request, BUILTIN["synthetic"],
+                                                                        STM32F746G_DISCO, request.resolved_space()))
             wall, cpu = time.perf_counter(), time.process_time()
             jobs = in_transaction(store.session_factory, lambda s, sid=search_id: planner.start_search(s, sid))
             wall_s, cpu_s = round(time.perf_counter() - wall, 3), round(time.process_time() - cpu, 3)

@@ -82,7 +82,7 @@ def run_search(config: str, seed: int, args: dict[str, Any], work: str) -> dict[
     from core.db.models import Candidate, Run
     from core.db.session import session_factory_for
     from core.jobs import JobKind
-    from core.orchestrator import in_transaction
+    from core.orchestrator import create_search, in_transaction
     from core.recipe import Recipe
     from core.settings import Settings
     from core.states import CandidateStatus
@@ -90,6 +90,7 @@ def run_search(config: str, seed: int, args: dict[str, Any], work: str) -> dict[
     from search_space.genome import Genome
     from server.schemas.searches import SearchRequest
     from server.store import Store
+    from server.submission import new_search
     from worker.trainer import TorchTrainer
     from worker.training import evaluate
 
@@ -104,7 +105,8 @@ def run_search(config: str, seed: int, args: dict[str, Any], work: str) -> dict[
     generations = generations_for(CONFIGS[config], args["generations"], args["children"], args["epochs"])
     request = SearchRequest(dataset="synthetic", flops_multipliers=list(MULTIPLIERS), generations=generations,
                             children=args["children"], epochs=args["epochs"], seed=seed, **fields)
-    search_id = store.create_search(team.id, request, BUILTIN["synthetic"], STM32F746G_DISCO, request.resolved_space())
+    search_id = create_search(store.session_factory, new_search(team.id, request, BUILTIN["synthetic"],
+                                                                STM32F746G_DISCO, request.resolved_space()))
     cache = Path(work) / "cache"  # the preprocessed dataset, shared by every search
     trainer = TorchTrainer(cache_dir=cache, threads=1)  # the worker's: rungs resume, children inherit
     started = time.perf_counter()

@@ -1,6 +1,7 @@
 """The orchestrator: runs :mod:`core.planner` transitions in transactions, then enqueues their jobs.
 
-It is what the API calls (``start_search``, ``cancel_search``), what the worker's job
+It is the one door to the planner: what the API calls (``create_search``, ``start_search``,
+``cancel_search``), what the worker's job
 functions call (claim, heartbeat, finish) and what the reconciler calls (re-enqueue,
 retry). Every method commits its transaction before touching Redis, so the queue never
 holds work SQL does not know. If enqueueing fails after the commit, the rows stay
@@ -12,6 +13,7 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable, Iterable
+from datetime import datetime
 from typing import TypeVar
 
 from redis.exceptions import RedisError
@@ -79,6 +81,14 @@ def in_transaction(session_factory: sessionmaker[Session], fn: Callable[[Session
             time.sleep(min(wait, max(0.0, deadline - time.monotonic())))
 
 
+def create_search(session_factory: sessionmaker[Session], new: planner.NewSearch) -> int:
+    """Record a validated search (``queued``) with one run per multiplier, in one transaction; its id.
+
+    It does not wait out an outage: the API answers 503 and the client may submit again.
+    """
+    return in_transaction(session_factory, lambda s: planner.create_search(s, new))
+
+
 class Orchestrator:
     """Transactions of the planner, then the queue.
 
@@ -110,6 +120,10 @@ class Orchestrator:
                 log.warning("could not enqueue %s (%s); the reconciler will retry", job.job_id, exc)
 
     # -- called by the API ---------------------------------------------------------------
+    def create_search(self, new: planner.NewSearch) -> int:
+        """Record a validated search (``queued``); its id (see :func:`create_search`)."""
+        return create_search(self.session_factory, new)
+
     def start_search(self, search_id: int) -> None:
         """Spawn generation 1 of every run of a committed search and enqueue its children."""
         self.transact(lambda s: planner.start_search(s, search_id))
@@ -159,6 +173,10 @@ class Orchestrator:
         self.transact(lambda s: planner.finish_measurement(s, job, outcome))
 
     # -- called by the reconciler ----------------------------------------------------------
+    def abandon_measurements(self, started_before: datetime) -> list[int]:
+        """running → failed for measurements claimed before ``started_before`` and never finished; their ids."""
+        return self.run(lambda s: planner.abandon_measurements(s, started_before=started_before))
+
     def retry_stale(self, stale: StaleJob) -> None:
         """Re-queue a dead worker's job under a new job id, or record it failed once its attempts are used up."""
         self.transact(lambda s: planner.retry_stale(s, stale))

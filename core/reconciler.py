@@ -145,8 +145,7 @@ class Reconciler:
 
     def _abandon_measurements(self, report: PassReport) -> None:
         timeout = timedelta(seconds=JOB_FUNCTIONS[JobKind.MEASURE].timeout_s)
-        report.abandoned += self.orchestrator.run(
-            lambda s: planner.abandon_measurements(s, started_before=utcnow() - timeout))
+        report.abandoned += self.orchestrator.abandon_measurements(started_before=utcnow() - timeout)
 
 
 def _grace() -> timedelta:

@@ -12,6 +12,7 @@ from typing import Annotated, Protocol
 from fastapi import Depends, HTTPException, Request, status
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
+from core.planner import NewSearch
 from core.settings import Settings
 from server.store import Store
 from server.store.devices import DeviceStore
@@ -21,8 +22,12 @@ __all__ = ["CurrentTeam", "DeviceStoreDep", "SearchControl", "SearchControlDep",
 
 
 class SearchControl(Protocol):
-    """What the API needs of the generation loop (``core.orchestrator.Orchestrator`` is it), always after
-    the API's own transaction committed."""
+    """What the API needs of the planner, its one door (``core.orchestrator.Orchestrator`` is it); start and
+    cancel always after the API's own transaction committed."""
+
+    def create_search(self, new: NewSearch) -> int:
+        """Record a validated search (``queued``) and one run per multiplier; its id."""
+        ...
 
     def start_search(self, search_id: int) -> None:
         """Spawn generation 1 of every run of a committed ``queued`` search and enqueue its children."""

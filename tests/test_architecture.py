@@ -108,3 +108,54 @@ def test_sql_updates_are_issued_by_the_planner_only():
                         if isinstance(node, ast.ImportFrom) and node.module == "sqlalchemy" for n in node.names}:
             users.append(str(path.relative_to(ROOT)))
     assert users == []
+
+
+ORCHESTRATOR = ROOT / "core" / "orchestrator.py"
+PLANNER_READS = {"NewSearch", "eta_of", "rungs_of", "unstarted_searches", "waiting_jobs", "stale_jobs", "gives_up"}
+"""What a module besides the orchestrator may take from the planner: the type of a new search, and reads
+(a rung's epochs; the reconciler's queries of what is waiting, stale or unstarted). Every writer is the
+orchestrator's to call, in its transaction."""
+
+
+def planner_names(tree: ast.AST) -> set[str]:
+    """The names a module takes from :mod:`core.planner`: ``from core.planner[.x] import name`` and, after
+    ``from core import planner`` or ``import core.planner``, every ``planner.name`` it reads."""
+    names: set[str] = set()
+    aliases: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            if node.module == "core.planner" or node.module.startswith("core.planner."):
+                names |= {alias.name for alias in node.names}
+            elif node.module == "core":
+                aliases |= {alias.asname or alias.name for alias in node.names if alias.name == "planner"}
+        elif isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.name == "core.planner" or alias.name.startswith("core.planner."):
+                    names.add(f"import {alias.name}")  # a whole-module import: its uses cannot be told apart
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id in aliases:
+            names.add(node.attr)
+    return names
+
+
+def test_every_write_enters_through_the_orchestrator():
+    """One door: outside the planner and the orchestrator, product code calls no planner writer itself."""
+    writers = {}
+    for path in modules(*PACKAGES):
+        if PLANNER in path.parents or path == ORCHESTRATOR:
+            continue
+        used = planner_names(ast.parse(path.read_text(encoding="utf-8"))) - PLANNER_READS
+        if used:
+            writers[str(path.relative_to(ROOT))] = sorted(used)
+    assert writers == {}
+
+
+def test_the_door_scan_sees_the_orchestrator_calling_writers():
+    """The scan above is not blind: it finds the writers the orchestrator calls, and a search created in server/
+    the way the store used to would be caught."""
+    assert {"create_search", "start_search", "cancel_search", "finish", "claim"} <= planner_names(
+        ast.parse(ORCHESTRATOR.read_text(encoding="utf-8")))
+    second_door = ("from core import planner\n\n"
+                   "def create(session, new):\n    return planner.create_search(session, new)\n")
+    assert planner_names(ast.parse(second_door)) - PLANNER_READS == {"create_search"}
+    assert planner_names(ast.parse("from core.planner.work import finish\n")) - PLANNER_READS == {"finish"}

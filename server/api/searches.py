@@ -22,6 +22,7 @@ from server.api.errors import (
 from server.api.params import Offset, SearchId
 from server.deps import CurrentTeam, DeviceStoreDep, SearchControlDep, SettingsDep, StoreDep
 from server.schemas.searches import SearchOut, SearchPage, SearchRequest
+from server.submission import new_search
 
 log = logging.getLogger(__name__)
 router = APIRouter(prefix="/searches", tags=["searches"], responses=AUTH_RESPONSES)
@@ -58,8 +59,9 @@ def submit_search(
     problems = admission_problems(body, settings, base_flops)
     if problems:
         raise invalid_many(problems)
-    search_id = store.create_search(team.id, body, dataset, device.profile, body.resolved_space(),
-                                    device_id=device.row_id, dataset_snapshot=dataset_snapshot_of(dataset, settings))
+    search_id = control.create_search(new_search(team.id, body, dataset, device.profile, body.resolved_space(),
+                                                 device_id=device.row_id,
+                                                 dataset_snapshot=dataset_snapshot_of(dataset, settings)))
     try:
         control.start_search(search_id)
     except Exception:  # committed and queued: the reconciler starts it, or ends it failed with the reason

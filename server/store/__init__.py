@@ -2,8 +2,8 @@
 
 Routes and the command line call a store and get frozen snapshots (pydantic models or
 dataclasses) back, never ORM rows. The stores write only teams and keys themselves
-(:mod:`server.store.teams`); a submitted search is recorded by
-:func:`core.planner.create_search`, and every later change of state is the planner's too.
+(:mod:`server.store.teams`); a submitted search, and every later change of state, is the
+planner's, through :mod:`core.orchestrator` (the one door).
 
 :class:`Store` is every resource's store on one session factory, as the app, the command
 line and the tests hold it; device profiles are :class:`server.store.devices.DeviceStore`'s.

@@ -1,7 +1,7 @@
 """A team's searches as the API reads them, with their runs, best candidates, progress and budget.
 
-A submitted search is recorded by :func:`core.planner.create_search`, and every later change
-of state is the planner's too.
+A submitted search is recorded through :meth:`core.orchestrator.Orchestrator.create_search`,
+and every later change of state is the planner's, through the orchestrator too.
 """
 
 from __future__ import annotations
@@ -11,40 +11,16 @@ from collections.abc import Sequence
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from core import planner
-from core.catalog import DatasetSpec
 from core.db.models import BoardMeasurement, Candidate, DeviceProfileRow, FinalModel, Run, Search
 from core.states import BARRIER_DONE, FINISHED, RANKED, CandidateStatus, SearchStatus
 from search_space.devices import DeviceProfile
-from search_space.space import SearchSpace
 from server import views
-from server.schemas.searches import SearchOut, SearchPage, SearchProgress, SearchRequest, TrainingBudget
+from server.schemas.searches import SearchOut, SearchPage, SearchProgress, TrainingBudget
 from server.store.common import SessionStore, device_names, search_select
 
 
 class SearchStore(SessionStore):
-    """Searches: recorded through the planner, read with their runs."""
-
-    def create_search(
-        self, team_id: int, request: SearchRequest, dataset: DatasetSpec, device: DeviceProfile, space: SearchSpace,
-        device_id: int | None = None, dataset_snapshot: str | None = None,
-    ) -> int:
-        """Record a validated search (status ``queued``) and one run per multiplier; the search id.
-
-        ``device_id``: the row of the team's own profile ``device`` is (``None``: a built-in).
-        ``dataset_snapshot``: the dataset's fingerprint (:mod:`core.dataset_snapshot`; ``None``: not checked).
-        """
-        new = planner.NewSearch(
-            team_id=team_id, dataset=dataset, device=device, space=space, base_flops=request.base_flops_on(device),
-            flops_multipliers=tuple(request.flops_multipliers), generations=request.generations,
-            children=request.children, recipe=request.recipe(),
-            request=request.model_dump(mode="json", exclude_unset=True), device_id=device_id,
-            measure_on_board=request.measure_on_board, strategy=request.strategy, mutation_reach=request.mutation,
-            fidelity=request.fidelity, inherit=request.inherit, strategy_params=request.strategy_params(),
-            dataset_snapshot=dataset_snapshot,
-        )
-        with self.session_factory.begin() as session:
-            return planner.create_search(session, new)
+    """Searches, read with their runs (they are written through :mod:`core.orchestrator`)."""
 
     def list_searches(self, team_id: int, limit: int, offset: int) -> SearchPage:
         """The team's searches, newest first."""

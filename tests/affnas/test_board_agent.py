@@ -20,10 +20,12 @@ from sqlalchemy import select
 
 from core.catalog import BUILTIN
 from core.db.models import BoardMeasurement, FinalArtifact, FinalModel, Run, Search
+from core.orchestrator import create_search
 from core.queueing import JobQueue
 from core.states import FinalStatus, MeasurementStatus, SearchStatus
 from search_space.devices import STM32F746G_DISCO
 from server.schemas.searches import SearchRequest
+from server.submission import new_search
 from tests.server.api.helpers import API
 from tests.support.planning import SMALL_SEARCH, drive, hashed_result
 
@@ -53,8 +55,8 @@ def measured_search(store, settings):
     """A succeeded search with measure_on_board, its measure jobs on the real board queue; (search id, key, jobs)."""
     team, key = store.create_team("board-lab")
     request = SearchRequest(**SMALL_SEARCH, measure_on_board=True)
-    search_id = store.create_search(team.id, request, BUILTIN["synthetic"], STM32F746G_DISCO,
-                                    request.resolved_space())
+    search_id = create_search(store.session_factory, new_search(team.id, request, BUILTIN["synthetic"],
+                                                                STM32F746G_DISCO, request.resolved_space()))
     jobs = drive(store.session_factory, search_id, hashed_result)
     queue = JobQueue.from_settings(settings)
     for job in jobs:
@@ -207,8 +209,8 @@ def test_the_tflm_host_interpreter_as_the_board(store, settings, tmp_path):
                                 artifacts={**stand_in_final().artifacts, **files})
     team, _ = store.create_team("tflm-lab")
     request = SearchRequest(**{**SMALL_SEARCH, "flops_multipliers": [1.0]}, measure_on_board=True)
-    search_id = store.create_search(team.id, request, BUILTIN["synthetic"], STM32F746G_DISCO,
-                                    request.resolved_space())
+    search_id = create_search(store.session_factory, new_search(team.id, request, BUILTIN["synthetic"],
+                                                                STM32F746G_DISCO, request.resolved_space()))
     queue = JobQueue.from_settings(settings)
     for job in drive(store.session_factory, search_id, hashed_result, final=final):
         queue.enqueue(job)

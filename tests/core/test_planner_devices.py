@@ -14,11 +14,12 @@ from sqlalchemy import func, select, update
 from core import planner
 from core.catalog import BUILTIN
 from core.db.models import Candidate, DeviceProfileRow, Run
-from core.orchestrator import in_transaction
+from core.orchestrator import create_search, in_transaction
 from search_space.devices import STM32F746G_DISCO, DeviceProfile
 from server.schemas.searches import SearchRequest
 from server.store import Store
 from server.store.devices import DeviceStore
+from server.submission import new_search
 from tests.support.planning import SMALL_SEARCH, make_search
 
 BOARD = DeviceProfile("myboard", seconds_per_mflop=0.02, intercept_s=0.05, sram_bytes=512 * 1024,
@@ -32,8 +33,8 @@ def _team(store: Store) -> int:
 
 def _search_on(store: Store, team_id: int, device: DeviceProfile, device_id: int | None) -> int:
     request = SearchRequest(**{**SMALL_SEARCH, "device": device.name})
-    return store.create_search(team_id, request, BUILTIN["synthetic"], device, request.resolved_space(),
-                               device_id=device_id)
+    return create_search(store.session_factory, new_search(team_id, request, BUILTIN["synthetic"], device,
+                                                           request.resolved_space(), device_id=device_id))
 
 
 def test_the_builtin_is_snapshotted_once_for_every_team(store: Store) -> None:

@@ -9,9 +9,11 @@ from sqlalchemy import func, select
 
 from core.catalog import BUILTIN, DatasetSpec
 from core.db.models import Dataset, DeviceProfileRow, Run, Search
+from core.orchestrator import create_search
 from search_space.devices import STM32F746G_DISCO
 from server.schemas.searches import SearchRequest
 from server.store.teams import KEY_PREFIX_CHARS, hash_key
+from server.submission import new_search
 
 
 def test_team_names_are_unique(store):
@@ -51,8 +53,8 @@ def _request(**changes):
 def test_create_search_writes_the_search_its_runs_and_snapshots(store):
     team, _ = store.create_team("writer")
     request = _request(seed=5)
-    search_id = store.create_search(team.id, request, BUILTIN["synthetic"], STM32F746G_DISCO,
-                                    request.resolved_space())
+    search_id = create_search(store.session_factory, new_search(team.id, request, BUILTIN["synthetic"],
+                                                                STM32F746G_DISCO, request.resolved_space()))
     with store.session_factory() as session:
         search = session.get_one(Search, search_id)
         assert (search.status, search.seed, search.recipe["seed"]) == ("queued", 5, 5)
@@ -68,7 +70,8 @@ def test_dataset_snapshot_follows_the_catalog(store, tmp_path):
     request = _request(dataset="mine")
     for options in ({"v": 1}, {"v": 2}):
         spec = DatasetSpec("mine", "folder", tmp_path, options)
-        store.create_search(team.id, request, spec, STM32F746G_DISCO, request.resolved_space())
+        create_search(store.session_factory, new_search(team.id, request, spec, STM32F746G_DISCO,
+                                                        request.resolved_space()))
     with store.session_factory() as session:
         row = session.scalars(select(Dataset).where(Dataset.name == "mine")).one()
         assert row.options == {"v": 2} and row.path == str(tmp_path)
@@ -87,7 +90,8 @@ def test_concurrent_first_submissions_share_one_dataset_row(store, db_url):
     def submit() -> None:
         try:
             barrier.wait()
-            store.create_search(team.id, request, spec, STM32F746G_DISCO, request.resolved_space())
+            create_search(store.session_factory, new_search(team.id, request, spec, STM32F746G_DISCO,
+                                                            request.resolved_space()))
         except BaseException as exc:
             errors.append(exc)
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from core import planner
 from core.jobs import TrainingTask
-from core.orchestrator import in_transaction
+from core.orchestrator import create_search, in_transaction
 from core.results import EvaluationResult, FinalTrainingResult
 from server.store import Store
 from tests.support.planning import stand_in_final, stand_in_result
@@ -18,11 +18,15 @@ from worker.trainer import EpochCallback, ShouldStop
 
 @dataclass
 class RecordingOrchestrator:
-    """Records the calls the API makes; ``cancel_search`` cancels through the planner as the real one does."""
+    """Records the calls the API makes; ``create_search`` and ``cancel_search`` write through the planner as the real
+    one does."""
 
     store: Store
     started: list[int] = field(default_factory=list)
     cancelled: list[int] = field(default_factory=list)
+
+    def create_search(self, new: planner.NewSearch) -> int:
+        return create_search(self.store.session_factory, new)
 
     def start_search(self, search_id: int) -> None:
         self.started.append(search_id)

@@ -24,11 +24,12 @@ from core import planner
 from core.catalog import BUILTIN
 from core.db.models import Candidate
 from core.jobs import Job, JobKind
-from core.orchestrator import in_transaction
+from core.orchestrator import create_search, in_transaction
 from core.results import EvaluationResult, FinalTrainingResult
 from search_space.devices import STM32F746G_DISCO
 from server.schemas.searches import SearchRequest
 from server.store import Store
+from server.submission import new_search
 from tests.support.planning import claim, run_child
 from worker.final import read_artifacts, score_predictions
 from worker.overlay import save_overlay
@@ -103,8 +104,8 @@ def finished_search(store: Store, artifacts_dir: Path, **changes: Any) -> Finish
     name = f"lab-{random.randrange(1 << 30)}"
     team, key = store.create_team(name)
     request = SearchRequest(**{**FINISHED_SEARCH, **changes})
-    search_id = store.create_search(team.id, request, BUILTIN["synthetic"], STM32F746G_DISCO,
-                                    request.resolved_space())
+    search_id = create_search(store.session_factory, new_search(team.id, request, BUILTIN["synthetic"],
+                                                                STM32F746G_DISCO, request.resolved_space()))
     jobs = in_transaction(factory, lambda s: planner.start_search(s, search_id))
     n_final = 0
     while jobs:

@@ -18,11 +18,12 @@ from core.artifacts import ARTIFACT_FILES
 from core.catalog import BUILTIN
 from core.db.models import Candidate
 from core.jobs import Job, JobKind
-from core.orchestrator import in_transaction
+from core.orchestrator import create_search, in_transaction
 from core.results import EvaluationResult, Failure, FinalTrainingResult
 from search_space.devices import STM32F746G_DISCO
 from server.schemas.searches import SearchRequest
 from server.store import Store
+from server.submission import new_search
 
 SMALL_SEARCH: dict[str, Any] = {"dataset": "synthetic", "flops_multipliers": [0.25, 1.0], "generations": 2,
                                 "children": 3, "epochs": 1, "seed": 5}
@@ -32,7 +33,8 @@ def make_search(store: Store, **changes: Any) -> int:
     """A new team's search of :data:`SMALL_SEARCH` with ``changes``, recorded (``queued``, not started)."""
     team, _ = store.create_team(f"planner-{random.randrange(1 << 30)}")
     request = SearchRequest(**{**SMALL_SEARCH, **changes})
-    return store.create_search(team.id, request, BUILTIN["synthetic"], STM32F746G_DISCO, request.resolved_space())
+    return create_search(store.session_factory, new_search(team.id, request, BUILTIN["synthetic"], STM32F746G_DISCO,
+                                                           request.resolved_space()))
 
 
 def stand_in_result(penalty: float) -> EvaluationResult:

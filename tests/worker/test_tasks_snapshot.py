@@ -18,12 +18,13 @@ from core import dataset_snapshot as snap
 from core.catalog import DatasetSpec
 from core.db.models import Candidate, FinalModel, Run, Search
 from core.jobs import Job, JobKind
-from core.orchestrator import Orchestrator
+from core.orchestrator import Orchestrator, create_search
 from core.queueing import JobQueue, get_queue
 from core.settings import Settings
 from search_space.devices import STM32F746G_DISCO
 from server.schemas.searches import SearchRequest
 from server.store import Store
+from server.submission import new_search
 from tests.support.doubles import StubTrainer
 from tests.worker.fixtures import write_folder
 from worker import tasks
@@ -62,8 +63,8 @@ def search_id(store: Store, orchestrator_real: Orchestrator, dataset: DatasetSpe
     request = SearchRequest(dataset="synthetic", flops_multipliers=[1.0], generations=1, children=2, epochs=1)
     recorded = snap.dataset_snapshot(dataset, tmp_path / "api-cache")
     monkeypatch.setattr(snap, "_memo", {})  # the worker is another process
-    sid = store.create_search(team.id, request, dataset, STM32F746G_DISCO, request.resolved_space(),
-                              dataset_snapshot=recorded)
+    sid = create_search(store.session_factory, new_search(team.id, request, dataset, STM32F746G_DISCO,
+                                                          request.resolved_space(), dataset_snapshot=recorded))
     orchestrator_real.start_search(sid)
     return sid
 

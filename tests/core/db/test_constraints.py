@@ -12,9 +12,11 @@ from sqlalchemy.exc import IntegrityError
 from core.catalog import BUILTIN
 from core.db.models import Candidate, Generation, Run, Team
 from core.db.session import make_engine
+from core.orchestrator import create_search
 from core.states import CandidateStatus, FinalStatus, GenerationStatus, RunStatus, SearchStatus
 from search_space.devices import STM32F746G_DISCO
 from server.schemas.searches import SearchRequest
+from server.submission import new_search
 from tests.server.factories import add_generation, candidate_rows
 
 
@@ -22,8 +24,8 @@ from tests.server.factories import add_generation, candidate_rows
 def run_id(store):
     team, _ = store.create_team("constraints")
     request = SearchRequest(dataset="synthetic", flops_multipliers=[1.0], generations=1, children=2, epochs=1)
-    search_id = store.create_search(team.id, request, BUILTIN["synthetic"], STM32F746G_DISCO,
-                                    request.resolved_space())
+    search_id = create_search(store.session_factory, new_search(team.id, request, BUILTIN["synthetic"],
+                                                                STM32F746G_DISCO, request.resolved_space()))
     with store.session_factory() as session:
         return session.scalar(select(Run.id).where(Run.search_id == search_id))
 
