@@ -197,7 +197,7 @@ def run_team_list(args: argparse.Namespace) -> int:
 
 # -- dataset -------------------------------------------------------------------------------
 def run_dataset_add(args: argparse.Namespace) -> int:
-    from core.catalog import CatalogError, register_dataset
+    from core.datasets.catalog import CatalogError, register_dataset
 
     options: dict[str, Any] = {}
     if args.options:
@@ -215,7 +215,7 @@ def run_dataset_add(args: argparse.Namespace) -> int:
     except CatalogError as exc:
         raise CommandError(str(exc)) from None
     if spec.kind != "synthetic":
-        from core.dataset_snapshot import cached_snapshot
+        from core.datasets.snapshot import cached_snapshot
 
         cached_snapshot(spec, _settings().cache_dir)  # hashed now, not by the first search's request
     out = spec.to_dict()
@@ -227,8 +227,8 @@ def run_dataset_add(args: argparse.Namespace) -> int:
 
 def _check_dataset_files(kind: str, path: Path | None, options: dict[str, Any]) -> tuple[dict[str, int],
                                                                                           dict[str, float]]:
-    from core.dataset_check import DatasetProblems, check_dataset
-    from core.layouts import LAYOUTS
+    from core.datasets.check import DatasetProblems, check_dataset
+    from core.datasets.layouts import LAYOUTS
 
     if kind not in LAYOUTS or path is None:
         raise CommandError(f"--check: needs --path and a kind of files ({', '.join(LAYOUTS)})")
@@ -240,7 +240,7 @@ def _check_dataset_files(kind: str, path: Path | None, options: dict[str, Any]) 
 
 
 def run_dataset_list(args: argparse.Namespace) -> int:
-    from core.catalog import CatalogError, catalog_entries
+    from core.datasets.catalog import CatalogError, catalog_entries
 
     try:
         entries = catalog_entries(_settings().datasets_dir, every_team=True)

@@ -95,7 +95,7 @@ def run_bench_train(args: argparse.Namespace) -> int:
 
 def run_evaluate(args: argparse.Namespace) -> int:
     from affnas.inputs import load_genome_file
-    from core.catalog import CatalogError, UnknownDatasetError, get_dataset
+    from core.datasets.catalog import CatalogError, UnknownDatasetError, get_dataset
     from core.settings import get_settings
 
     genome = load_genome_file(args.genome)

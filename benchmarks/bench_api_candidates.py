@@ -35,7 +35,7 @@ sys.path.insert(0, str(ROOT))
 import httpx  # noqa: E402
 from sqlalchemy import insert, text  # noqa: E402
 
-from core.catalog import BUILTIN  # noqa: E402
+from core.datasets.catalog import BUILTIN  # noqa: E402
 from core.db.migrate import upgrade  # noqa: E402
 from core.db.models import Candidate, Generation  # noqa: E402
 from core.db.session import dispose_engines, sessionmaker_for  # noqa: E402

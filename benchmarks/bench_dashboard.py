@@ -46,7 +46,7 @@ sys.path.insert(0, str(ROOT))
 import httpx  # noqa: E402
 from sqlalchemy import func, select, text, update  # noqa: E402
 
-from core.catalog import BUILTIN  # noqa: E402
+from core.datasets.catalog import BUILTIN  # noqa: E402
 from core.db.migrate import upgrade  # noqa: E402
 from core.db.models import Candidate, Run, Search  # noqa: E402
 from core.db.session import dispose_engines, sessionmaker_for  # noqa: E402

@@ -20,7 +20,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from core import planner
-from core.catalog import BUILTIN
+from core.datasets.catalog import BUILTIN
 from core.db.migrate import upgrade
 from core.db.session import dispose_engines, sessionmaker_for
 from core.orchestrator import create_search, in_transaction

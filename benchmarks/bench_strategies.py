@@ -77,7 +77,7 @@ def run_search(config: str, seed: int, args: dict[str, Any], work: str) -> dict[
     from sqlalchemy import select
 
     from core import planner
-    from core.catalog import BUILTIN
+    from core.datasets.catalog import BUILTIN
     from core.db.migrate import upgrade
     from core.db.models import Candidate, Run
     from core.db.session import session_factory_for

@@ -85,7 +85,7 @@ def data_pipeline_share(genome_path: str, threads: int, batch: int, epochs: int 
     """Share of a real training epoch spent gathering batches (synthetic dataset, default size)."""
     import torch
 
-    from core.catalog import DatasetSpec
+    from core.datasets.catalog import DatasetSpec
     from search_space.build import build_model
     from search_space.genome import Genome
     from worker.datasets import load_splits

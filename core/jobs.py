@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import StrEnum
 
-from core.catalog import DatasetSpec
+from core.datasets.catalog import DatasetSpec
 from core.recipe import Recipe
 from search_space.genome import Genome
 
@@ -66,7 +66,7 @@ class TrainingTask:
     dataset: DatasetSpec
     recipe: Recipe
     dataset_snapshot: str | None = None
-    """The dataset's fingerprint the search recorded (:mod:`core.dataset_snapshot`); ``None``: not checked."""
+    """The dataset's fingerprint the search recorded (:mod:`core.datasets.snapshot`); ``None``: not checked."""
     epochs: int | None = None
     """A child's epochs in all, up to which this job trains (a halving rung's); ``None``: the recipe's."""
     rung: int = 0

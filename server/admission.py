@@ -15,8 +15,8 @@ which every worker checks its own copy against before it trains.
 
 from __future__ import annotations
 
-from core.catalog import DatasetSpec
-from core.dataset_snapshot import cached_snapshot
+from core.datasets.catalog import DatasetSpec
+from core.datasets.snapshot import cached_snapshot
 from core.settings import Settings
 from search_space.cost import genome_flops
 from search_space.devices import flops_threshold

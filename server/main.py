@@ -14,7 +14,7 @@ from typing import Any
 
 from fastapi import FastAPI
 
-from core.catalog import CatalogError, list_datasets
+from core.datasets.catalog import CatalogError, list_datasets
 from core.db.session import session_factory_for
 from core.orchestrator import Orchestrator, build_orchestrator
 from core.settings import Settings, get_settings

@@ -7,7 +7,7 @@ through which a search is written; tests and benchmarks hand it to
 
 from __future__ import annotations
 
-from core.catalog import DatasetSpec
+from core.datasets.catalog import DatasetSpec
 from core.planner import NewSearch
 from search_space.devices import DeviceProfile
 from search_space.space import SearchSpace
@@ -21,7 +21,7 @@ def new_search(
     """The search ``request`` of team ``team_id`` asks for, on ``dataset``, ``device`` and ``space``.
 
     ``device_id``: the row of the team's own profile ``device`` is (``None``: a built-in).
-    ``dataset_snapshot``: the dataset's fingerprint (:mod:`core.dataset_snapshot`; ``None``: not checked).
+    ``dataset_snapshot``: the dataset's fingerprint (:mod:`core.datasets.snapshot`; ``None``: not checked).
     """
     return NewSearch(
         team_id=team_id, dataset=dataset, device=device, space=space, base_flops=request.base_flops_on(device),

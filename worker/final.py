@@ -27,7 +27,7 @@ import numpy as np
 import torch
 
 from core.artifacts import ARTIFACT_FILES
-from core.catalog import DatasetSpec
+from core.datasets.catalog import DatasetSpec
 from core.recipe import Recipe
 from core.results import FinalTrainingResult
 from search_space.build import build_model

@@ -18,7 +18,7 @@ from types import TracebackType
 
 from core import job_runner
 from core.artifacts import ARTIFACT_FILES
-from core.dataset_snapshot import check_snapshot
+from core.datasets.snapshot import check_snapshot
 from core.jobs import Job, JobKind, TrainingTask, cancelled_during
 from core.orchestrator import Orchestrator
 from core.results import EvaluationResult, Failure, FinalTrainingResult

@@ -22,7 +22,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from core.catalog import DatasetSpec
+from core.datasets.catalog import DatasetSpec
 from core.jobs import ParentWeights
 from core.recipe import Recipe
 from core.results import EpochRecord, EvaluationResult, ValAccuracy

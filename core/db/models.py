@@ -41,7 +41,7 @@ from sqlalchemy import (
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
-from core.catalog import DatasetSpec
+from core.datasets.catalog import DatasetSpec
 from core.db.types import StatusType, UTCDateTime, utcnow
 from core.results import EvaluationResult, ValAccuracy
 from core.states import CandidateStatus, FinalStatus, GenerationStatus, MeasurementStatus, RunStatus, SearchStatus
@@ -167,7 +167,7 @@ class Search(Base):
     search_space: Mapped[dict[str, Any]] = mapped_column()
     request: Mapped[dict[str, Any]] = mapped_column()
     dataset_snapshot: Mapped[str | None] = mapped_column(String(64), default=None)
-    """The dataset's fingerprint at submission (:mod:`core.dataset_snapshot`); every worker checks its copy
+    """The dataset's fingerprint at submission (:mod:`core.datasets.snapshot`); every worker checks its copy
     against it before it trains. NULL: not recorded (a search older than migration 0006, or the API could not
     list the dataset's files), so not checked."""
     strategy: Mapped[str] = mapped_column(String(16), default="evolution", server_default="evolution")

@@ -9,7 +9,7 @@ from sqlalchemy import exists, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
-from core.catalog import DatasetSpec
+from core.datasets.catalog import DatasetSpec
 from core.db.models import Candidate, Dataset, DeviceProfileRow, FinalModel, Generation, Run, Search
 from core.db.types import utcnow
 from core.jobs import Job
@@ -43,7 +43,7 @@ class NewSearch:
     device_id: int | None = None
     """The row of the team's own profile ``device`` is; ``None``: ``device`` is a built-in, snapshotted by name."""
     dataset_snapshot: str | None = None
-    """The dataset's fingerprint as the API saw it (:mod:`core.dataset_snapshot`); ``None``: not checked."""
+    """The dataset's fingerprint as the API saw it (:mod:`core.datasets.snapshot`); ``None``: not checked."""
     measure_on_board: bool = False
     """Whether each final model's ``.tflite`` files are measured by a board agent."""
     strategy: str = "evolution"

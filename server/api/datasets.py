@@ -5,7 +5,7 @@ add``) and the asking team's uploads. ``POST /datasets`` takes ``multipart/form-
 ``name``, ``kind`` (``umd``, ``iit_aff``, ``folder``) and ``archive`` (a ``.zip`` or
 ``.tar.gz`` of that layout). The archive streams into a temporary file under the data
 directory (at most ``AFFNAS_MAX_UPLOAD_BYTES``, else 413), then is unpacked, checked and
-registered in the threadpool by :func:`core.dataset_upload.add_uploaded_dataset`; the
+registered in the threadpool by :func:`core.datasets.upload.add_uploaded_dataset`; the
 event loop only moves bytes.
 """
 
@@ -19,10 +19,10 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.exceptions import RequestValidationError
 from starlette.requests import ClientDisconnect
 
-from core.archives import ArchiveError, UnpackLimits
-from core.catalog import CatalogEntry, CatalogError, catalog_entries
-from core.dataset_check import DatasetProblems
-from core.dataset_upload import UPLOAD_KINDS, DatasetExists, add_uploaded_dataset, check_upload_request, upload_file
+from core.datasets.archives import ArchiveError, UnpackLimits
+from core.datasets.catalog import CatalogEntry, CatalogError, catalog_entries
+from core.datasets.check import DatasetProblems
+from core.datasets.upload import UPLOAD_KINDS, DatasetExists, add_uploaded_dataset, check_upload_request, upload_file
 from core.settings import Settings
 from server.api.errors import AUTH_RESPONSES, conflict, error_response, invalid, invalid_many
 from server.deps import CurrentTeam, SettingsDep

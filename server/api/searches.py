@@ -7,7 +7,7 @@ from typing import Annotated
 
 from fastapi import APIRouter, Query, status
 
-from core.catalog import CatalogError, UnknownDatasetError, get_dataset
+from core.datasets.catalog import CatalogError, UnknownDatasetError, get_dataset
 from server.admission import admission_problems, dataset_snapshot_of
 from server.api.errors import (
     AUTH_RESPONSES,

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from core.catalog import write_manifest
+from core.datasets.catalog import write_manifest
 from tests.worker.fixtures import write_folder
 
 AFFNAS = Path(sys.executable).parent / "affnas"

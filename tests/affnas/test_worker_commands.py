@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from core.catalog import register_dataset
+from core.datasets.catalog import register_dataset
 from tests.worker.fixtures import write_genome
 
 AFFNAS = Path(sys.executable).with_name("affnas")

@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 from sqlalchemy import select
 
-from core.catalog import BUILTIN
+from core.datasets.catalog import BUILTIN
 from core.db.models import BoardMeasurement, FinalArtifact, FinalModel, Run, Search
 from core.orchestrator import create_search
 from core.queueing import JobQueue

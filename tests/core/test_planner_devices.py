@@ -12,7 +12,7 @@ import pytest
 from sqlalchemy import func, select, update
 
 from core import planner
-from core.catalog import BUILTIN
+from core.datasets.catalog import BUILTIN
 from core.db.models import Candidate, DeviceProfileRow, Run
 from core.orchestrator import create_search, in_transaction
 from search_space.devices import STM32F746G_DISCO, DeviceProfile

@@ -25,7 +25,7 @@ import httpx
 import redis
 from sqlalchemy.engine import make_url
 
-from core.catalog import register_dataset
+from core.datasets.catalog import register_dataset
 from core.db.session import normalize_url
 from tests.support import services
 

@@ -257,7 +257,7 @@ def test_child_that_raises_is_recorded_failed_and_the_generation_goes_on(stack: 
 def test_a_worker_with_no_shared_filesystem_delivers_its_final_models_through_the_store(stack: Stack,
                                                                                        tmp_path: Path) -> None:
     """The worker's data directory is its own (its copy of the dataset): the API serves the files from SQL."""
-    from core.catalog import register_dataset
+    from core.datasets.catalog import register_dataset
     from tests.e2e.stack import SMALL_DATASET, SMALL_DATASET_IMAGES
 
     elsewhere = tmp_path / "another-host"

@@ -7,7 +7,7 @@ import threading
 import pytest
 from sqlalchemy import func, select
 
-from core.catalog import BUILTIN, DatasetSpec
+from core.datasets.catalog import BUILTIN, DatasetSpec
 from core.db.models import Dataset, DeviceProfileRow, Run, Search
 from core.orchestrator import create_search
 from search_space.devices import STM32F746G_DISCO

@@ -21,7 +21,7 @@ import numpy as np
 from sqlalchemy.orm import Session
 
 from core import planner
-from core.catalog import BUILTIN
+from core.datasets.catalog import BUILTIN
 from core.db.models import Candidate
 from core.jobs import Job, JobKind
 from core.orchestrator import create_search, in_transaction

@@ -15,7 +15,7 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from core import planner
 from core.artifacts import ARTIFACT_FILES
-from core.catalog import BUILTIN
+from core.datasets.catalog import BUILTIN
 from core.db.models import Candidate
 from core.jobs import Job, JobKind
 from core.orchestrator import create_search, in_transaction

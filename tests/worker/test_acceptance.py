@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from core.catalog import DatasetSpec
+from core.datasets.catalog import DatasetSpec
 from core.recipe import Recipe
 from search_space.genome import Genome
 from search_space.space import in_search_space

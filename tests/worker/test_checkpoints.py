@@ -8,7 +8,7 @@ import io
 import pytest
 import torch
 
-from core.catalog import DatasetSpec
+from core.datasets.catalog import DatasetSpec
 from core.jobs import ParentWeights
 from core.recipe import Recipe
 from search_space.build import build_model

@@ -7,7 +7,7 @@ import pytest
 from PIL import Image
 
 from core.artifacts import ARTIFACT_FILES, REQUIRED_ARTIFACTS
-from core.catalog import DatasetSpec
+from core.datasets.catalog import DatasetSpec
 from core.recipe import Recipe
 from search_space.arena import predicted_arena_bytes
 from search_space.cost import genome_cost

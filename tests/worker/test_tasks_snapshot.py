@@ -14,8 +14,8 @@ from pathlib import Path
 import pytest
 from sqlalchemy import select
 
-from core import dataset_snapshot as snap
-from core.catalog import DatasetSpec
+from core.datasets import snapshot as snap
+from core.datasets.catalog import DatasetSpec
 from core.db.models import Candidate, FinalModel, Run, Search
 from core.jobs import Job, JobKind
 from core.orchestrator import Orchestrator, create_search
@@ -30,7 +30,7 @@ from tests.worker.fixtures import write_folder
 from worker import tasks
 from worker.context import WorkerContext
 
-MISMATCH = "core.dataset_snapshot.SnapshotMismatch: the worker's copy of dataset pairs"
+MISMATCH = "core.datasets.snapshot.SnapshotMismatch: the worker's copy of dataset pairs"
 
 
 @pytest.fixture

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from core.catalog import DatasetSpec
+from core.datasets.catalog import DatasetSpec
 from core.recipe import Recipe
 from search_space.build import build_model
 from search_space.genome import Genome

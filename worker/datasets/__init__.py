@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from core.catalog import DatasetSpec
+from core.datasets.catalog import DatasetSpec
 from search_space.resolve import mask_size_for
 from worker.datasets import folder, iit, synthetic, umd
 from worker.datasets.base import DatasetError, Item, SplitArrays, Splits, UnreadableFileError

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from core.layouts import BACKGROUND, DONT_GRASP, GRASP, DatasetError, UnreadableFileError
+from core.datasets.layouts import BACKGROUND, DONT_GRASP, GRASP, DatasetError, UnreadableFileError
 
 __all__ = ["BACKGROUND", "DONT_GRASP", "GRASP", "DatasetError", "Item", "RawObject", "SplitArrays", "Splits",
            "UnreadableFileError"]

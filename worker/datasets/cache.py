@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from core.catalog import DatasetSpec
+from core.datasets.catalog import DatasetSpec
 from worker.datasets import synthetic
 from worker.datasets.pool import Pool
 

@@ -1,4 +1,4 @@
-"""Items of the published layouts: :mod:`core.layouts` pairs and decodes the files, this turns them into items.
+"""Items of the published layouts: :mod:`core.datasets.layouts` pairs and decodes the files, this turns them into items.
 
 The decoders are re-exported here for the readers and tests that name them.
 """
@@ -8,7 +8,7 @@ from __future__ import annotations
 from functools import partial
 from pathlib import Path
 
-from core.layouts import (
+from core.datasets.layouts import (
     IMAGE_SUFFIXES,
     Source,
     check_same_size,

@@ -8,14 +8,14 @@ Affordance ids: 1 contain, 2 cut, 3 display, 4 engine, 5 grasp, 6 hit, 7 pound,
 8 support, 9 w-grasp. grasp and w-grasp become *grasp*, the rest *dont_grasp*. With
 object boxes, every box is one crop (the box, clipped to the image); without them the
 image's label foreground is one crop. The split group is the image stem. The layout
-itself is :data:`core.layouts.IIT_AFF`.
+itself is :data:`core.datasets.layouts.IIT_AFF`.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from core.layouts import IIT_AFF, read_boxes
+from core.datasets.layouts import IIT_AFF, read_boxes
 from worker.datasets.base import Item
 from worker.datasets.files import layout_items
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from PIL import Image
 
-from core.layouts import check_three_class, clip_box, foreground_box, to_three_class
+from core.datasets.layouts import check_three_class, clip_box, foreground_box, to_three_class
 from search_space.resolve import mask_size_for
 
 __all__ = ["check_three_class", "clip_box", "crop_object", "foreground_box", "pad_to_square", "resize_image",

@@ -18,7 +18,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from core.splits import DEFAULT_TEST_FRACTION, held_out_groups
+from core.datasets.splits import DEFAULT_TEST_FRACTION, held_out_groups
 from worker.datasets.base import DatasetError
 
 __all__ = ["DEFAULT_TEST_FRACTION", "check_fraction", "held_out_groups", "train_val_indices"]

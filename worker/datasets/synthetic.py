@@ -21,11 +21,11 @@ from typing import Any
 
 import numpy as np
 
-from core.catalog import SYNTHETIC_GENERATOR_VERSION
+from core.datasets.catalog import SYNTHETIC_GENERATOR_VERSION
 from worker.datasets.base import DONT_GRASP, GRASP, DatasetError, Item, RawObject
 
 GENERATOR_VERSION = SYNTHETIC_GENERATOR_VERSION
-"""Part of the cache fingerprint and of the dataset's snapshot: bump it (in ``core.catalog``) whenever the
+"""Part of the cache fingerprint and of the dataset's snapshot: bump it (in ``core.datasets.catalog``) whenever the
 generated images change."""
 DEFAULT_N_IMAGES = 3000
 DEFAULT_CANVAS = 96

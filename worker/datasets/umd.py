@@ -7,14 +7,14 @@ Affordance ids: 1 grasp, 2 cut, 3 scoop, 4 contain, 5 pound, 6 support, 7 wrap-g
 grasp and wrap-grasp become *grasp*, the rest *dont_grasp*. Each image holds one object,
 cropped from its label's bounding box. The split group is the object instance
 (``<obj>_<nn>``): all views of one instance fall in the same split, so the test split
-holds instances never seen in training. The layout itself is :data:`core.layouts.UMD`.
+holds instances never seen in training. The layout itself is :data:`core.datasets.layouts.UMD`.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from core.layouts import UMD, UMD_LABEL_KEY
+from core.datasets.layouts import UMD, UMD_LABEL_KEY
 from worker.datasets.base import Item
 from worker.datasets.files import layout_items
 

@@ -9,7 +9,7 @@ import pytest
 from sqlalchemy import inspect, select
 from sqlalchemy.exc import IntegrityError
 
-from core.catalog import BUILTIN
+from core.datasets.catalog import BUILTIN
 from core.db.models import Candidate, Generation, Run, Team
 from core.db.session import make_engine
 from core.orchestrator import create_search

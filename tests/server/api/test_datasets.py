@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from core.catalog import register_dataset
+from core.datasets.catalog import register_dataset
 from tests.server.api.helpers import API
 
 

@@ -73,7 +73,7 @@ def test_statuses_are_the_contracts(api_client):
 
 
 def test_the_dataset_names_are_the_catalogs_as_it_is_now(api_client, settings, tmp_path):
-    from core.catalog import register_dataset
+    from core.datasets.catalog import register_dataset
 
     def names():
         doc = api_client.get("/openapi.json").json()

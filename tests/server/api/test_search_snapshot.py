@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import shutil
 
-from core import dataset_snapshot as snap
-from core.catalog import BUILTIN, DatasetSpec, register_dataset
+from core.datasets import snapshot as snap
+from core.datasets.catalog import BUILTIN, DatasetSpec, register_dataset
 from core.db.models import Search
 from tests.server.api.helpers import API, search_body
 from tests.support.archives import tree_archive

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from core.catalog import register_dataset
+from core.datasets.catalog import register_dataset
 from search_space.devices import PAPER_MULTIPLIERS, STM32F746G_DISCO
 from tests.server.api.helpers import API, row_counts, search_body
 from tests.server.factories import add_final, add_generation

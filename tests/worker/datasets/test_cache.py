@@ -3,7 +3,7 @@ from pathlib import Path
 
 import numpy as np
 
-from core.catalog import DatasetSpec
+from core.datasets.catalog import DatasetSpec
 from tests.worker.fixtures import write_umd
 from worker.datasets import cache, load_splits
 

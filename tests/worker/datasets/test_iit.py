@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from core.catalog import DatasetSpec
+from core.datasets.catalog import DatasetSpec
 from tests.worker.fixtures import write_iit
 from worker.datasets import DatasetError, load_splits
 

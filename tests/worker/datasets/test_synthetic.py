@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from core.catalog import DatasetSpec
+from core.datasets.catalog import DatasetSpec
 from worker.datasets import DatasetError, load_splits
 from worker.datasets.synthetic import generate_image, list_items
 from worker.metrics import confusion_matrix, per_class_accuracy

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 import scipy.io
 
-from core.catalog import DatasetSpec
+from core.datasets.catalog import DatasetSpec
 from tests.worker.fixtures import write_umd
 from worker.datasets import DatasetError, load_splits
 

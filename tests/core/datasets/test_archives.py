@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from core.archives import ArchiveError, UnpackLimits, member_parts, unpack
+from core.datasets.archives import ArchiveError, UnpackLimits, member_parts, unpack
 from tests.support.archives import Entry, hostile_archive, lying_zip, tree_archive
 
 LIMITS = UnpackLimits(unpacked_bytes=10_000_000, members=100, member_bytes=5_000_000, ratio=1000.0)

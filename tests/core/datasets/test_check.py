@@ -9,7 +9,7 @@ import pytest
 import scipy.io
 from PIL import Image
 
-from core.catalog import (
+from core.datasets.catalog import (
     SYNTHETIC_IMAGES,
     DatasetSpec,
     UnknownDatasetError,
@@ -19,8 +19,8 @@ from core.catalog import (
     register_dataset,
     write_manifest,
 )
-from core.dataset_check import DatasetProblems, check_dataset
-from core.layouts import DEFAULT_TEST_FRACTION
+from core.datasets.check import DatasetProblems, check_dataset
+from core.datasets.layouts import DEFAULT_TEST_FRACTION
 from tests.worker.fixtures import write_folder, write_iit, write_umd
 from worker.datasets import load_splits
 from worker.datasets.synthetic import DEFAULT_N_IMAGES

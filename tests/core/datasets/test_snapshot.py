@@ -9,10 +9,10 @@ from pathlib import Path
 
 import pytest
 
-from core import dataset_snapshot as snap
-from core.catalog import BUILTIN, SYNTHETIC_GENERATOR_VERSION, DatasetSpec
-from core.dataset_snapshot import SnapshotMismatch, check_snapshot, dataset_files, dataset_snapshot
-from core.layouts import DatasetError
+from core.datasets import snapshot as snap
+from core.datasets.catalog import BUILTIN, SYNTHETIC_GENERATOR_VERSION, DatasetSpec
+from core.datasets.layouts import DatasetError
+from core.datasets.snapshot import SnapshotMismatch, check_snapshot, dataset_files, dataset_snapshot
 from tests.worker.fixtures import write_folder, write_iit, write_umd
 
 

@@ -4,10 +4,10 @@ The fingerprint (64 hex digits of sha256) names the data a job would train on, t
 every machine that holds the same data:
 
 - ``synthetic``: sha256 of the generator's version
-  (:data:`core.catalog.SYNTHETIC_GENERATOR_VERSION`) and the dataset's options; no files.
+  (:data:`core.datasets.catalog.SYNTHETIC_GENERATOR_VERSION`) and the dataset's options; no files.
 - A dataset on disk (``umd``, ``iit_aff``, ``folder``): sha256 of its kind and the sorted
   list of ``(path relative to the dataset's root, size, sha256 of the content)`` of every
-  file its layout reads (:func:`core.layouts.list_sources`: each source image, its label
+  file its layout reads (:func:`core.datasets.layouts.list_sources`: each source image, its label
   file and IIT-AFF's boxes file, those that exist). Other files under the root (UMD's depth
   images, a README) are not read by training and do not count. Absolute paths and
   modification times do not count either: a copy elsewhere, with other mtimes, has the
@@ -37,8 +37,8 @@ import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
-from core.catalog import SYNTHETIC_GENERATOR_VERSION, DatasetSpec
-from core.layouts import DatasetError, list_sources
+from core.datasets.catalog import SYNTHETIC_GENERATOR_VERSION, DatasetSpec
+from core.datasets.layouts import DatasetError, list_sources
 
 log = logging.getLogger(__name__)
 
@@ -70,7 +70,7 @@ def dataset_snapshot(spec: DatasetSpec, cache_dir: Path | None = None) -> str:
     With ``cache_dir``, the answer is cached per stamp (in this process and in
     ``<cache_dir>/snapshots/``); without it, a dataset on disk is hashed on every call.
 
-    Raises :class:`core.layouts.DatasetError` naming the directory when a dataset on disk
+    Raises :class:`core.datasets.layouts.DatasetError` naming the directory when a dataset on disk
     cannot be listed (a missing root or layout directory, no images).
     """
     if spec.kind == "synthetic":

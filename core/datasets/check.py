@@ -1,7 +1,7 @@
 """Checking a dataset tree before it enters the catalog: every file decoded, every problem named.
 
 :func:`check_dataset` reads a UMD, IIT-AFF or ``folder`` tree with the rules the worker
-trains with (:mod:`core.layouts`) but refuses what the worker would merely skip: an
+trains with (:mod:`core.datasets.layouts`) but refuses what the worker would merely skip: an
 image without its label, a label without its image, an unreadable file, a label value
 outside the layout's ids, an image over :data:`MAX_IMAGE_PIXELS`, too few groups for
 train, validation and test splits. It answers the dataset's counts (source images, and
@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from PIL import Image, UnidentifiedImageError
 
-from core.layouts import (
+from core.datasets.layouts import (
     CLASS_NAMES,
     DEFAULT_TEST_FRACTION,
     LAYOUTS,

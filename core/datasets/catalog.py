@@ -10,7 +10,7 @@ published layout (default: the manifest's own directory; a relative path is take
 it). Optional keys: ``team_id``, the team that uploaded the dataset (``POST /datasets``):
 only that team lists and uses it, while a manifest without one (``affnas dataset add``)
 is public, like the built-in ``synthetic``; ``counts`` and ``class_balance``, measured
-when the files were checked (:mod:`core.dataset_check`). This module is torch-free: the
+when the files were checked (:mod:`core.datasets.check`). This module is torch-free: the
 API lists and validates datasets with it, the worker resolves them with it.
 """
 
@@ -23,7 +23,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-from core.splits import CLASS_NAMES, DEFAULT_TEST_FRACTION, split_counts
+from core.datasets.splits import CLASS_NAMES, DEFAULT_TEST_FRACTION, split_counts
 
 DATASET_KINDS: tuple[str, ...] = ("synthetic", "umd", "iit_aff", "folder")
 SYNTHETIC = "synthetic"
@@ -57,7 +57,7 @@ SYNTHETIC_GENERATOR_VERSION = 3
 """The version of ``worker.datasets.synthetic``'s generator: bump it whenever the generated images change.
 
 Part of the pool cache's fingerprint and of a synthetic dataset's snapshot
-(:mod:`core.dataset_snapshot`); it lives here so that the API computes the snapshot without the worker."""
+(:mod:`core.datasets.snapshot`); it lives here so that the API computes the snapshot without the worker."""
 
 
 @dataclass(frozen=True)
@@ -216,7 +216,7 @@ def register_dataset(
 ) -> DatasetSpec:
     """Write ``<datasets_dir>/<name>/dataset.json`` (public); refuses bad names, kinds and missing paths.
 
-    ``stats`` is the ``(counts, class_balance)`` measured by :func:`core.dataset_check.check_dataset`.
+    ``stats`` is the ``(counts, class_balance)`` measured by :func:`core.datasets.check.check_dataset`.
     """
     check_name(name)
     if kind not in DATASET_KINDS:

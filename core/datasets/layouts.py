@@ -3,8 +3,8 @@
 Which files of a UMD, IIT-AFF or ``folder`` tree pair up, how their labels decode, which
 label values are known and how they map to the paper's three classes (0 background,
 1 grasp, 2 dont_grasp), how an object's crop box is found, and how groups are assigned
-to splits (:mod:`core.splits`). The worker's readers (``worker/datasets``) load training data with these; the
-API validates an uploaded dataset with the very same rules (``core.dataset_check``), so
+to splits (:mod:`core.datasets.splits`). The worker's readers (``worker/datasets``) load training data with these; the
+API validates an uploaded dataset with the very same rules (``core.datasets.check``), so
 an upload that passes is one the worker can train on.
 
 - UMD: ``tools/<obj>_<nn>/<obj>_<nn>_<idx>_rgb.jpg`` + ``<obj>_<nn>_<idx>_label.mat``
@@ -28,7 +28,7 @@ import numpy as np
 import scipy.io
 from PIL import Image, UnidentifiedImageError
 
-from core.splits import CLASS_NAMES, DEFAULT_TEST_FRACTION, held_out_groups, split_counts
+from core.datasets.splits import CLASS_NAMES, DEFAULT_TEST_FRACTION, held_out_groups, split_counts
 
 __all__ = ["BACKGROUND", "CLASS_NAMES", "DEFAULT_TEST_FRACTION", "DONT_GRASP", "FOLDER", "GRASP", "IIT_AFF",
            "LAYOUTS", "UMD", "DatasetError", "Decoded", "Layout", "Source", "UnreadableFileError", "check_same_size",

@@ -11,7 +11,7 @@ whose headers lie about its sizes (a zip bomb) is stopped at the limit all the s
 macOS metadata (``__MACOSX/``, ``._*``, ``.DS_Store``) is skipped.
 
 The caller owns the destination: on :class:`ArchiveError` it may hold a partial tree,
-which the caller removes (``core.dataset_upload`` unpacks into a staging directory).
+which the caller removes (``core.datasets.upload`` unpacks into a staging directory).
 """
 
 from __future__ import annotations

@@ -1,16 +1,16 @@
 """A team's dataset, from an uploaded archive to a catalog entry only that team sees (``POST /datasets``).
 
-:func:`add_uploaded_dataset` unpacks the archive (:mod:`core.archives`) into a staging
+:func:`add_uploaded_dataset` unpacks the archive (:mod:`core.datasets.archives`) into a staging
 directory ``<datasets dir>/.staging-<random>/``, finds the dataset's root in it (the
 archive's top, or its single top-level directory), checks the tree
-(:mod:`core.dataset_check`), writes the manifest (``team_id``, ``counts``,
+(:mod:`core.datasets.check`), writes the manifest (``team_id``, ``counts``,
 ``class_balance``) and renames the staging directory to ``<datasets dir>/<name>/``, the
 name checked free again under a lock on the datasets directory. On any failure the staging
 directory is removed: a refused upload leaves nothing on disk. The uploaded bytes
 themselves wait in :func:`upload_file`, a temporary file in the datasets directory that is
 always removed. Names starting with ``.`` are never catalog names, so neither is listed.
 Given the cache directory, it also hashes the registered files into the snapshot cache
-(:mod:`core.dataset_snapshot`), so that the first search on the dataset need not.
+(:mod:`core.datasets.snapshot`), so that the first search on the dataset need not.
 """
 
 from __future__ import annotations
@@ -24,10 +24,18 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from core.archives import UnpackLimits, unpack
-from core.catalog import BUILTIN, CatalogEntry, CatalogError, check_name, name_taken, read_entry, write_manifest
-from core.dataset_check import check_dataset
-from core.dataset_snapshot import cached_snapshot
+from core.datasets.archives import UnpackLimits, unpack
+from core.datasets.catalog import (
+    BUILTIN,
+    CatalogEntry,
+    CatalogError,
+    check_name,
+    name_taken,
+    read_entry,
+    write_manifest,
+)
+from core.datasets.check import check_dataset
+from core.datasets.snapshot import cached_snapshot
 
 UPLOAD_KINDS: tuple[str, ...] = ("umd", "iit_aff", "folder")
 _LAYOUT_TOP = {"umd": "tools", "iit_aff": "rgb", "folder": "images"}
@@ -75,8 +83,8 @@ def add_uploaded_dataset(
     """Unpack, check and register ``archive`` as the dataset ``name`` of team ``team_id``.
 
     Raises :class:`CatalogError` (name, kind), :class:`DatasetExists`,
-    :class:`core.archives.ArchiveError` (a member refused) or
-    :class:`core.dataset_check.DatasetProblems` (the tree is not a usable ``kind`` dataset),
+    :class:`core.datasets.archives.ArchiveError` (a member refused) or
+    :class:`core.datasets.check.DatasetProblems` (the tree is not a usable ``kind`` dataset),
     leaving nothing behind. With ``cache_dir``, the new dataset's snapshot is cached there.
     """
     check_upload_request(name, kind, datasets_dir)
