@@ -2,7 +2,8 @@
 
 This is the only place status values are spelled. The ORM's CHECK constraints, the API's
 schemas, the planner's transitions and the worker all use these enums and sets; the
-values are the external contract's (CONTRACT §4).
+values are the external contract's (CONTRACT §4). Which state may follow which is
+:data:`core.transitions.LIFECYCLES`, and :func:`core.transitions.transition` makes every move.
 
 Lifecycles:
 
@@ -12,7 +13,8 @@ Lifecycles:
   result reused); under successive halving a ``succeeded`` child that goes on to the next
   rung is ``queued`` again (``candidates.fully_trained`` tells a lower rung's result apart);
 - generation: ``open → closed`` (closed once its children are done and A_b is chosen);
-- board measurement of a final model's ``.tflite``: ``queued → running → succeeded | failed``.
+- board measurement of a final model's ``.tflite``: ``queued → running → succeeded | failed``;
+- a final model's TensorFlow Lite export: written once, ``exported``, ``failed`` or ``unavailable``.
 """
 
 from __future__ import annotations

@@ -15,9 +15,11 @@ by the reconciler. The reconciler and the worker only decide *when* to call thes
 - :mod:`~core.planner.measurements`: a final model's ``.tflite`` files measured on a
   team's board (queued with the final model's success, claimed and finished by a board agent).
 
-States (:mod:`core.states`): search, run and final model ``queued → running →
-succeeded | failed | cancelled``; candidate ``queued → running → succeeded | failed``,
-with ``rejected`` and ``cached`` written final when their generation is spawned. A
+Every status changes through :func:`core.transitions.transition`, a conditional UPDATE from
+the states :data:`core.transitions.LIFECYCLES` allows. States (:mod:`core.states`): search,
+run and final model ``queued → running → succeeded | failed | cancelled``; candidate
+``queued → running → succeeded | failed``, with ``rejected`` and ``cached`` written final
+when their generation is spawned. A
 generation closes when every slotted child is done (``succeeded``, ``failed`` or
 ``cached``); whoever finishes its last child closes it, under the generation's row lock
 and a conditional update, selects A_b and spawns the next generation in that transaction.

@@ -29,6 +29,7 @@ from core.planner.runs import fail_run
 from core.planner.statements import updated
 from core.recipe import Recipe
 from core.states import ACTIVE, BARRIER_DONE, RANKED, CandidateStatus, FinalStatus, GenerationStatus
+from core.transitions import transition
 from search_space.cost import genome_cost
 from search_space.devices import DeviceProfile
 from search_space.genome import Genome
@@ -149,14 +150,13 @@ def _spawn_generation(
     queued: list[Candidate] = []
     rung_columns = first_rung(search)
     for slot, (child, key, parent_of) in enumerate(zip(offspring.children, keys, parents, strict=True)):
-        row = _candidate_row(search, run, generation, slot, child.genome, child.action, device, now,
-                             status=CandidateStatus.QUEUED, cache_key=key, parent_candidate_id=parent_of,
-                             **rung_columns)
         source = sources.get(key)
+        row = _candidate_row(search, run, generation, slot, child.genome, child.action, device, now,
+                             status=CandidateStatus.QUEUED if source is None else CandidateStatus.CACHED,
+                             cache_key=key, parent_candidate_id=parent_of, **rung_columns)
         if source is not None:
             for column in RESULT_COLUMNS:
                 setattr(row, column, getattr(source, column))
-            row.status = CandidateStatus.CACHED
             row.cached_from_id = source.id
             row.finished_at = now
             row.rung, row.epochs_target, row.fully_trained = None, source.epochs_target, True
@@ -283,10 +283,8 @@ def _close_generation(session: Session, search: Search, run: Run, generation: Ge
 
     ``None`` when the run cannot go on (every child failed; the run is then failed).
     """
-    closed = updated(
-        session, update(Generation).where(Generation.id == generation.id, Generation.status == GenerationStatus.OPEN)
-        .values(status=GenerationStatus.CLOSED, closed_at=utcnow())
-    )
+    closed = transition(session, Generation, GenerationStatus.CLOSED, Generation.id == generation.id,
+                        closed_at=utcnow())
     if not closed:
         raise RuntimeError(f"generation {generation.id} was closed twice")  # the row lock prevents this
     children = session.scalars(

@@ -13,7 +13,7 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Any
 
-from sqlalchemy import select, update
+from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from core.artifacts import ARTIFACT_FILES, TFLITE_ARTIFACTS
@@ -21,8 +21,8 @@ from core.board import CommandOutcome
 from core.db.models import BoardMeasurement, Candidate, FinalArtifact, FinalModel, Run, Search
 from core.db.types import utcnow
 from core.jobs import Job, JobKind, MeasureTask, job_id_for
-from core.planner.statements import updated
 from core.states import MeasurementStatus
+from core.transitions import transition
 
 
 def queue_measurements(session: Session, search: Search, run: Run) -> list[Job]:
@@ -52,10 +52,8 @@ def queue_measurements(session: Session, search: Search, run: Run) -> list[Job]:
 
 def claim_measurement(session: Session, job: Job, agent: str) -> MeasureTask | None:
     """queued → running for exactly one job; the file to measure, or ``None`` when the row is not this job's."""
-    won = updated(session, update(BoardMeasurement).where(
-        BoardMeasurement.id == job.target_id, BoardMeasurement.status == MeasurementStatus.QUEUED,
-        BoardMeasurement.job_id == job.job_id,
-    ).values(status=MeasurementStatus.RUNNING, agent=agent, started_at=utcnow()))
+    won = transition(session, BoardMeasurement, MeasurementStatus.RUNNING, BoardMeasurement.id == job.target_id,
+                     BoardMeasurement.job_id == job.job_id, agent=agent, started_at=utcnow())
     if not won:
         return None
     row = session.get_one(BoardMeasurement, job.target_id)
@@ -70,13 +68,12 @@ def finish_measurement(session: Session, job: Job, outcome: CommandOutcome) -> l
     """running → succeeded (the reading) or failed (the reason), once, for the job that owns the row."""
     values: dict[str, Any] = {"finished_at": utcnow(), "stderr": outcome.stderr or None}
     if outcome.reading is not None:
-        values |= {"status": MeasurementStatus.SUCCEEDED, "error": None, **outcome.reading.model_dump()}
+        to = MeasurementStatus.SUCCEEDED
+        values |= {"error": None, **outcome.reading.model_dump()}
     else:
-        values |= {"status": MeasurementStatus.FAILED, "error": outcome.error}
-    updated(session, update(BoardMeasurement).where(
-        BoardMeasurement.id == job.target_id, BoardMeasurement.status == MeasurementStatus.RUNNING,
-        BoardMeasurement.job_id == job.job_id,
-    ).values(**values))
+        to, values["error"] = MeasurementStatus.FAILED, outcome.error
+    transition(session, BoardMeasurement, to, BoardMeasurement.id == job.target_id,
+               BoardMeasurement.job_id == job.job_id, sources=[MeasurementStatus.RUNNING], **values)
     return []
 
 
@@ -90,11 +87,10 @@ def abandon_measurements(session: Session, started_before: datetime) -> list[int
         BoardMeasurement.status == MeasurementStatus.RUNNING, BoardMeasurement.started_at < started_before)).all()
     ended = []
     for measurement_id, agent in rows:
-        if updated(session, update(BoardMeasurement).where(
-                BoardMeasurement.id == measurement_id, BoardMeasurement.status == MeasurementStatus.RUNNING,
-        ).values(status=MeasurementStatus.FAILED, finished_at=utcnow(),
-                 error=f"board agent {agent or '?'} took it and never recorded a result (it stopped, or its "
-                       "command outlived the job's timeout)")):
+        if transition(session, BoardMeasurement, MeasurementStatus.FAILED, BoardMeasurement.id == measurement_id,
+                      sources=[MeasurementStatus.RUNNING], finished_at=utcnow(),
+                      error=f"board agent {agent or '?'} took it and never recorded a result (it stopped, or its "
+                            "command outlived the job's timeout)"):
             ended.append(measurement_id)
     return ended
 

@@ -21,6 +21,7 @@ from core.jobs import Job, JobKind, ParentWeights, job_id_for
 from core.planner.statements import updated
 from core.recipe import Recipe
 from core.states import CandidateStatus
+from core.transitions import transition
 from search_space.fidelity import DEFAULT_ETA, HALVING, RungResult, fully_trained, promoted, rung_epochs
 from search_space.genome import Genome
 
@@ -81,12 +82,10 @@ def next_rung(session: Session, search: Search, generation: Generation) -> list[
     jobs = []
     for candidate_id in promoted(contenders, len(at_rung), eta_of(search)):
         job = Job(JobKind.TRAIN, candidate_id, job_id_for(JobKind.TRAIN, candidate_id, 0, rung=rung))
-        if updated(session, update(Candidate).where(
-                Candidate.id == candidate_id, Candidate.status == CandidateStatus.SUCCEEDED,
-                Candidate.rung == generation.rung,
-        ).values(status=CandidateStatus.QUEUED, rung=rung, epochs_target=rungs[rung], attempts=0,
-                 job_id=job.job_id, worker=None, started_at=None, finished_at=None, heartbeat_at=now,
-                 progress_epoch=None, progress_loss=None, error=None)):
+        if transition(session, Candidate, CandidateStatus.QUEUED, Candidate.id == candidate_id,
+                      Candidate.rung == generation.rung, sources=[CandidateStatus.SUCCEEDED], rung=rung,
+                      epochs_target=rungs[rung], attempts=0, job_id=job.job_id, worker=None, started_at=None,
+                      finished_at=None, heartbeat_at=now, progress_epoch=None, progress_loss=None, error=None):
             jobs.append(job)
     updated(session, update(Generation).where(Generation.id == generation.id).values(rung=rung))
     return jobs

@@ -8,6 +8,7 @@ from sqlalchemy.orm import Session
 from core.db.models import Run, Search
 from core.db.types import utcnow
 from core.states import ACTIVE, RunStatus, SearchStatus
+from core.transitions import transition
 
 
 def mark_started(session: Session, run_id: int) -> None:
@@ -15,25 +16,20 @@ def mark_started(session: Session, run_id: int) -> None:
     now = utcnow()
     run = session.get_one(Run, run_id)
     if run.status == RunStatus.QUEUED:
-        run.status = RunStatus.RUNNING
-        run.started_at = now
+        transition(session, run, RunStatus.RUNNING, started_at=now)
     search = session.get_one(Search, run.search_id)
     if search.status == SearchStatus.QUEUED:
-        search.status = SearchStatus.RUNNING
-        search.started_at = now
+        transition(session, search, SearchStatus.RUNNING, started_at=now)
 
 
 def fail_run(session: Session, search: Search, run: Run, reason: str) -> None:
     """The run cannot go on: ``failed`` with ``reason``; the search settles if it was the last run."""
-    run.status = RunStatus.FAILED
-    run.error = reason
-    run.finished_at = utcnow()
+    transition(session, run, RunStatus.FAILED, error=reason, finished_at=utcnow())
     settle_search(session, search)
 
 
 def succeed_run(session: Session, search: Search, run: Run) -> None:
-    run.status = RunStatus.SUCCEEDED
-    run.finished_at = utcnow()
+    transition(session, run, RunStatus.SUCCEEDED, finished_at=utcnow())
     settle_search(session, search)
 
 
@@ -47,9 +43,8 @@ def settle_search(session: Session, search: Search) -> None:
     if search.status not in ACTIVE or any(r.status in ACTIVE for r in runs):
         return
     failed = [r for r in runs if r.status == RunStatus.FAILED]
-    search.finished_at = utcnow()
     if failed:
-        search.status = SearchStatus.FAILED
-        search.status_reason = "; ".join(f"run {r.id} (multiplier {r.multiplier}): {r.error}" for r in failed)
+        transition(session, search, SearchStatus.FAILED, finished_at=utcnow(), status_reason="; ".join(
+            f"run {r.id} (multiplier {r.multiplier}): {r.error}" for r in failed))
     else:
-        search.status = SearchStatus.SUCCEEDED
+        transition(session, search, SearchStatus.SUCCEEDED, finished_at=utcnow())

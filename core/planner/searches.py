@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
-from sqlalchemy import exists, select, update
+from sqlalchemy import exists, select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -16,6 +16,7 @@ from core.jobs import Job
 from core.planner.generations import advance
 from core.recipe import Recipe
 from core.states import ACTIVE, CandidateStatus, FinalStatus, RunStatus, SearchStatus
+from core.transitions import transition
 from search_space.devices import DeviceProfile, flops_threshold
 from search_space.space import SearchSpace, minimal_parent
 
@@ -134,30 +135,20 @@ def _end_search(session: Session, search_id: int, status: SearchStatus, reason: 
     if search is None or search.status not in ACTIVE:
         return []
     now = utcnow()
-    search.status = status
-    search.status_reason = reason
-    search.finished_at = now
+    transition(session, search, status, status_reason=reason, finished_at=now)
     run_error = reason if status == SearchStatus.FAILED else None
-    session.execute(
-        update(Run).where(Run.search_id == search_id, Run.status.in_(ACTIVE))
-        .values(status=status, error=run_error, finished_at=now).execution_options(synchronize_session=False)
-    )
+    transition(session, Run, status, Run.search_id == search_id, sources=ACTIVE, error=run_error, finished_at=now)
     job_ids = [j for j in session.scalars(
         select(Candidate.job_id).where(Candidate.search_id == search_id, Candidate.status == CandidateStatus.QUEUED)
     ) if j]
-    session.execute(
-        update(Candidate).where(Candidate.search_id == search_id, Candidate.status == CandidateStatus.QUEUED)
-        .values(status=CandidateStatus.FAILED, error=child_error, finished_at=now)
-        .execution_options(synchronize_session=False)
-    )
+    transition(session, Candidate, CandidateStatus.FAILED, Candidate.search_id == search_id,
+               sources=[CandidateStatus.QUEUED], error=child_error, finished_at=now)
     finals = session.scalars(
         select(FinalModel).join(Run, FinalModel.run_id == Run.id)
         .where(Run.search_id == search_id, FinalModel.status == FinalStatus.QUEUED)
     ).all()
     for final in finals:
-        final.status = status
-        final.error = run_error
-        final.finished_at = now
+        transition(session, final, status, sources=[FinalStatus.QUEUED], error=run_error, finished_at=now)
         if final.job_id:
             job_ids.append(final.job_id)
     return job_ids

@@ -29,6 +29,7 @@ from core.planner.statements import updated
 from core.recipe import Recipe
 from core.results import EvaluationResult, Failure, FinalOutcome, FinalTrainingResult, TrainingOutcome
 from core.states import ACTIVE, CandidateStatus, FinalStatus, SearchStatus
+from core.transitions import transition
 from search_space.genome import Genome
 
 
@@ -62,10 +63,9 @@ def claim(session: Session, job: Job, worker: str) -> TrainingTask | None:
     """
     table = _TABLES[job.kind]
     now = utcnow()
-    won = updated(session, update(table.model).where(
-        table.key == job.target_id, table.model.status == table.queued, table.model.job_id == job.job_id,
-    ).values(status=table.running, worker=worker, started_at=now, heartbeat_at=now, progress_epoch=None,
-             progress_loss=None))
+    won = transition(session, table.model, table.running, table.key == job.target_id,
+                     table.model.job_id == job.job_id, sources=[table.queued], worker=worker, started_at=now,
+                     heartbeat_at=now, progress_epoch=None, progress_loss=None)
     if not won:
         return None
     if job.kind is JobKind.TRAIN:
@@ -108,13 +108,13 @@ def finish_candidate(session: Session, job: Job, outcome: TrainingOutcome) -> li
     generation = session.get_one(Generation, candidate.generation_id, with_for_update=True)
     values: dict[str, Any] = {"finished_at": utcnow(), "heartbeat_at": None}
     if isinstance(outcome, EvaluationResult):
-        values |= {"status": CandidateStatus.SUCCEEDED, **result_columns(outcome), "error": None,
-                   **trained_columns(session, candidate, outcome.epochs_run)}
+        to = CandidateStatus.SUCCEEDED
+        values |= {**result_columns(outcome), "error": None, **trained_columns(session, candidate, outcome.epochs_run)}
         if outcome.inherited is not None:
             values["inherited"] = outcome.inherited
     else:
-        values |= {"status": CandidateStatus.FAILED, "error": outcome.error}
-    if not updated(session, update(Candidate).where(*_owned_by(job)).values(**values)):
+        to, values["error"] = CandidateStatus.FAILED, outcome.error
+    if not transition(session, Candidate, to, *_owned_by(job), **values):
         return []
     if isinstance(outcome, EvaluationResult) and outcome.checkpoint is not None:
         store_checkpoint(session, candidate.id, outcome.epochs_run, outcome.checkpoint)
@@ -128,10 +128,11 @@ def finish_final(session: Session, job: Job, outcome: FinalOutcome) -> list[Job]
     search = session.get_one(Search, run.search_id, with_for_update=True)
     values: dict[str, Any] = {"finished_at": utcnow(), "heartbeat_at": None}
     if isinstance(outcome, FinalTrainingResult):
-        values |= {"status": FinalStatus.SUCCEEDED, "error": None, "metrics": outcome.metrics}
+        to = FinalStatus.SUCCEEDED
+        values |= {"error": None, "metrics": outcome.metrics}
     else:
-        values |= {"status": FinalStatus.FAILED, "error": outcome.error}
-    if not updated(session, update(FinalModel).where(*_owned_by(job)).values(**values)) or run.status not in ACTIVE:
+        to, values["error"] = FinalStatus.FAILED, outcome.error
+    if not transition(session, FinalModel, to, *_owned_by(job), **values) or run.status not in ACTIVE:
         return []
     if isinstance(outcome, FinalTrainingResult):
         _store_artifacts(session, run.id, outcome)
@@ -158,9 +159,9 @@ def fail_job(session: Session, job: Job, reason: str) -> list[Job]:
     runs. Nothing when the row is no longer the job's.
     """
     table = _TABLES[job.kind]
-    if not updated(session, update(table.model).where(*_owned_by(job)).values(
-            status=CandidateStatus.FAILED if job.kind is JobKind.TRAIN else FinalStatus.FAILED, error=reason,
-            finished_at=utcnow(), heartbeat_at=None)):
+    failed = CandidateStatus.FAILED if job.kind is JobKind.TRAIN else FinalStatus.FAILED
+    if not transition(session, table.model, failed, *_owned_by(job), error=reason, finished_at=utcnow(),
+                      heartbeat_at=None):
         return []
     run_id = job.target_id if job.kind is JobKind.FINAL else session.get_one(Candidate, job.target_id).run_id
     run = session.get_one(Run, run_id, with_for_update=True)
@@ -245,8 +246,7 @@ def retry_stale(session: Session, stale: StaleJob) -> list[Job]:
     rung = (session.scalar(select(Candidate.rung).where(Candidate.id == target)) or 0) if kind is JobKind.TRAIN else 0
     retry = Job(kind, target, job_id_for(kind, target, stale.attempts + 1, rung=rung))
     table = _TABLES[kind]
-    won = updated(session, update(table.model).where(*_owned_by(stale.job)).values(
-        status=table.queued, attempts=stale.attempts + 1, job_id=retry.job_id, worker=None, started_at=None,
-        progress_epoch=None, progress_loss=None, error=lost, heartbeat_at=utcnow(),
-    ))
+    won = transition(session, table.model, table.queued, *_owned_by(stale.job), sources=[table.running],
+                     attempts=stale.attempts + 1, job_id=retry.job_id, worker=None, started_at=None,
+                     progress_epoch=None, progress_loss=None, error=lost, heartbeat_at=utcnow())
     return [retry] if won else []

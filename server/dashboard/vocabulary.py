@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from typing import Any
 
-from core.states import ACTIVE, FINISHED, PENDING, RANKED, CandidateStatus, SearchStatus
+from core.states import ACTIVE, FINISHED, PENDING, RANKED, CandidateStatus, SearchStatus, TFLiteStatus
 
 
 def vocabulary() -> dict[str, Any]:
@@ -20,6 +20,7 @@ def vocabulary() -> dict[str, Any]:
         # by member name, e.g. ``candidate.rejected``, so no value is spelled twice
         "candidate": {status.name.lower(): status.value for status in CandidateStatus},
         "search": {status.name.lower(): status.value for status in SearchStatus},
+        "tflite": {status.name.lower(): status.value for status in TFLiteStatus},
         "classes": ["background", "grasp", "dont_grasp"],
         "class_names": {"background": "background", "grasp": "grasp", "dont_grasp": "don't grasp"},
     }

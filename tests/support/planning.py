@@ -1,6 +1,6 @@
 """Driving the planner as workers would, with stand-in results (no training): for the core's tests.
 
-:func:`make_search` records a small search through the store; :func:`run_child` and
+:func:`make_search` records a small search through the orchestrator; :func:`run_child` and
 :func:`run_final` claim a job and finish it as a worker does; :func:`drive` does that for
 every job until the search has nothing left to do.
 """

@@ -80,7 +80,7 @@
     for (let i = 0; i < columns.id.length; i++) if (columns.status[i] === V.candidate.rejected) rejected.push(i);
     data.push({
       type: "scatter", mode: "markers", name: "rejected (over threshold, never trained)",
-      meta: {kind: "rejected"},
+      meta: {kind: V.candidate.rejected},
       x: rejected.map((i) => columns.predicted_latency_s[i]),
       y: rejected.map(() => 0),
       customdata: rejected.map((i) => columns.id[i]),

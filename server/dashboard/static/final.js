@@ -22,7 +22,7 @@
   function deviceTable(final, device) {
     const tflite = (final.metrics || {}).tflite || {};
     if (!final.measured) {
-      return h("p", {id: "tflite-status", class: final.tflite_status === "failed" ? "error" : "muted"},
+      return h("p", {id: "tflite-status", class: final.tflite_status === V.tflite.failed ? "error" : "muted"},
         `No TensorFlow Lite files (${final.tflite_status || "not recorded"})`
         + (final.tflite_error ? `: ${final.tflite_error}` : "."));
     }

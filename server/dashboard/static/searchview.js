@@ -154,7 +154,7 @@
       nodes.scatter.on("plotly_click", (event) => {
         const point = event.points && event.points[0];
         const kind = point && point.data.meta && point.data.meta.kind;
-        if (point && (kind === "trained" || kind === "rejected")) {
+        if (point && (kind === "trained" || kind === C.rejected)) {
           options.open(affnas.links.candidate(searchId, point.customdata));
         }
       });
