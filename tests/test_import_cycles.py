@@ -10,8 +10,7 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("affnas", "board_agent", "core", "search_space", "server", "worker")
+from tests.test_architecture import PACKAGES, ROOT
 
 
 def module_name(path: Path, root: Path = ROOT) -> str:
