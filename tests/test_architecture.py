@@ -16,7 +16,7 @@ import pytest
 
 from core import states
 from core.db.models import Base
-from core.states import CandidateStatus, GenerationStatus, MeasurementStatus, SearchStatus
+from core.states import CandidateStatus, MeasurementStatus, SearchStatus
 from core.transitions import LIFECYCLES
 from server.dashboard.vocabulary import vocabulary
 
@@ -25,7 +25,10 @@ PACKAGES = ("affnas", "core", "search_space", "server", "worker")
 STATE_MODULE = ROOT / "core" / "states.py"
 TRANSITIONS = ROOT / "core" / "transitions.py"
 PLANNER = ROOT / "core" / "planner"
-STATUS_VALUES = {m.value for enum in (SearchStatus, CandidateStatus, GenerationStatus) for m in enum}
+STATE_ENUMS = {obj for obj in vars(states).values() if isinstance(obj, type) and issubclass(obj, StrEnum)
+               and obj.__module__ == states.__name__}
+STATUS_VALUES = {member.value for enum in STATE_ENUMS for member in enum}
+"""Every value of every state enum of core.states."""
 
 
 def modules(*packages: str) -> Iterator[Path]:
@@ -214,9 +217,6 @@ def test_the_door_scan_sees_the_orchestrator_calling_writers():
 
 
 # -- the transition table covers every enum, the inserts, and the dashboard's scripts ---------------------------
-STATE_ENUMS = {obj for obj in vars(states).values() if isinstance(obj, type) and issubclass(obj, StrEnum)
-               and obj.__module__ == states.__name__}
-ALL_STATUS_VALUES = {member.value for enum in STATE_ENUMS for member in enum}
 STATIC = ROOT / "server" / "dashboard" / "static"
 
 
@@ -277,13 +277,13 @@ def test_the_dashboards_scripts_spell_no_status():
     """They take every status from the vocabulary (server.dashboard.vocabulary), never a literal."""
     literals = re.compile(r"""(["'`])([a-z_]+)\1""")
     found = [f"{name}: {match.group(0)}" for name, text in _js_sources().items()
-             for match in literals.finditer(text) if match.group(2) in ALL_STATUS_VALUES]
+             for match in literals.finditer(text) if match.group(2) in STATUS_VALUES]
     assert found == []
 
 
 def test_the_dashboards_scripts_name_only_members_of_the_enums():
     groups = {key: value for key, value in vocabulary().items() if isinstance(value, dict)
-              and set(value.values()) <= ALL_STATUS_VALUES}
+              and set(value.values()) <= STATUS_VALUES}
     assert {"candidate", "search", "tflite"} <= set(groups)
     used: list[tuple[str, str, str]] = []
     for name, text in _js_sources().items():
@@ -297,6 +297,6 @@ def test_the_dashboards_scripts_name_only_members_of_the_enums():
 
 def test_the_stylesheet_colours_only_statuses_and_every_badge_status():
     coloured = set(re.findall(r"\.status-([a-z_]+)", (STATIC / "style.css").read_text(encoding="utf-8")))
-    assert coloured <= ALL_STATUS_VALUES
+    assert coloured <= STATUS_VALUES
     badged = {s.value for enum in (SearchStatus, CandidateStatus, MeasurementStatus) for s in enum}
     assert badged <= coloured
