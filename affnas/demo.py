@@ -25,6 +25,9 @@ import httpx
 from affnas.client_commands import bar
 from affnas.errors import CommandError
 from core.states import ACTIVE, BARRIER_DONE, FINISHED, CandidateStatus, RunStatus, SearchStatus
+from search_space.fidelity import FIDELITIES, FULL
+from search_space.reaches import REACHES, RESAMPLE
+from search_space.strategies import EVOLUTION, STRATEGIES
 
 DEMO_SEARCH: dict[str, Any] = {
     "dataset": "synthetic",
@@ -35,9 +38,9 @@ DEMO_SEARCH: dict[str, Any] = {
     "batch_size": 32,
     "seed": 0,
     "final_epochs": 15,
-    "strategy": "evolution",
-    "mutation": "resample",
-    "fidelity": "full",
+    "strategy": EVOLUTION,
+    "mutation": RESAMPLE,
+    "fidelity": FULL,
     "inherit": True,
 }
 """A search of about 6 minutes on two cores, set-up included (BENCHMARKS.md, "The demo"), that ends with a network
@@ -66,11 +69,11 @@ def add_parser(sub: Any) -> None:
                    help="upper bound on each run's final training (default: %(default)s)")
     p.add_argument("--multipliers", type=float, nargs="+", default=DEMO_SEARCH["flops_multipliers"],
                    help="Flops threshold multipliers, one run each (default: %(default)s)")
-    p.add_argument("--strategy", choices=("evolution", "random", "aging"), default=DEMO_SEARCH["strategy"],
+    p.add_argument("--strategy", choices=STRATEGIES.names(), default=DEMO_SEARCH["strategy"],
                    help="how runs propose children (default: %(default)s)")
-    p.add_argument("--mutation", choices=("step", "resample"), default=DEMO_SEARCH["mutation"],
+    p.add_argument("--mutation", choices=REACHES.names(), default=DEMO_SEARCH["mutation"],
                    help="how far a mutation moves (default: %(default)s)")
-    p.add_argument("--fidelity", choices=("full", "halving"), default=DEMO_SEARCH["fidelity"],
+    p.add_argument("--fidelity", choices=FIDELITIES.names(), default=DEMO_SEARCH["fidelity"],
                    help="how long children train (default: %(default)s)")
     p.add_argument("--inherit", action=argparse.BooleanOptionalAction, default=DEMO_SEARCH["inherit"],
                    help="children start from their parent's trained weights (default: %(default)s)")

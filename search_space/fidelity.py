@@ -6,19 +6,21 @@ them go on, from their checkpoint, to the next rung's epochs, and so on up to th
 recipe's epochs (Jamieson & Talwalkar's successive halving, one bracket per generation).
 Only a fully trained child can become the parent or the run's best.
 
+Each is a :class:`FidelityKind` registered in :data:`FIDELITIES` (:mod:`search_space.registry`; the first,
+``full``, is the default): its name, description, parameters (``halving``: ``eta``) and rungs.
+
 Pure and torch-free: the planner records what :func:`promoted` decides.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Literal, get_args
 
-Fidelity = Literal["full", "halving"]
-FIDELITIES: tuple[Fidelity, ...] = get_args(Fidelity)
-FULL: Fidelity = "full"
-HALVING: Fidelity = "halving"
+from search_space.registry import Parameter, Registry
+
+Fidelity = str
+"""The name of a fidelity registered in :data:`FIDELITIES`."""
 
 DEFAULT_ETA = 3
 """Halving keeps the best third of a rung (the value Hyperband's authors recommend)."""
@@ -74,3 +76,28 @@ def fully_trained(epochs_run: int, epochs_target: int, recipe_epochs: int) -> bo
     rung's target (more epochs would not have been trained under full fidelity either).
     """
     return epochs_target >= recipe_epochs or epochs_run < epochs_target
+
+
+@dataclass(frozen=True, slots=True)
+class FidelityKind:
+    """A way children train: its name, what the API says of it, its parameters and its rungs."""
+
+    name: str
+    description: str
+    parameters: tuple[Parameter, ...]
+    in_rungs: bool
+    """Whether children train in rungs (their rung, epochs target and checkpoints are recorded)."""
+    rungs: Callable[[int, int, Mapping[str, int]], tuple[int, ...]]
+    """The epochs each rung trains up to, of the recipe's epochs, the children and the parameters."""
+
+
+FIDELITIES: Registry[FidelityKind] = Registry("fidelity")
+FULL = FIDELITIES.register(FidelityKind(
+    "full", "every child the recipe's epochs", (), False, lambda epochs, children, params: (epochs,))).name
+HALVING = FIDELITIES.register(FidelityKind(
+    "halving", "successive halving within each generation: every child trains a first rung of epochs, only the "
+    "best 1/eta go on from their checkpoint, up to the recipe's epochs; only fully trained children may be the "
+    "parent or the best",
+    (Parameter("eta", f"halving only: the share 1/eta of a rung's children that go on (default {DEFAULT_ETA})",
+               MIN_ETA, MAX_ETA, lambda children, params: DEFAULT_ETA),),
+    True, lambda epochs, children, params: rung_epochs(epochs, children, params["eta"]))).name

@@ -14,7 +14,7 @@ The child is always a valid genome inside the space and differs from the parent.
 :func:`spawn_children` draws N_c children under a Flops threshold and keeps every
 over-threshold genome it rejected, with its Flops and the reason.
 
-The *reach* of a move (``mutation``, one of :data:`MUTATIONS`) says how far a numeric
+The *reach* of a move (``mutation``, one of :data:`search_space.reaches.REACHES`) says how far a numeric
 value may go:
 
 - ``"step"`` (the default, the paper's operator as above): ±1 natural step;
@@ -43,22 +43,21 @@ import random
 from collections.abc import Callable, Sequence
 from collections.abc import Set as AbstractSet
 from dataclasses import dataclass
-from typing import Any, Literal, get_args
+from typing import Any
 
 from search_space.cost import genome_flops
 from search_space.genome import MIN_STRIDE2_BLOCKS, Block, Genome, Stride, genome_hash
-from search_space.space import IntRange, SearchSpace, space_violations
+from search_space.reaches import REACHES
+from search_space.space import SearchSpace, space_violations
 
 REJECTED_OVER_THRESHOLD = "flops_over_threshold"
 
-MutationReach = Literal["step", "resample"]
-MUTATIONS: tuple[MutationReach, ...] = get_args(MutationReach)
-"""How far one move may take a numeric value: one step, or anywhere in its range."""
+MutationReach = str
+"""The name of a mutation reach registered in :data:`search_space.reaches.REACHES`."""
 
 
 def _check_reach(mutation: str) -> None:
-    if mutation not in MUTATIONS:
-        raise ValueError(f"mutation: must be one of {', '.join(MUTATIONS)} (got {mutation!r})")
+    REACHES.get(mutation)  # ValueError naming the registered reaches
 
 
 @dataclass(frozen=True, slots=True)
@@ -66,32 +65,6 @@ class Mutation:
     child: Genome
     action: str
     """What changed, e.g. ``blocks[2].kernel_size 5->6`` or ``add_block at 3``."""
-
-
-def _steps(value: int, r: IntRange) -> list[int]:
-    """Values one natural step away inside ``r``; a single unit when the step overshoots both ways."""
-    moves = [v for v in (value - r.step, value + r.step) if v in r]
-    if not moves:
-        moves = [v for v in (value - 1, value + 1) if v in r]
-    return moves
-
-
-def _input_steps(value: int, space: SearchSpace) -> list[int]:
-    allowed = set(space.input_sizes())
-    moves = [v for v in (value - space.input_size.step, value + space.input_size.step) if v in allowed]
-    if not moves:
-        sizes = sorted(allowed - {value}, key=lambda s: abs(s - value))
-        moves = sizes[:1]
-    return moves
-
-
-def _others(value: int, r: IntRange) -> list[int]:
-    """Every value of ``r`` but ``value``, ascending (the ``"resample"`` outcomes)."""
-    return [v for v in range(r.low, r.high + 1) if v != value]
-
-
-def _input_others(value: int, space: SearchSpace) -> list[int]:
-    return [s for s in space.input_sizes() if s != value]
 
 
 Outcome = Callable[[], Mutation]
@@ -111,9 +84,8 @@ def _actions(
 
     ``mutation`` sets the numeric outcomes: ±1 step (``"step"``) or every other value of the range (``"resample"``).
     """
-    _check_reach(mutation)
-    resample = mutation == "resample"
-    steps = _others if resample else _steps
+    reach = REACHES.get(mutation)
+    steps = reach.values
     actions: list[tuple[str, list[Outcome]]] = []
 
     def input_size(new: int) -> Outcome:
@@ -122,7 +94,7 @@ def _actions(
     def head_filters(new: int) -> Outcome:
         return lambda: Mutation(parent.replace(head_filters=new), f"head_filters {parent.head_filters}->{new}")
 
-    sizes = (_input_others if resample else _input_steps)(parent.input_size, space)
+    sizes = reach.input_sizes(parent.input_size, space)
     if sizes:
         actions.append(("input_size", [input_size(new) for new in sizes]))
     heads = steps(parent.head_filters, space.head_filters)

@@ -3,9 +3,10 @@
 - **Size**: thresholds × children × generations (the children it may train) is at most
   ``AFFNAS_MAX_SEARCH_CHILDREN``, and thresholds × children (one generation, spawned
   while the submitting request waits) at most ``AFFNAS_MAX_GENERATION_CHILDREN``.
-- **Feasibility**: every run can spawn its first generation: the start genome has at least
-  ``children`` distinct mutations under the run's Flops threshold. Otherwise the search
-  would fail the moment it started; it is refused with the reason instead.
+- **Feasibility**: every run can spawn its first generation, as its strategy judges it
+  (``evolution``: the start genome has at least ``children`` distinct mutations under the
+  run's Flops threshold). Otherwise the search would fail the moment it started; it is
+  refused with the reason instead.
 
 Each problem comes back as ``(loc, message)`` for a 422 naming the field.
 
@@ -18,10 +19,9 @@ from __future__ import annotations
 from core.catalog import DatasetSpec
 from core.dataset_snapshot import cached_snapshot
 from core.settings import Settings
-from search_space.cost import genome_flops
 from search_space.devices import flops_threshold
-from search_space.mutation import distinct_children
 from search_space.space import minimal_parent
+from search_space.strategies import STRATEGIES, Admitting
 from server.schemas import SearchRequest
 
 Problem = tuple[tuple[str | int, ...], str]
@@ -44,35 +44,15 @@ def size_problems(request: SearchRequest, settings: Settings) -> list[Problem]:
 
 
 def feasibility_problems(request: SearchRequest, base_flops: int) -> list[Problem]:
-    """Whether every run's first generation can be proposed: enough distinct mutations of the start genome
-    under each threshold (evolution), or at least the smallest network of the space under it (random and
-    aging, whose first generation samples the space)."""
+    """Whether every run's first generation can be proposed, as the request's strategy judges it
+    (:meth:`search_space.strategies.Strategy.admission`: evolution needs enough distinct mutations of the start
+    genome under each threshold; random and aging, whose first generation samples the space, the smallest
+    network of the space under it)."""
     space = request.resolved_space()
-    start = minimal_parent(space)
-    problems: list[Problem] = []
-    if request.strategy != "evolution":
-        smallest = genome_flops(start)
-        for i, multiplier in enumerate(request.flops_multipliers):
-            threshold = flops_threshold(multiplier, base_flops)
-            if smallest > threshold:
-                problems.append((("body", "flops_multipliers", i),
-                                 f"multiplier {multiplier}: no network of this search space fits under its threshold "
-                                 f"of {threshold:,} flops (the smallest, {start.canonical()}, has {smallest:,})"))
-        return problems
-    everywhere = distinct_children(start, space, mutation=request.mutation)
-    if everywhere < request.children:
-        problems.append((("body", "children"), f"{request.children} children per generation, but the start genome "
-                         f"{start.canonical()} has only {everywhere} distinct mutations in this search space"))
-        return problems
-    for i, multiplier in enumerate(request.flops_multipliers):
-        threshold = flops_threshold(multiplier, base_flops)
-        fits = distinct_children(start, space, threshold, mutation=request.mutation)
-        if fits < request.children:
-            problems.append((("body", "flops_multipliers", i),
-                             f"multiplier {multiplier}: only {fits} distinct mutations of the start genome "
-                             f"{start.canonical()} fit under its threshold of {threshold:,} flops "
-                             f"({request.children} children asked for)"))
-    return problems
+    thresholds = [(m, flops_threshold(m, base_flops)) for m in request.flops_multipliers]
+    admitting = Admitting(space=space, start=minimal_parent(space), children=request.children,
+                          mutation=request.mutation, thresholds=thresholds)
+    return [(("body", *loc), message) for loc, message in STRATEGIES.get(request.strategy).admission(admitting)]
 
 
 def admission_problems(request: SearchRequest, settings: Settings, base_flops: int) -> list[Problem]:

@@ -8,7 +8,7 @@ statuses are the enums of :mod:`core.states`; the genome is :class:`search_space
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Annotated, Any, Generic, Literal, TypeVar
+from typing import TYPE_CHECKING, Annotated, Any, Generic, Literal, TypeVar
 
 from pydantic import (
     BaseModel,
@@ -17,6 +17,7 @@ from pydantic import (
     GetJsonSchemaHandler,
     StrictBool,
     TypeAdapter,
+    create_model,
     field_validator,
     model_validator,
 )
@@ -46,6 +47,7 @@ from core.states import (
     TFLiteStatus,
     spelled,
 )
+from search_space.concepts import FIDELITIES, REACHES, STRATEGIES
 from search_space.devices import (
     BASE_FLOPS,
     BASE_LATENCY_S,
@@ -56,21 +58,25 @@ from search_space.devices import (
     DeviceProfile,
     default_base_flops,
 )
-from search_space.fidelity import DEFAULT_ETA, MAX_ETA, MIN_ETA, Fidelity
 from search_space.genome import ACTIVATIONS, STRIDES, Activation, Genome
-from search_space.mutation import MUTATIONS, MutationReach
 from search_space.space import DEFAULT_SPACE, RANGE_LIMITS, SearchSpace
-from search_space.strategies import STRATEGIES, StrategyName
+from server.concepts import (
+    FidelityName,
+    FidelityOut,
+    ReachName,
+    ReachOut,
+    StrategyName,
+    StrategyOut,
+    concept_params,
+    concept_problems,
+    parameter_fields,
+)
 
 MAX_GENERATIONS = 1000
 MAX_CHILDREN = 256
 MAX_MULTIPLIERS = 32
 MAX_BASE_FLOPS = 10**13
 
-MAX_POPULATION = 10_000
-AGING_POPULATION_PER_CHILD = 4
-"""An aging search's default population: this many children per generation (its first generations sample it)."""
-FidelityName = Fidelity
 
 FLOPS_TEXT = "Flops (2 × MAC of every convolution)"
 T = TypeVar("T")
@@ -167,7 +173,7 @@ class SearchSpaceOverrides(_StrictIn):
         return SearchSpace.from_overrides(self.model_dump(exclude_none=True))
 
 
-class SearchRequest(BaseModel):
+class _SearchRequestFields(BaseModel):
     """A search to submit: one run per Flops multiplier, each a (1, λ) evolution under its threshold."""
 
     model_config = ConfigDict(extra="forbid")
@@ -203,66 +209,29 @@ class SearchRequest(BaseModel):
     patience: Patience = DEFAULT_RECIPE.patience
     penalty: PenaltyName = DEFAULT_RECIPE.penalty
     final_epochs: FinalEpochs = DEFAULT_RECIPE.final_epochs
-    strategy: StrategyName = Field(
-        default="evolution", description="How each run proposes children: evolution (the paper's (1, λ): "
-        "mutations of the best child of the last generation; default), random (uniform samples of the space under "
-        "the threshold: the baseline) or aging (regularized evolution: a tournament of sample_size among the "
-        "population most recent children, the oldest removed)")
-    mutation: MutationReach = Field(
-        default="step", description="How far a mutation moves: step (one step, e.g. ±4 filters; default) or "
-        "resample (the changed value drawn uniformly from its whole range)")
-    fidelity: FidelityName = Field(
-        default="full", description="How long children train: full (every child the recipe's epochs; default) or "
-        "halving (successive halving within each generation: every child trains a first rung of epochs, only the "
-        "best 1/eta go on from their checkpoint, up to the recipe's epochs; only fully trained children may be the "
-        "parent or the best)")
-    eta: int | None = Field(
-        default=None, ge=MIN_ETA, le=MAX_ETA, strict=True,
-        description=f"halving only: the share 1/eta of a rung's children that go on (default {DEFAULT_ETA})")
+    strategy: StrategyName = STRATEGIES.default
+    """Described in OpenAPI by the registry (:mod:`server.concepts`)."""
+    mutation: ReachName = REACHES.default
+    fidelity: FidelityName = FIDELITIES.default
     inherit: bool = Field(
         default=False, strict=True, description="Children start from their parent's trained weights for every "
         "tensor whose shape the mutation left unchanged, the rest freshly initialised (evolution and aging; "
         "final training still starts from scratch; default false)")
-    population: int | None = Field(
-        default=None, ge=2, le=MAX_POPULATION, strict=True,
-        description=f"aging only: the population P (default {AGING_POPULATION_PER_CHILD} × children)")
-    sample_size: int | None = Field(
-        default=None, ge=1, le=MAX_POPULATION, strict=True,
-        description="aging only: the tournament sample S, at most population (default population / 4, at least 2)")
     measure_on_board: bool = Field(
         default=False, strict=True,
         description="Measure each final model's fp32 and int8 .tflite on the team's board: a measure job per file "
         "on the board queue, taken by `affnas board-agent --command CMD` (default false)")
 
     @model_validator(mode="after")
-    def _strategy_parameters(self) -> SearchRequest:
-        if self.strategy != "aging" and (self.population is not None or self.sample_size is not None):
-            raise ValueError(f"population and sample_size are parameters of the aging strategy, not of "
-                             f"{self.strategy!r}")
-        if self.strategy == "aging":
-            population, sample_size = self.aging_parameters()
-            if sample_size > population:
-                raise ValueError(f"sample_size: at most population ({population}), got {sample_size}")
-        if self.eta is not None and self.fidelity != "halving":
-            raise ValueError(f"eta is a parameter of fidelity 'halving', not of {self.fidelity!r}")
-        if self.inherit and self.strategy == "random":
-            raise ValueError("inherit: a random sample has no parent to inherit from; use evolution or aging")
+    def _strategy_parameters(self) -> _SearchRequestFields:
+        problem = concept_problems(self.model_dump())
+        if problem is not None:
+            raise ValueError(problem)
         return self
-
-    def aging_parameters(self) -> tuple[int, int]:
-        """(population, sample_size) of an aging search, the defaults filled in."""
-        population = self.population or max(2, AGING_POPULATION_PER_CHILD * self.children)
-        return population, self.sample_size or max(2, population // 4)
 
     def strategy_params(self) -> dict[str, int] | None:
         """What the search records of its strategy's and fidelity's parameters (``None``: they have none)."""
-        params: dict[str, int] = {}
-        if self.strategy == "aging":
-            population, sample_size = self.aging_parameters()
-            params |= {"population": population, "sample_size": sample_size}
-        if self.fidelity == "halving":
-            params["eta"] = self.eta or DEFAULT_ETA
-        return params or None
+        return concept_params(self.model_dump())
 
     @field_validator("flops_multipliers")
     @classmethod
@@ -287,6 +256,13 @@ class SearchRequest(BaseModel):
         """The training recipe of the request (``val_fraction`` is the same for every search)."""
         return Recipe(epochs=self.epochs, batch_size=self.batch_size, lr=self.lr, patience=self.patience,
                       penalty=self.penalty, seed=self.seed, final_epochs=self.final_epochs)
+
+
+if TYPE_CHECKING:
+    SearchRequest = _SearchRequestFields
+else:  # a field per registered strategy's and fidelity's parameter (population, sample_size, eta, ...)
+    SearchRequest = create_model("SearchRequest", __base__=_SearchRequestFields, __doc__=_SearchRequestFields.__doc__,
+                                 __module__=__name__, **parameter_fields())
 
 
 # -- responses ----------------------------------------------------------------------------
@@ -494,10 +470,9 @@ class SearchSummary(_Out):
     status: SearchStatus = Field(description=spelled(SearchStatus))
     status_reason: str | None = Field(description="Why the search ended as it did")
     dataset: str = Field(description="Dataset name")
-    strategy: StrategyName = Field(description=f"How runs propose children: {', '.join(STRATEGIES)}")
-    mutation: MutationReach = Field(description=f"How far a mutation moves: {', '.join(MUTATIONS)}")
-    fidelity: FidelityName = Field(description="How long children train: full (the recipe's epochs) or halving "
-                                   "(successive halving within each generation)")
+    strategy: StrategyOut
+    mutation: ReachOut
+    fidelity: FidelityOut
     eta: int | None = Field(description="halving: the share 1/eta of a rung's children that go on")
     rung_epochs: list[int] = Field(description="The epochs each rung trains a child up to (one rung, the recipe's "
                                    "epochs, under full fidelity)")

@@ -15,16 +15,13 @@ from core.results import EpochRecord
 from core.states import FinalStatus, TFLiteStatus
 from search_space.fidelity import HALVING
 from search_space.genome import Genome
-from search_space.mutation import MutationReach
 from search_space.resolve import resolve
-from search_space.strategies import StrategyName
 from server.schemas import (
     Artifacts,
     BoardMeasurementOut,
     CandidateDetail,
     CandidateOut,
     DeviceOut,
-    FidelityName,
     FinalFits,
     FinalOut,
     Inherited,
@@ -147,8 +144,8 @@ def search_summary(row: Search, dataset_name: str, device_name: str, progress: S
     return SearchSummary(
         id=row.id, status=row.status,
         status_reason=row.status_reason, dataset=dataset_name, dataset_snapshot=row.dataset_snapshot,
-        measure_on_board=row.measure_on_board, strategy=cast(StrategyName, row.strategy),
-        mutation=cast(MutationReach, row.mutation_reach), fidelity=cast(FidelityName, row.fidelity),
+        measure_on_board=row.measure_on_board, strategy=row.strategy,
+        mutation=row.mutation_reach, fidelity=row.fidelity,
         eta=eta_of(row) if row.fidelity == HALVING else None, rung_epochs=list(rungs_of(row)),
         inherit=row.inherit, population=(row.strategy_params or {}).get("population"),
         sample_size=(row.strategy_params or {}).get("sample_size"), budget=budget,

@@ -5,10 +5,13 @@ Tables: ``teams`` and ``api_keys`` (only a sha256 of each key is stored), ``data
 built-in boards, and each team's own profiles), ``searches``,
 ``runs`` (one per Flops multiplier), ``generations``, ``candidates`` (every child ever
 proposed, trained, cached or rejected), ``candidate_checkpoints`` (a halving or inheriting
-child's training state) and ``final_models`` (one per run).
+child's training state) and ``final_models`` (one per run), ``final_artifacts`` and ``board_measurements``.
 
 Statuses are short strings checked by a constraint built from the enums of
-:mod:`core.states`, and read back as members of those enums. Every timestamp is
+:mod:`core.states`, and read back as members of those enums; a search's strategy, mutation
+reach and fidelity are names of the registries of :mod:`search_space.registry`, their form
+checked by a constraint (:mod:`core.db.base`). The declarative base is :mod:`core.db.base`;
+the final models' tables are :mod:`core.db.finals`. Every timestamp is
 timezone-aware UTC. ``runs``, ``generations`` and ``candidates`` reference each other (a
 run's parent and best candidate, a generation's parent and selected child); those
 foreign keys are created after the tables (``use_alter``) so both PostgreSQL and SQLite
@@ -18,20 +21,16 @@ can build the cycle.
 from __future__ import annotations
 
 from datetime import datetime
-from enum import StrEnum
 from typing import Any
 
 from sqlalchemy import (
-    JSON,
     BigInteger,
     Boolean,
-    CheckConstraint,
     Float,
     ForeignKey,
     Index,
     Integer,
     LargeBinary,
-    MetaData,
     String,
     Text,
     UniqueConstraint,
@@ -39,35 +38,19 @@ from sqlalchemy import (
     text,
     true,
 )
-from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
+from sqlalchemy.orm import Mapped, mapped_column
 
 from core.catalog import DatasetSpec
-from core.db.types import StatusType, UTCDateTime, utcnow
+from core.db.base import ID_MAX, NAMING_CONVENTION, Base, name_check, status_check
+from core.db.finals import BoardMeasurement, FinalArtifact, FinalModel
+from core.db.types import StatusType, utcnow
 from core.results import EvaluationResult, ValAccuracy
-from core.states import CandidateStatus, FinalStatus, GenerationStatus, MeasurementStatus, RunStatus, SearchStatus
+from core.states import CandidateStatus, GenerationStatus, RunStatus, SearchStatus
 from search_space.devices import DeviceProfile
-
-ID_MAX = 2**31 - 1
-"""The largest id (ids are 32-bit integer columns on PostgreSQL)."""
-
-NAMING_CONVENTION: dict[str, str] = {
-    "ix": "ix_%(table_name)s_%(column_0_N_name)s",
-    "uq": "uq_%(table_name)s_%(column_0_N_name)s",
-    "ck": "ck_%(table_name)s_%(constraint_name)s",
-    "fk": "fk_%(table_name)s_%(column_0_name)s_%(referred_table_name)s",
-    "pk": "pk_%(table_name)s",
-}
-
-
-def _status_check(enum: type[StrEnum]) -> CheckConstraint:
-    """``status IN (...)`` with exactly the values of ``enum``, in their declared order."""
-    allowed = ", ".join(f"'{member.value}'" for member in enum)
-    return CheckConstraint(f"status IN ({allowed})", name="status")
-
-
-class Base(DeclarativeBase):
-    metadata = MetaData(naming_convention=NAMING_CONVENTION)
-    type_annotation_map = {datetime: UTCDateTime(), dict[str, Any]: JSON(), list[Any]: JSON()}
+from search_space.fidelity import FIDELITIES
+from search_space.reaches import REACHES
+from search_space.registry import MAX_NAME_LENGTH
+from search_space.strategies import STRATEGIES
 
 
 class Team(Base):
@@ -147,7 +130,10 @@ class Search(Base):
 
     __tablename__ = "searches"
     __table_args__ = (
-        _status_check(SearchStatus),
+        status_check(SearchStatus),
+        name_check("strategy"),
+        name_check("mutation_reach"),
+        name_check("fidelity"),
         Index(None, "team_id", "created_at"),
     )
 
@@ -170,11 +156,15 @@ class Search(Base):
     """The dataset's fingerprint at submission (:mod:`core.dataset_snapshot`); every worker checks its copy
     against it before it trains. NULL: not recorded (a search older than migration 0006, or the API could not
     list the dataset's files), so not checked."""
-    strategy: Mapped[str] = mapped_column(String(16), default="evolution", server_default="evolution")
-    """How a run proposes children (``search_space.strategies``): evolution, random or aging."""
-    mutation_reach: Mapped[str] = mapped_column(String(16), default="step", server_default="step")
-    """How far a mutation moves (``search_space.mutation``): step or resample."""
-    fidelity: Mapped[str] = mapped_column(String(16), default="full", server_default="full")
+    strategy: Mapped[str] = mapped_column(String(MAX_NAME_LENGTH), default=STRATEGIES.default,
+                                          server_default=STRATEGIES.default)
+    """How a run proposes children: a name of :data:`search_space.strategies.STRATEGIES` (its form checked here)."""
+    mutation_reach: Mapped[str] = mapped_column(String(MAX_NAME_LENGTH), default=REACHES.default,
+                                                server_default=REACHES.default)
+    """How far a mutation moves: a name of :data:`search_space.reaches.REACHES`."""
+    fidelity: Mapped[str] = mapped_column(String(MAX_NAME_LENGTH), default=FIDELITIES.default,
+                                          server_default=FIDELITIES.default)
+    """How long children train: a name of :data:`search_space.fidelity.FIDELITIES`."""
     inherit: Mapped[bool] = mapped_column(Boolean, default=False, server_default=false())
     strategy_params: Mapped[dict[str, Any] | None] = mapped_column(default=None)
     """The strategy's parameters (aging: ``population``, ``sample_size``); NULL for the others."""
@@ -190,7 +180,7 @@ class Run(Base):
 
     __tablename__ = "runs"
     __table_args__ = (
-        _status_check(RunStatus),
+        status_check(RunStatus),
         UniqueConstraint("search_id", "multiplier"),
     )
 
@@ -217,7 +207,7 @@ class Generation(Base):
 
     __tablename__ = "generations"
     __table_args__ = (
-        _status_check(GenerationStatus),
+        status_check(GenerationStatus),
         UniqueConstraint("run_id", "index"),
     )
 
@@ -247,7 +237,7 @@ class Candidate(Base):
 
     __tablename__ = "candidates"
     __table_args__ = (
-        _status_check(CandidateStatus),
+        status_check(CandidateStatus),
         UniqueConstraint("generation_id", "slot"),
         Index(None, "search_id", "run_id", "generation"),
         Index(None, "search_id", "status"),
@@ -318,37 +308,6 @@ class Candidate(Base):
     finished_at: Mapped[datetime | None] = mapped_column(default=None)
 
 
-class FinalModel(Base):
-    """The final training of a run's best architecture: its test metrics; its files are :class:`FinalArtifact` rows.
-
-    The ``*_path`` columns are the files of final models recorded before the store kept
-    artifacts (migration 0005), on the disk of the host that trained them; new rows leave them empty.
-    """
-
-    __tablename__ = "final_models"
-    __table_args__ = (_status_check(FinalStatus),)
-
-    id: Mapped[int] = mapped_column(Integer, primary_key=True)
-    run_id: Mapped[int] = mapped_column(ForeignKey("runs.id", ondelete="CASCADE"), unique=True)
-    candidate_id: Mapped[int] = mapped_column(ForeignKey("candidates.id"))
-    status: Mapped[FinalStatus] = mapped_column(StatusType(FinalStatus), default=FinalStatus.QUEUED)
-    job_id: Mapped[str | None] = mapped_column(Text, default=None)
-    attempts: Mapped[int] = mapped_column(Integer, default=0)
-    metrics: Mapped[dict[str, Any] | None] = mapped_column(default=None)
-    weights_path: Mapped[str | None] = mapped_column(Text, default=None)
-    onnx_path: Mapped[str | None] = mapped_column(Text, default=None)
-    metrics_path: Mapped[str | None] = mapped_column(Text, default=None)
-    overlay_path: Mapped[str | None] = mapped_column(Text, default=None)
-    error: Mapped[str | None] = mapped_column(Text, default=None)
-    worker: Mapped[str | None] = mapped_column(Text, default=None)
-    progress_epoch: Mapped[int | None] = mapped_column(Integer, default=None)
-    progress_loss: Mapped[float | None] = mapped_column(Float, default=None)
-    heartbeat_at: Mapped[datetime | None] = mapped_column(default=None)
-    created_at: Mapped[datetime] = mapped_column(default=utcnow)
-    started_at: Mapped[datetime | None] = mapped_column(default=None)
-    finished_at: Mapped[datetime | None] = mapped_column(default=None)
-
-
 class CandidateCheckpoint(Base):
     """A child's training checkpoint (:mod:`worker.checkpoints`): to go on at its next rung, or to be inherited."""
 
@@ -361,59 +320,6 @@ class CandidateCheckpoint(Base):
     sha256: Mapped[str] = mapped_column(String(64))
     content: Mapped[bytes] = mapped_column(LargeBinary, deferred=True)
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
-
-
-class FinalArtifact(Base):
-    """One file of a final model, its bytes kept in the store (:mod:`core.artifacts`)."""
-
-    __tablename__ = "final_artifacts"
-    __table_args__ = (UniqueConstraint("final_model_id", "kind"),)
-
-    id: Mapped[int] = mapped_column(Integer, primary_key=True)
-    final_model_id: Mapped[int] = mapped_column(ForeignKey("final_models.id", ondelete="CASCADE"), index=True)
-    kind: Mapped[str] = mapped_column(String(32))
-    """A key of :data:`core.artifacts.ARTIFACT_FILES`."""
-    size_bytes: Mapped[int] = mapped_column(BigInteger)
-    sha256: Mapped[str] = mapped_column(String(64))
-    content: Mapped[bytes] = mapped_column(LargeBinary, deferred=True)
-    created_at: Mapped[datetime] = mapped_column(default=utcnow)
-
-
-class BoardMeasurement(Base):
-    """One measurement of a final model's ``.tflite`` (fp32 or int8) on a team's board, by ``affnas board-agent``.
-
-    Queued when the final model succeeds in a search with ``measure_on_board``; a board agent
-    claims it (``job_id``), runs the team's command on the file and records what the command
-    printed, or why it failed (its exit status, timeout or output, and its stderr's tail).
-    """
-
-    __tablename__ = "board_measurements"
-    __table_args__ = (
-        _status_check(MeasurementStatus),
-        UniqueConstraint("final_model_id", "precision"),
-    )
-
-    id: Mapped[int] = mapped_column(Integer, primary_key=True)
-    final_model_id: Mapped[int] = mapped_column(ForeignKey("final_models.id", ondelete="CASCADE"), index=True)
-    search_id: Mapped[int] = mapped_column(ForeignKey("searches.id", ondelete="CASCADE"), index=True)
-    run_id: Mapped[int] = mapped_column(ForeignKey("runs.id", ondelete="CASCADE"))
-    precision: Mapped[str] = mapped_column(String(8))
-    """``fp32`` or ``int8``: which ``.tflite`` of the final model (artifact ``tflite`` or ``tflite_int8``)."""
-    flops: Mapped[int] = mapped_column(BigInteger)
-    """The measured network's Flops (CONTRACT §2), the x of a recalibration's ``(flops, latency_s)`` point."""
-    status: Mapped[MeasurementStatus] = mapped_column(StatusType(MeasurementStatus), default=MeasurementStatus.QUEUED)
-    job_id: Mapped[str | None] = mapped_column(Text, default=None)
-    agent: Mapped[str | None] = mapped_column(Text, default=None)
-    """The name of the board agent that claimed it."""
-    latency_s: Mapped[float | None] = mapped_column(Float, default=None)
-    ram_bytes: Mapped[int | None] = mapped_column(BigInteger, default=None)
-    flash_bytes: Mapped[int | None] = mapped_column(BigInteger, default=None)
-    error: Mapped[str | None] = mapped_column(Text, default=None)
-    stderr: Mapped[str | None] = mapped_column(Text, default=None)
-    """The tail of the command's standard error (kept for failed and succeeded measurements)."""
-    created_at: Mapped[datetime] = mapped_column(default=utcnow)
-    started_at: Mapped[datetime | None] = mapped_column(default=None)
-    finished_at: Mapped[datetime | None] = mapped_column(default=None)
 
 
 # -- a child's result in its columns -------------------------------------------------------
@@ -441,3 +347,10 @@ def val_accuracy_of(row: Any) -> ValAccuracy | None:
     acc = ValAccuracy.model_construct(background=row.val_acc_background, grasp=row.val_acc_grasp,
                                       dont_grasp=row.val_acc_dont_grasp, mean=row.val_acc_mean)
     return acc if acc.complete() else None  # columns written from a validated result: no need to check again
+
+
+__all__ = [
+    "ID_MAX", "NAMING_CONVENTION", "RESULT_COLUMNS", "ApiKey", "Base", "BoardMeasurement", "Candidate",
+    "CandidateCheckpoint", "Dataset", "DeviceProfileRow", "FinalArtifact", "FinalModel", "Generation", "Run",
+    "Search", "Team", "result_columns", "val_accuracy_of",
+]

@@ -9,14 +9,13 @@ child cached), and after the last generation queue the run's final training.
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
 import random
 from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import datetime
-from typing import Any, cast
+from typing import Any
 
 from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session
@@ -32,9 +31,10 @@ from core.states import ACTIVE, BARRIER_DONE, RANKED, CandidateStatus, FinalStat
 from search_space.cost import genome_cost
 from search_space.devices import DeviceProfile
 from search_space.genome import Genome
-from search_space.mutation import ChildGenerationError, MutationReach, Offspring, Rejected, spawn_children
+from search_space.mutation import ChildGenerationError, Offspring, Rejected
+from search_space.registry import resolve_parameters
 from search_space.space import SearchSpace
-from search_space.strategies import AGING, EVOLUTION, RANDOM, Member, aging_children, aging_population, random_children
+from search_space.strategies import STRATEGIES, Member, Proposing
 
 _NO_SLOT = 1 << 30
 
@@ -124,7 +124,8 @@ def _spawn_generation(
     device = session.get_one(DeviceProfileRow, search.device_id).profile()
     rng = run_rng(search.seed, run.multiplier, index)
     now = utcnow()
-    mutated_from = parent_id if search.strategy == EVOLUTION else None  # one parent for the whole generation
+    one_parent = STRATEGIES.get(search.strategy).one_parent  # one parent for the whole generation (evolution)
+    mutated_from = parent_id if one_parent else None
     try:
         offspring = _propose(session, search, run, parent, space, rng)
     except ChildGenerationError as exc:
@@ -216,50 +217,34 @@ def _add_rejected(
         ))
 
 
-def _propose(session: Session, search: Search, run: Run, parent: Genome, space: SearchSpace,
-             rng: random.Random) -> Offspring:
-    """The next generation's children as the search's strategy proposes them (:mod:`search_space.strategies`).
+@dataclass(frozen=True, slots=True)
+class _History:
+    """A run's history as its strategy asks for it (:class:`search_space.strategies.RunHistory`), queried on demand."""
 
-    ``evolution`` mutates ``parent`` (the last generation's best) exactly as before strategies
-    existed. ``random`` samples the space; ``aging`` samples it until the run has ``population``
-    trained children, then mutates tournament winners among the most recent of them.
-    Genomes the run already holds are not proposed again by ``random`` and ``aging``.
-    """
-    mutation = cast(MutationReach, search.mutation_reach)
-    if search.strategy == EVOLUTION:
-        return spawn_children(parent, space, search.children, run.flops_threshold, rng, mutation=mutation)
-    seen = frozenset(session.scalars(select(Candidate.canonical).where(Candidate.run_id == run.id)))
-    if search.strategy == RANDOM:
-        return _random_samples(space, search.children, run.flops_threshold, rng, seen)
-    if search.strategy == AGING:
-        params = search.strategy_params or {}
-        population_size, sample_size = int(params["population"]), int(params["sample_size"])
-        ranked = session.scalars(
-            select(Candidate).where(Candidate.run_id == run.id, Candidate.status.in_(RANKED),
+    session: Session
+    run_id: int
+
+    def members(self) -> list[Member]:
+        ranked = self.session.scalars(
+            select(Candidate).where(Candidate.run_id == self.run_id, Candidate.status.in_(RANKED),
                                     Candidate.penalty.is_not(None), Candidate.fully_trained.is_(True))
             .order_by(Candidate.generation, Candidate.slot, Candidate.id)
         ).all()
-        history = [Member(id=c.id, genome=Genome.from_dict(c.genome), penalty=float(c.penalty or 0.0), order=i)
-                   for i, c in enumerate(ranked)]
-        population = aging_population(history, population_size)
-        if len(population) < population_size:  # the initial population: random samples
-            return _random_samples(space, search.children, run.flops_threshold, rng, seen)
-        return aging_children(population, sample_size, space, search.children, run.flops_threshold, rng,
-                              mutation=mutation, seen=seen)
-    raise ValueError(f"search {search.id}: unknown strategy {search.strategy!r}")
+        return [Member(id=c.id, genome=Genome.from_dict(c.genome), penalty=float(c.penalty or 0.0), order=i)
+                for i, c in enumerate(ranked)]
+
+    def seen(self) -> frozenset[str]:
+        return frozenset(self.session.scalars(select(Candidate.canonical).where(Candidate.run_id == self.run_id)))
 
 
-def _random_samples(space: SearchSpace, n: int, threshold: int, rng: random.Random,
-                    seen: frozenset[str]) -> Offspring:
-    """:func:`random_children` with its over-threshold draws counted (``attempts``), not recorded one by one.
-
-    Under a small threshold most uniform draws of the space are over it (about 870 per child
-    at ×0.25 of 13.4 MFlops): they are not mutations of anything worth a row each.
-    """
-    try:
-        return dataclasses.replace(random_children(space, n, threshold, rng, seen=seen), rejected=())
-    except ChildGenerationError as exc:
-        raise ChildGenerationError(str(exc), exc.children, (), exc.attempts) from None
+def _propose(session: Session, search: Search, run: Run, parent: Genome, space: SearchSpace,
+             rng: random.Random) -> Offspring:
+    """The next generation's children as the search's strategy proposes them (:mod:`search_space.strategies`)."""
+    strategy = STRATEGIES.get(search.strategy)
+    params = resolve_parameters(strategy.parameters, search.strategy_params or {}, search.children)
+    return strategy.propose(Proposing(space=space, children=search.children, flops_threshold=run.flops_threshold,
+                                      rng=rng, mutation=search.mutation_reach, params=params, parent=parent,
+                                      history=_History(session, run.id)))
 
 
 def _candidate_row(

@@ -21,8 +21,9 @@ from core.jobs import Job, JobKind, ParentWeights, job_id_for
 from core.planner.statements import updated
 from core.recipe import Recipe
 from core.states import CandidateStatus
-from search_space.fidelity import DEFAULT_ETA, HALVING, RungResult, fully_trained, promoted, rung_epochs
+from search_space.fidelity import DEFAULT_ETA, FIDELITIES, RungResult, fully_trained, promoted
 from search_space.genome import Genome
+from search_space.registry import resolve_parameters
 
 
 def eta_of(search: Search) -> int:
@@ -33,14 +34,19 @@ def eta_of(search: Search) -> int:
 def rungs_of(search: Search) -> tuple[int, ...]:
     """The epochs of each rung of ``search``'s generations: one rung, the recipe's epochs, under full fidelity."""
     epochs = Recipe.model_validate(search.recipe).epochs
-    if search.fidelity != HALVING:
-        return (epochs,)
-    return rung_epochs(epochs, search.children, eta_of(search))
+    fidelity = FIDELITIES.get(search.fidelity)
+    params = resolve_parameters(fidelity.parameters, search.strategy_params or {}, search.children)
+    return fidelity.rungs(epochs, search.children, params)
+
+
+def _in_rungs(search: Search) -> bool:
+    """Whether ``search``'s children train in rungs (:attr:`search_space.fidelity.FidelityKind.in_rungs`)."""
+    return FIDELITIES.get(search.fidelity).in_rungs
 
 
 def first_rung(search: Search) -> dict[str, Any]:
     """The rung columns of a freshly spawned child of ``search`` (none under full fidelity)."""
-    if search.fidelity != HALVING:
+    if not _in_rungs(search):
         return {}
     rungs = rungs_of(search)
     return {"rung": 0, "epochs_target": rungs[0], "fully_trained": len(rungs) == 1}
@@ -54,7 +60,7 @@ def trained_columns(session: Session, candidate: Candidate, epochs_run: int) -> 
     if candidate.epochs_target is None:
         return {}
     search = session.get_one(Search, candidate.search_id)
-    if search.fidelity != HALVING:
+    if not _in_rungs(search):
         return {}
     recipe_epochs = Recipe.model_validate(search.recipe).epochs
     return {"fully_trained": fully_trained(epochs_run, candidate.epochs_target, recipe_epochs)}
@@ -66,7 +72,7 @@ def next_rung(session: Session, search: Search, generation: Generation) -> list[
     Caller holds the generation's row lock, and every slotted child of the rung is done.
     """
     rungs = rungs_of(search)
-    if search.fidelity != HALVING or generation.rung + 1 >= len(rungs):
+    if not _in_rungs(search) or generation.rung + 1 >= len(rungs):
         return []
     at_rung = session.scalars(select(Candidate).where(
         Candidate.generation_id == generation.id, Candidate.slot.is_not(None), Candidate.rung == generation.rung,
@@ -119,7 +125,7 @@ def child_inputs(session: Session, search: Search, candidate: Candidate) -> dict
     starts from its parent's checkpoint (a cached parent's is its source's), if the parent
     was trained.
     """
-    if search.fidelity != HALVING and not search.inherit:
+    if not _in_rungs(search) and not search.inherit:
         return {}
     inputs: dict[str, Any] = {"keep_checkpoint": True, "epochs": candidate.epochs_target,
                               "rung": candidate.rung or 0}

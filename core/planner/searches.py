@@ -17,7 +17,10 @@ from core.planner.generations import advance
 from core.recipe import Recipe
 from core.states import ACTIVE, CandidateStatus, FinalStatus, RunStatus, SearchStatus
 from search_space.devices import DeviceProfile, flops_threshold
+from search_space.fidelity import FIDELITIES, FULL
+from search_space.reaches import REACHES, STEP
 from search_space.space import SearchSpace, minimal_parent
+from search_space.strategies import EVOLUTION, STRATEGIES
 
 CANCELLED_BEFORE_TRAINING = "cancelled before training"
 """The error of a child that was still queued when its search was cancelled."""
@@ -46,11 +49,12 @@ class NewSearch:
     """The dataset's fingerprint as the API saw it (:mod:`core.dataset_snapshot`); ``None``: not checked."""
     measure_on_board: bool = False
     """Whether each final model's ``.tflite`` files are measured by a board agent."""
-    strategy: str = "evolution"
-    """How runs propose children (:mod:`search_space.strategies`)."""
-    mutation_reach: str = "step"
-    """How far a mutation moves (:mod:`search_space.mutation`)."""
-    fidelity: str = "full"
+    strategy: str = EVOLUTION
+    """How runs propose children: a name of :data:`search_space.strategies.STRATEGIES`."""
+    mutation_reach: str = STEP
+    """How far a mutation moves: a name of :data:`search_space.reaches.REACHES`."""
+    fidelity: str = FULL
+    """How long children train: a name of :data:`search_space.fidelity.FIDELITIES`."""
     inherit: bool = False
     strategy_params: dict[str, Any] | None = None
     """The strategy's parameters (aging: ``population`` and ``sample_size``)."""
@@ -60,8 +64,11 @@ def create_search(session: Session, new: NewSearch) -> int:
     """Insert the search (``queued``) and one run per multiplier; the search id.
 
     The dataset row is a snapshot of the catalog entry, upserted by name; the device is the
-    team's own profile row, or the snapshot of a built-in (see :func:`_device_id`).
+    team's own profile row, or the snapshot of a built-in (see :func:`_device_id`). The strategy,
+    mutation reach and fidelity must be registered (``ValueError`` naming the registered ones):
+    the database checks only their form.
     """
+    STRATEGIES.get(new.strategy), REACHES.get(new.mutation_reach), FIDELITIES.get(new.fidelity)
     search = Search(
         team_id=new.team_id,
         dataset_id=_upsert_by_name(session, Dataset, new.dataset.name, _dataset_values(new.dataset)),

@@ -15,7 +15,6 @@ from search_space.cost import genome_flops
 from search_space.genome import Block, Genome
 from search_space.mutation import (
     ACTION_KINDS,
-    MUTATIONS,
     REJECTED_OVER_THRESHOLD,
     ChildGenerationError,
     Mutation,
@@ -23,6 +22,7 @@ from search_space.mutation import (
     mutate,
     spawn_children,
 )
+from search_space.reaches import REACHES
 from search_space.space import DEFAULT_SPACE, IntRange, SearchSpace, in_search_space, minimal_parent, random_genome
 from tests.search_space.strategies import genomes
 
@@ -549,7 +549,7 @@ def test_distinct_children_under_a_threshold():
 
 
 def test_mutation_reaches() -> None:
-    assert MUTATIONS == ("step", "resample")
+    assert REACHES.names() == ("step", "resample") and REACHES.default == "step"
 
 
 PINNED_STEP_CHAIN = [

@@ -40,7 +40,8 @@ HEADS_THRESHOLD = genome_flops(HEADS[6])
 
 
 def test_strategy_names() -> None:
-    assert STRATEGIES == ("evolution", "random", "aging") == (EVOLUTION, RANDOM, AGING)
+    assert STRATEGIES.names() == ("evolution", "random", "aging") == (EVOLUTION, RANDOM, AGING)
+    assert STRATEGIES.default == EVOLUTION
 
 
 # -- random_children --------------------------------------------------------------------------

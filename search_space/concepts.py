@@ -1,0 +1,33 @@
+"""Every registry of the search's concepts together: what a search request names and sets.
+
+A search names one strategy, one mutation reach and one fidelity; the strategies' and the
+fidelities' parameters are request fields of their own (:func:`parameters`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from search_space.fidelity import FIDELITIES
+from search_space.reaches import REACHES
+from search_space.registry import Parameter
+from search_space.strategies import STRATEGIES
+
+
+@dataclass(frozen=True, slots=True)
+class OwnedParameter:
+    """A parameter and who owns it: ``("strategy", "aging")``, ``("fidelity", "halving")``."""
+
+    concept: str
+    owner: str
+    parameter: Parameter
+
+
+def parameters() -> list[OwnedParameter]:
+    """Every registered strategy's and fidelity's parameters, in registration order."""
+    owned = [OwnedParameter("strategy", s.name, p) for s in STRATEGIES for p in s.parameters]
+    owned += [OwnedParameter("fidelity", f.name, p) for f in FIDELITIES for p in f.parameters]
+    return owned
+
+
+__all__ = ["FIDELITIES", "REACHES", "STRATEGIES", "OwnedParameter", "parameters"]
