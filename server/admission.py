@@ -22,7 +22,7 @@ from core.settings import Settings
 from search_space.devices import flops_threshold
 from search_space.space import minimal_parent
 from search_space.strategies import STRATEGIES, Admitting
-from server.schemas import SearchRequest
+from server.schemas.searches import SearchRequest
 
 Problem = tuple[tuple[str | int, ...], str]
 
