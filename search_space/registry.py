@@ -49,6 +49,12 @@ class Parameter:
     default: Callable[[int, Mapping[str, int]], int]
     """Its value when the request leaves it out: of the request's ``children`` and the owner's parameters
     resolved before it (in the owner's order)."""
+    label: str = ""
+    """The word a display puts before its value (``tournament 2``); empty: its name."""
+
+    @property
+    def display(self) -> str:
+        return self.label or self.name
 
 
 def resolve_parameters(parameters: Sequence[Parameter], given: Mapping[str, int | None],

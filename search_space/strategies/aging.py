@@ -119,7 +119,8 @@ class Aging(Strategy):
         Parameter("population", f"aging only: the population P (default {AGING_POPULATION_PER_CHILD} × children)",
                   2, MAX_POPULATION, lambda children, params: max(2, AGING_POPULATION_PER_CHILD * children)),
         Parameter("sample_size", "aging only: the tournament sample S, at most population (default population / 4, "
-                  "at least 2)", 1, MAX_POPULATION, lambda children, params: max(2, params["population"] // 4)),
+                  "at least 2)", 1, MAX_POPULATION, lambda children, params: max(2, params["population"] // 4),
+                  label="tournament"),
     )
 
     def check(self, params: Mapping[str, int]) -> None:

@@ -1,4 +1,5 @@
-"""The state vocabulary the dashboard's scripts read (one source: :mod:`core.states`)."""
+"""The vocabulary the dashboard's scripts read: states (one source: :mod:`core.states`) and the search's
+concepts (one source: the registries of :mod:`search_space.concepts`)."""
 
 from __future__ import annotations
 
@@ -6,11 +7,28 @@ import json
 from typing import Any
 
 from core.states import ACTIVE, FINISHED, PENDING, RANKED, CandidateStatus, SearchStatus
+from search_space.concepts import FIDELITIES, STRATEGIES
+from search_space.registry import Parameter
+
+
+def _parameters(parameters: tuple[Parameter, ...]) -> list[dict[str, str]]:
+    return [{"name": p.name, "label": p.display} for p in parameters]
+
+
+def concepts() -> dict[str, Any]:
+    """Each registered strategy's title, parameters and whether it mutates; each fidelity's parameters and rungs."""
+    return {
+        "strategies": {s.name: {"title": s.title, "mutates": s.mutates, "parameters": _parameters(s.parameters)}
+                       for s in STRATEGIES},
+        "fidelities": {f.name: {"in_rungs": f.in_rungs, "parameters": _parameters(f.parameters)}
+                       for f in FIDELITIES},
+    }
 
 
 def vocabulary() -> dict[str, Any]:
-    """Status values and the sets the pages group them by, as the scripts use them."""
+    """Status values and the sets the pages group them by, and the search's concepts, as the scripts use them."""
     return {
+        **concepts(),
         "search_statuses": [s.value for s in SearchStatus],
         "candidate_statuses": [s.value for s in CandidateStatus],
         "active": [s.value for s in ACTIVE],

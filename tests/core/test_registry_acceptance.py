@@ -13,6 +13,7 @@ from sqlalchemy.exc import IntegrityError
 
 from core.db.models import Candidate, Search
 from core.states import SearchStatus
+from server.dashboard.vocabulary import vocabulary
 from server.store import Store
 from tests.core import throwaway_strategy
 from tests.support.planning import drive, hashed_result
@@ -52,6 +53,8 @@ def test_a_strategy_of_one_module_is_accepted_documented_run_and_stored(throwawa
                                                      Candidate.slot.is_not(None))).all()
         assert len(children) == 2 * 2 and {c.mutation for c in children} == {throwaway_strategy.ACTION}
     assert api_client.get(f"{API}/searches/{created['id']}", headers=auth).json()["strategy"] == "throwaway"
+    assert vocabulary()["strategies"]["throwaway"] == {"title": throwaway_strategy.Throwaway.title,
+                                                       "mutates": False, "parameters": []}  # the dashboard's
 
 
 def test_without_its_module_the_name_is_refused(api_client, auth) -> None:

@@ -6,7 +6,8 @@
   const PAGE_SIZE = 50;
   const POLL_MS = 3000;
 
-  /** The form's fields: name in the API, label, input attributes. Bounds and defaults come from the API. */
+  /** The form's fields: name in the API, label, input attributes. Bounds, defaults and choices (a "choice"'s
+   *  options: the names the OpenAPI document lists, the registries' of search_space) come from the API. */
   const FIELDS = [
     {name: "dataset", label: "Dataset", kind: "select"},
     {name: "flops_multipliers", label: "Flops threshold multipliers", kind: "list",
@@ -15,6 +16,9 @@
     {name: "children", label: "Children per generation (λ)", kind: "integer"},
     {name: "epochs", label: "Training epochs per child", kind: "integer"},
     {name: "seed", label: "Seed", kind: "integer"},
+    {name: "strategy", label: "Strategy", kind: "choice"},
+    {name: "mutation", label: "Mutation reach", kind: "choice"},
+    {name: "fidelity", label: "Fidelity", kind: "choice"},
   ];
 
   function searchRow(search) {
@@ -65,6 +69,9 @@
       if (field.kind === "select") {
         input = h("select", {id: "field-" + field.name, name: field.name},
           datasets.map((d) => h("option", {value: d.name}, d.kind === d.name ? d.name : `${d.name} (${d.kind})`)));
+      } else if (field.kind === "choice") {
+        input = h("select", {id: "field-" + field.name, name: field.name},
+          (property.enum || []).map((name) => h("option", {value: name, selected: name === property.default}, name)));
       } else {
         const initial = property.default === undefined ? ""
           : Array.isArray(property.default) ? property.default.join(", ") : String(property.default);

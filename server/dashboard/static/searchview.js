@@ -18,14 +18,20 @@
     return h("dl", {class: "facts"}, entries.flatMap(([term, value]) => [h("dt", {}, term), h("dd", {}, value)]));
   }
 
+  /** "population 8, tournament 2": the values of the parameters the registry names (V.strategies, V.fidelities). */
+  function parameterText(parameters, search) {
+    return parameters.map((p) => `${p.label} ${search[p.name]}`).join(", ");
+  }
+
   function strategyText(search) {
-    const names = {evolution: "evolution (1, λ)", random: "random sampling", aging: "aging (regularized evolution)"};
-    const parts = [names[search.strategy] || search.strategy];
-    if (search.strategy === "aging") parts.push(`population ${search.population}, tournament ${search.sample_size}`);
-    if (search.strategy !== "random") parts.push(`mutations: ${search.mutation}`);
-    parts.push(search.fidelity === "halving"
-      ? `fidelity: halving (eta ${search.eta}, rungs of ${search.rung_epochs.join(" → ")} epochs)`
-      : `fidelity: ${search.fidelity}`);
+    const strategy = V.strategies[search.strategy] || {title: search.strategy, mutates: true, parameters: []};
+    const fidelity = V.fidelities[search.fidelity] || {in_rungs: false, parameters: []};
+    const parts = [strategy.title];
+    if (strategy.parameters.length) parts.push(parameterText(strategy.parameters, search));
+    if (strategy.mutates) parts.push(`mutations: ${search.mutation}`);
+    const rungs = fidelity.in_rungs ? [`rungs of ${search.rung_epochs.join(" → ")} epochs`] : [];
+    const details = [parameterText(fidelity.parameters, search), ...rungs].filter(Boolean).join(", ");
+    parts.push(details ? `fidelity: ${search.fidelity} (${details})` : `fidelity: ${search.fidelity}`);
     if (search.inherit) parts.push("children inherit their parent's weights");
     return parts.join("; ");
   }
