@@ -22,7 +22,7 @@ from pydantic.json_schema import JsonSchemaValue
 from pydantic_core import PydanticCustomError, core_schema
 
 from search_space.concepts import FIDELITIES, REACHES, STRATEGIES, parameters
-from search_space.registry import Registry, resolve_parameters, spoken
+from search_space.registry import Parameter, Registry, resolve_parameters, spoken
 
 
 def _choices(registry: Registry[Any]) -> str:
@@ -68,8 +68,12 @@ def parameter_fields() -> dict[str, Any]:
     """``name → (type, Field)`` of every registered parameter, for :func:`pydantic.create_model`: an optional
     strict integer within its bounds, ``None`` (its default, worked out from the request) when left out."""
     fields: dict[str, Any] = {}
+    seen: dict[str, Parameter] = {}
     for owned in parameters():
         p = owned.parameter
+        if seen.setdefault(p.name, p) != p:  # one request field cannot have two sets of bounds
+            raise ValueError(f"parameter {p.name!r} of {owned.concept} {owned.owner!r} differs from another's "
+                             "of the same name")
         fields[p.name] = (int | None, Field(default=None, ge=p.minimum, le=p.maximum, strict=True,
                                             description=p.description))
     return fields
@@ -85,9 +89,10 @@ def concept_problems(values: Mapping[str, Any]) -> str | None:
     ``values`` is the request's fields by name.
     """
     strategy, fidelity = STRATEGIES.get(values["strategy"]), FIDELITIES.get(values["fidelity"])
+    own = {p.name for p in (*strategy.parameters, *fidelity.parameters)}
     for other in STRATEGIES:
         names = [p.name for p in other.parameters]
-        if other.name != strategy.name and _given(values, names):
+        if other.name != strategy.name and set(_given(values, names)) - own:
             what = f"{spoken(names, last='and')} {'are parameters' if len(names) > 1 else 'is a parameter'}"
             return f"{what} of the {other.name} strategy, not of {strategy.name!r}"
     try:
@@ -96,7 +101,7 @@ def concept_problems(values: Mapping[str, Any]) -> str | None:
         return str(exc)
     for kind in FIDELITIES:
         names = [p.name for p in kind.parameters]
-        if kind.name != fidelity.name and _given(values, names):
+        if kind.name != fidelity.name and set(_given(values, names)) - own:
             what = f"{spoken(names, last='and')} {'are parameters' if len(names) > 1 else 'is a parameter'}"
             return f"{what} of fidelity {kind.name!r}, not of {fidelity.name!r}"
     if values["inherit"] and not strategy.inherits:

@@ -66,9 +66,9 @@ def test_without_its_module_the_name_is_refused(api_client, auth) -> None:
     assert enum == ["evolution", "random", "aging"]
 
 
-@pytest.mark.parametrize("db_url", ["postgresql"], indirect=True)
 def test_the_database_checks_the_form_of_a_name_not_the_list(throwaway, api_client, auth, store: Store) -> None:
-    """A registered name needs no migration; a value that cannot be a name is refused by the CHECK itself."""
+    """A registered name needs no migration; a value that cannot be a name is refused by the CHECK itself
+    (on PostgreSQL and on SQLite)."""
     sid = api_client.post(f"{API}/searches", headers=auth, json=BODY).json()["id"]
     for column in ("strategy", "mutation_reach", "fidelity"):
         with store.session_factory() as s:

@@ -1,0 +1,65 @@
+"""The registries of the search's concepts (search_space.registry): names, defaults, parameters."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import pytest
+
+from search_space.concepts import FIDELITIES, REACHES, STRATEGIES, parameters
+from search_space.registry import Registry, resolve_parameters, spoken
+
+
+@dataclass(frozen=True)
+class Thing:
+    name: str
+
+
+def test_the_built_in_names_in_order_the_first_the_default() -> None:
+    assert (STRATEGIES.names(), STRATEGIES.default) == (("evolution", "random", "aging"), "evolution")
+    assert (REACHES.names(), REACHES.default) == (("step", "resample"), "step")
+    assert (FIDELITIES.names(), FIDELITIES.default) == (("full", "halving"), "full")
+    assert [(o.concept, o.owner, o.parameter.name) for o in parameters()] == [
+        ("strategy", "aging", "population"), ("strategy", "aging", "sample_size"), ("fidelity", "halving", "eta")]
+
+
+def test_a_name_is_registered_once_and_of_the_database_form() -> None:
+    registry: Registry[Thing] = Registry("thing")
+    assert registry.register(Thing("a_1")) == Thing("a_1") and "a_1" in registry
+    with pytest.raises(ValueError, match="'a_1' is already registered"):
+        registry.register(Thing("a_1"))
+    for bad in ("", "A", "1a", "a-b", "a b", "a" * 17):
+        with pytest.raises(ValueError, match="must match"):
+            registry.register(Thing(bad))
+    registry.register(Thing("b"))
+    assert [t.name for t in registry] == ["a_1", "b"] and registry.default == "a_1"
+    registry.unregister("a_1")
+    assert registry.names() == ("b",)
+    with pytest.raises(ValueError, match=r"^thing: must be one of b \(got 'a_1'\)$"):
+        registry.get("a_1")
+
+
+def test_aging_defaults_follow_the_children_and_halving_keeps_a_third() -> None:
+    aging = STRATEGIES.get("aging")
+    assert resolve_parameters(aging.parameters, {}, 2) == {"population": 8, "sample_size": 2}
+    assert resolve_parameters(aging.parameters, {"population": 40}, 2) == {"population": 40, "sample_size": 10}
+    assert resolve_parameters(aging.parameters, {"population": None, "sample_size": 3}, 1) == {
+        "population": 4, "sample_size": 3}
+    with pytest.raises(ValueError, match=r"sample_size: at most population \(4\), got 5"):
+        aging.check({"population": 4, "sample_size": 5})
+    halving = FIDELITIES.get("halving")
+    assert resolve_parameters(halving.parameters, {}, 4) == {"eta": 3}
+    assert halving.rungs(8, 4, {"eta": 3}) == (2, 8) and FIDELITIES.get("full").rungs(8, 4, {}) == (8,)
+
+
+def test_what_each_strategy_says_of_itself() -> None:
+    evolution, random_, aging = (STRATEGIES.get(n) for n in STRATEGIES.names())
+    assert (evolution.one_parent, random_.one_parent, aging.one_parent) == (True, False, False)
+    assert (evolution.inherits, random_.inherits, aging.inherits) == (True, False, True)
+    assert (evolution.mutates, random_.mutates, aging.mutates) == (True, False, True)
+
+
+def test_spoken_lists_as_pydantic_does() -> None:
+    assert spoken(["a"], quote=True) == "'a'"
+    assert spoken(["a", "b", "c"], quote=True) == "'a', 'b' or 'c'"
+    assert spoken(["x", "y"], last="and") == "x and y"
