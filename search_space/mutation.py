@@ -47,7 +47,7 @@ from typing import Any
 
 from search_space.cost import genome_flops
 from search_space.genome import MIN_STRIDE2_BLOCKS, Block, Genome, Stride, genome_hash
-from search_space.reaches import REACHES
+from search_space.reaches import REACHES, STEP
 from search_space.space import SearchSpace, space_violations
 
 REJECTED_OVER_THRESHOLD = "flops_over_threshold"
@@ -78,7 +78,7 @@ def _with_block(parent: Genome, index: int, block: Block) -> Genome:
 
 
 def _actions(
-    parent: Genome, space: SearchSpace, mutation: MutationReach = "step"
+    parent: Genome, space: SearchSpace, mutation: MutationReach = STEP
 ) -> list[tuple[str, list[Outcome]]]:
     """Every action possible from ``parent``: its kind and every outcome it can have, in draw order.
 
@@ -166,7 +166,7 @@ ACTION_KINDS: tuple[str, ...] = (
 )
 
 
-def mutate(parent: Genome, space: SearchSpace, rng: random.Random, mutation: MutationReach = "step") -> Mutation:
+def mutate(parent: Genome, space: SearchSpace, rng: random.Random, mutation: MutationReach = STEP) -> Mutation:
     """R_m: one random action applied to ``parent``; the child lies in ``space``.
 
     The parent itself must lie in ``space`` (``ValueError`` naming the field otherwise).
@@ -180,7 +180,7 @@ def mutate(parent: Genome, space: SearchSpace, rng: random.Random, mutation: Mut
 class _Mutator:
     """The actions possible from one parent, worked out once and drawn from many times."""
 
-    def __init__(self, parent: Genome, space: SearchSpace, mutation: MutationReach = "step") -> None:
+    def __init__(self, parent: Genome, space: SearchSpace, mutation: MutationReach = STEP) -> None:
         _check_reach(mutation)
         problems = space_violations(parent, space)
         if problems:
@@ -199,7 +199,7 @@ class _Mutator:
 
 
 def distinct_children(
-    parent: Genome, space: SearchSpace, flops_threshold: int | None = None, mutation: MutationReach = "step"
+    parent: Genome, space: SearchSpace, flops_threshold: int | None = None, mutation: MutationReach = STEP
 ) -> int:
     """How many distinct genomes one mutation of ``parent`` can make (at most ``flops_threshold`` Flops).
 
@@ -326,7 +326,7 @@ def spawn_children(
     flops_threshold: int,
     rng: random.Random,
     max_attempts: int | None = None,
-    mutation: MutationReach = "step",
+    mutation: MutationReach = STEP,
 ) -> Offspring:
     """Eq. 2 with the Flops constraint: N_c distinct children of ``parent`` under the threshold.
 

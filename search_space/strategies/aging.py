@@ -20,6 +20,7 @@ from collections.abc import Set as AbstractSet
 
 from search_space.genome import Genome
 from search_space.mutation import MutationReach, Offspring, Proposal, _check_reach, _Mutator, collect_children
+from search_space.reaches import STEP
 from search_space.registry import Parameter, Problem
 from search_space.space import SearchSpace
 from search_space.strategies.base import STRATEGIES, Admitting, Member, Proposing, Strategy, smallest_fits
@@ -75,7 +76,7 @@ def aging_children(
     n_children: int,
     flops_threshold: int,
     rng: random.Random,
-    mutation: MutationReach = "step",
+    mutation: MutationReach = STEP,
     seen: AbstractSet[str] = frozenset(),
     max_attempts: int | None = None,
 ) -> Offspring:
