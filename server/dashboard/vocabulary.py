@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 from typing import Any
 
-from core.states import ACTIVE, FINISHED, PENDING, RANKED, CandidateStatus, SearchStatus
+from core.states import ACTIVE, FINISHED, PENDING, RANKED, CandidateStatus, SearchStatus, TFLiteStatus
 from search_space.concepts import FIDELITIES, STRATEGIES
 from search_space.registry import Parameter
 
@@ -16,12 +16,13 @@ def _parameters(parameters: tuple[Parameter, ...]) -> list[dict[str, str]]:
 
 
 def concepts() -> dict[str, Any]:
-    """Each registered strategy's title, parameters and whether it mutates; each fidelity's parameters and rungs."""
+    """Each registered strategy's name, title, parameters and whether it mutates; each fidelity's parameters and
+    whether it trains in rungs (lists in registration order: the scripts find one by its name)."""
     return {
-        "strategies": {s.name: {"title": s.title, "mutates": s.mutates, "parameters": _parameters(s.parameters)}
-                       for s in STRATEGIES},
-        "fidelities": {f.name: {"in_rungs": f.in_rungs, "parameters": _parameters(f.parameters)}
-                       for f in FIDELITIES},
+        "strategies": [{"name": s.name, "title": s.title, "mutates": s.mutates, "parameters": _parameters(s.parameters)}
+                       for s in STRATEGIES],
+        "fidelities": [{"name": f.name, "in_rungs": f.in_rungs, "parameters": _parameters(f.parameters)}
+                       for f in FIDELITIES],
     }
 
 
@@ -38,6 +39,7 @@ def vocabulary() -> dict[str, Any]:
         # by member name, e.g. ``candidate.rejected``, so no value is spelled twice
         "candidate": {status.name.lower(): status.value for status in CandidateStatus},
         "search": {status.name.lower(): status.value for status in SearchStatus},
+        "tflite": {status.name.lower(): status.value for status in TFLiteStatus},
         "classes": ["background", "grasp", "dont_grasp"],
         "class_names": {"background": "background", "grasp": "grasp", "dont_grasp": "don't grasp"},
     }

@@ -53,8 +53,8 @@ def test_a_strategy_of_one_module_is_accepted_documented_run_and_stored(throwawa
                                                      Candidate.slot.is_not(None))).all()
         assert len(children) == 2 * 2 and {c.mutation for c in children} == {throwaway_strategy.ACTION}
     assert api_client.get(f"{API}/searches/{created['id']}", headers=auth).json()["strategy"] == "throwaway"
-    assert vocabulary()["strategies"]["throwaway"] == {"title": throwaway_strategy.Throwaway.title,
-                                                       "mutates": False, "parameters": []}  # the dashboard's
+    assert vocabulary()["strategies"][-1] == {"name": "throwaway", "title": throwaway_strategy.Throwaway.title,
+                                              "mutates": False, "parameters": []}  # the dashboard's
 
 
 def test_without_its_module_the_name_is_refused(api_client, auth) -> None:

@@ -24,8 +24,9 @@
   }
 
   function strategyText(search) {
-    const strategy = V.strategies[search.strategy] || {title: search.strategy, mutates: true, parameters: []};
-    const fidelity = V.fidelities[search.fidelity] || {in_rungs: false, parameters: []};
+    const strategy = V.strategies.find((s) => s.name === search.strategy)
+      || {title: search.strategy, mutates: true, parameters: []};
+    const fidelity = V.fidelities.find((f) => f.name === search.fidelity) || {in_rungs: false, parameters: []};
     const parts = [strategy.title];
     if (strategy.parameters.length) parts.push(parameterText(strategy.parameters, search));
     if (strategy.mutates) parts.push(`mutations: ${search.mutation}`);
@@ -160,7 +161,7 @@
       nodes.scatter.on("plotly_click", (event) => {
         const point = event.points && event.points[0];
         const kind = point && point.data.meta && point.data.meta.kind;
-        if (point && (kind === "trained" || kind === "rejected")) {
+        if (point && (kind === "trained" || kind === C.rejected)) {
           options.open(affnas.links.candidate(searchId, point.customdata));
         }
       });
