@@ -2,7 +2,7 @@
 
 What it does:
 1. creates a fresh PostgreSQL database (``affnas_test_<pid>_bench_<random>``) and migrates it,
-   and claims a Redis database number of its own (as the tests do: ``tests/support/services.py``);
+   and claims a Redis database number of its own (as the tests do: ``testkit/services.py``);
 2. creates a team and a search with 4 runs, and bulk-inserts 10,000 candidates
    (4 runs × 25 generations × 100 children, real genomes and costs, mixed statuses);
 3. starts ``affnas serve`` (uvicorn) in a subprocess on a free port;
@@ -45,8 +45,8 @@ from search_space.devices import STM32F746G_DISCO  # noqa: E402
 from search_space.space import random_genome  # noqa: E402
 from server.schemas import SearchRequest  # noqa: E402
 from server.store import Store  # noqa: E402
-from tests.support import services  # noqa: E402
-from tests.support.services import free_port  # noqa: E402
+from testkit import services  # noqa: E402
+from testkit.services import free_port  # noqa: E402
 
 RUNS = (0.5, 1.0, 2.0, 4.0)
 GENERATIONS_PER_RUN = 25

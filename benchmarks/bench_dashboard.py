@@ -2,9 +2,9 @@
 
 What it does:
 1. creates a fresh PostgreSQL database (``affnas_test_<pid>_benchdash_<random>``), migrates it
-   and claims a Redis database number of its own (as the tests do: ``tests/support/services.py``);
+   and claims a Redis database number of its own (as the tests do: ``testkit/services.py``);
 2. creates a team and a search with 4 runs (×0.5, ×1, ×2, ×4) and inserts 10,000 candidates
-   directly (4 runs × 25 generations × 100 children; the rows of ``tests/server/factories.py``:
+   directly (4 runs × 25 generations × 100 children; the rows of ``testkit/factories.py``:
    real genomes and costs, statuses cycling through succeeded ×2, failed, rejected, cached,
    queued, running), then marks the search and its runs running at generation 25, each run's
    best the succeeded child of highest mean accuracy (what a search half-way through looks like);
@@ -54,10 +54,10 @@ from core.states import CandidateStatus, SearchStatus  # noqa: E402
 from search_space.devices import STM32F746G_DISCO  # noqa: E402
 from server.schemas import SearchRequest  # noqa: E402
 from server.store import Store  # noqa: E402
-from tests.server.factories import add_generation  # noqa: E402
-from tests.server.livehttp import wait_for  # noqa: E402
-from tests.support import services  # noqa: E402
-from tests.support.services import free_port  # noqa: E402
+from testkit import services  # noqa: E402
+from testkit.factories import add_generation  # noqa: E402
+from testkit.livehttp import wait_for  # noqa: E402
+from testkit.services import free_port  # noqa: E402
 
 MULTIPLIERS = (0.5, 1.0, 2.0, 4.0)
 GENERATIONS = 25

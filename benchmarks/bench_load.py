@@ -1,6 +1,6 @@
 """Load: many concurrent clients on a real stack while its workers train.
 
-What it does (``tests/e2e/stack.py``: a fresh PostgreSQL database, its own Redis database
+What it does (``testkit/stack.py``: a fresh PostgreSQL database, its own Redis database
 number, `affnas serve` and `affnas worker` processes, a registered synthetic dataset; the
 deployment defaults of heartbeats and reconciler passes, every 5 s):
 
@@ -40,7 +40,7 @@ import httpx
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from core.states import CandidateStatus
-from tests.e2e.stack import SMALL_DATASET, Stack, open_stack
+from testkit.stack import SMALL_DATASET, Stack, open_stack
 
 TEAMS = 5
 SORTS = ("id", "-flops", "penalty", "-val_accuracy.mean", "train_seconds")

@@ -32,7 +32,7 @@ from typing import Any
 import psycopg
 
 from core.states import CandidateStatus, FinalStatus, SearchStatus
-from tests.e2e.stack import Stack, open_stack
+from testkit.stack import Stack, open_stack
 
 
 def _rows(stack: Stack, sql: str) -> list[tuple[Any, ...]]:

@@ -1,6 +1,6 @@
 """What starting a search costs: its first generation spawned and written, in the request that submits it.
 
-What it does: creates a fresh PostgreSQL database (as the tests do: ``tests/support/services.py``),
+What it does: creates a fresh PostgreSQL database (as the tests do: ``testkit/services.py``),
 records a search of ``T`` thresholds × ``C`` children over a space of 16–20 blocks (so that
 the start genome has enough distinct mutations), and times ``planner.start_search`` (spawning
 every run's generation 1, its dedup lookups and its inserts, in one transaction), wall and
@@ -27,7 +27,7 @@ from core.orchestrator import in_transaction
 from search_space.devices import STM32F746G_DISCO
 from server.schemas import SearchRequest
 from server.store import Store
-from tests.support import services
+from testkit import services
 
 SPACE = {"num_blocks": {"low": 16, "high": 20}}
 

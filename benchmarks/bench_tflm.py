@@ -53,7 +53,7 @@ from search_space.cost import genome_cost
 from search_space.genome import Genome
 from search_space.resolve import resolve
 from search_space.space import DEFAULT_SPACE, random_genome
-from tests.support.networks import randomized_model
+from testkit.networks import randomized_model
 from worker.tflite import export_tflite, run_tflm
 from worker.tflite.convert import reference_logits
 

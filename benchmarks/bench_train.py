@@ -147,7 +147,7 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         genome_path = args.genome or str(Path(tmp) / "genome.json")
         if args.genome is None:
-            from tests.support.genomes import CONTRACT_GENOME
+            from testkit.genomes import CONTRACT_GENOME
 
             Path(genome_path).write_text(json.dumps(CONTRACT_GENOME))
         worker: list[dict[str, float]] = []

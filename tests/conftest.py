@@ -11,7 +11,7 @@
 - ``settings``, ``store``, ``api_client``: built on ``db_url``, so tests using them run on both
   backends. ``orchestrator`` is a recording stand-in; override it to run the real one.
 
-Where the services are and how a run takes its share of them: :mod:`tests.support.services`.
+Where the services are and how a run takes its share of them: :mod:`testkit.services`.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Any
 
 import pytest
 
-from tests.support import services
+from testkit import services
 
 if TYPE_CHECKING:
     from fastapi.testclient import TestClient
@@ -183,3 +183,19 @@ def team_key(store: Store) -> str:
 def auth(team_key: str) -> dict[str, str]:
     """Request headers carrying ``team_key`` as the bearer token."""
     return {"Authorization": f"Bearer {team_key}"}
+
+
+# -- Browser tests ---------------------------------------------------------------------------
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Tests marked ``browser`` skip with one line when Chromium is missing, unless it is required.
+
+    ``scripts/test`` sets ``AFFNAS_REQUIRE_BROWSER=1``: there the browser fixture fails instead.
+    """
+    from testkit import browser
+
+    reason = browser.missing()
+    if reason is None or browser.required():
+        return
+    for item in items:
+        if item.get_closest_marker("browser") is not None:
+            item.add_marker(pytest.mark.skip(reason=reason))

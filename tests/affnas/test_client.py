@@ -18,7 +18,7 @@ from affnas.client import ApiError, Client, check_key, normalise_url
 from affnas.client_commands import Screen, bar, multipliers
 from core.states import SearchStatus
 from server.main import create_app
-from tests.server.livehttp import serve_in_thread
+from testkit.livehttp import serve_in_thread
 
 
 @pytest.fixture(autouse=True)

@@ -29,9 +29,9 @@ from core.recipe import DEFAULT_RECIPE
 from core.states import SearchStatus
 from search_space.devices import DEFAULT_DEVICE, PAPER_MULTIPLIERS
 from server.main import create_app
-from tests.server.livehttp import serve_in_thread
+from testkit.livehttp import serve_in_thread
+from testkit.services import free_port
 from tests.support.finished import Finished, finished_search
-from tests.support.services import free_port
 
 API = "/api/v1"
 

@@ -16,7 +16,7 @@ from search_space.cost import genome_cost
 from search_space.devices import STM32F746G_DISCO
 from search_space.genome import Genome
 from search_space.space import in_search_space, random_genome
-from tests.support.genomes import CONTRACT_GENOME, contract_genome
+from testkit.genomes import CONTRACT_GENOME, contract_genome
 
 ROOT = Path(__file__).resolve().parents[2]
 AFFNAS = [sys.executable, "-m", "affnas"]

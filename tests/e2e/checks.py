@@ -16,7 +16,7 @@ from typing import Any
 import psycopg
 import pytest
 
-from tests.e2e.stack import Stack
+from testkit.stack import Stack
 
 
 def assert_consistent(stack: Stack, search: dict[str, Any], *, children: int, generations: int,

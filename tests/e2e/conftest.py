@@ -1,4 +1,4 @@
-"""Fixtures of the end-to-end tests: a real stack per test (see :mod:`tests.e2e.stack`)."""
+"""Fixtures of the end-to-end tests: a real stack per test (see :mod:`testkit.stack`)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.e2e.stack import Stack, open_stack
+from testkit.stack import Stack, open_stack
 
 
 @pytest.fixture

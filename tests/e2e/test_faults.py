@@ -15,9 +15,9 @@ from pathlib import Path
 import httpx
 import pytest
 
+from testkit.services import redis_process
+from testkit.stack import SMALL_SEARCH, Stack, open_stack
 from tests.e2e.checks import assert_consistent, assert_nothing_lost, wait_for_progress, wait_for_running
-from tests.e2e.stack import SMALL_SEARCH, Stack, open_stack
-from tests.support.services import redis_process
 from tests.support.tcpproxy import tcp_proxy
 
 pytestmark = pytest.mark.slow

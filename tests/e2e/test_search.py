@@ -18,8 +18,8 @@ import onnx as onnx_lib
 import pytest
 from prometheus_client.parser import text_string_to_metric_families
 
+from testkit.stack import SMALL_SEARCH, Stack
 from tests.e2e.checks import assert_consistent, db_rows, wait_for_progress, wait_for_running
-from tests.e2e.stack import SMALL_SEARCH, Stack
 
 pytestmark = pytest.mark.slow
 
@@ -258,7 +258,7 @@ def test_a_worker_with_no_shared_filesystem_delivers_its_final_models_through_th
                                                                                        tmp_path: Path) -> None:
     """The worker's data directory is its own (its copy of the dataset): the API serves the files from SQL."""
     from core.catalog import register_dataset
-    from tests.e2e.stack import SMALL_DATASET, SMALL_DATASET_IMAGES
+    from testkit.stack import SMALL_DATASET, SMALL_DATASET_IMAGES
 
     elsewhere = tmp_path / "another-host"
     register_dataset(SMALL_DATASET, "synthetic", None, elsewhere / "datasets",

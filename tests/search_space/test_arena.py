@@ -24,8 +24,8 @@ from search_space.arena import (
 from search_space.cost import genome_cost
 from search_space.genome import Genome
 from search_space.resolve import resolve
+from testkit.genomes import CONTRACT_GENOME, HAND
 from tests.search_space.strategies import genomes
-from tests.support.genomes import CONTRACT_GENOME, HAND
 
 # canonical → (fp32 head, fp32 tail, int8 head, int8 tail), bytes, as TFLM allocated them
 MEASURED: dict[str, tuple[int, int, int, int]] = {

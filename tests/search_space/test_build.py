@@ -17,8 +17,8 @@ from search_space.cost import genome_cost
 from search_space.genome import Block, Genome
 from search_space.modules import InvertedResidual, LRASPPHead
 from search_space.resolve import NUM_CLASSES, resolve, same_padding
+from testkit.genomes import CONTRACT_GENOME, HAND
 from tests.search_space.strategies import genomes
-from tests.support.genomes import CONTRACT_GENOME, HAND
 
 
 def trainable_params(model: nn.Module) -> int:

@@ -23,8 +23,8 @@ from search_space.cost import (
 from search_space.genome import Block, Genome
 from search_space.resolve import low_tap_index, mask_size_for, resolve, same_padding
 from search_space.space import IntRange, SearchSpace
+from testkit.genomes import HAND
 from tests.search_space.strategies import genomes
-from tests.support.genomes import HAND
 
 
 def test_hand_resolution() -> None:

@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 
 from search_space.genome import Block, Genome, GenomeError, genome_hash
+from testkit.genomes import CONTRACT_GENOME, contract_genome
 from tests.search_space.strategies import genomes
-from tests.support.genomes import CONTRACT_GENOME, contract_genome
 
 
 def refuse(data: object) -> GenomeError:

@@ -23,7 +23,7 @@ from search_space.build import build_model
 from search_space.genome import Block, Genome
 from search_space.resolve import resolve
 from search_space.space import DEFAULT_SPACE, minimal_parent
-from tests.support.networks import randomized_model
+from testkit.networks import randomized_model
 from worker.tflite import MAX_ABS_DIFF, TFLiteModels, TFLiteUnavailable, export_tflite, measure_file, run_tflm
 from worker.tflite.convert import reference_logits
 from worker.tflite.tflm import AllocationReportError, captured_fd2, parse_allocations

@@ -15,7 +15,7 @@ from core.db.session import make_engine
 from core.states import CandidateStatus, FinalStatus, GenerationStatus, RunStatus, SearchStatus
 from search_space.devices import STM32F746G_DISCO
 from server.schemas import SearchRequest
-from tests.server.factories import add_generation, candidate_rows
+from testkit.factories import add_generation, candidate_rows
 
 
 @pytest.fixture

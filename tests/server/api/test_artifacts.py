@@ -6,8 +6,8 @@ import hashlib
 
 import pytest
 
+from testkit.factories import add_final, add_generation
 from tests.server.api.helpers import API, search_body
-from tests.server.factories import add_final, add_generation
 
 FILES = {"onnx": ("model.onnx", b"onnx-bytes"), "overlay": ("overlay.png", b"\x89PNG"),
          "metrics": ("metrics.json", b'{"f_beta_w": 0.7}'), "weights": ("weights.pt", b"torch")}

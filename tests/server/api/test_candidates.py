@@ -7,8 +7,8 @@ import itertools
 import pytest
 
 from server.store import SORT_COLUMNS
+from testkit.factories import add_generation
 from tests.server.api.helpers import API, search_body
-from tests.server.factories import add_generation
 
 ITEM_FIELDS = {
     "id", "run", "generation", "slot", "genome", "canonical", "hash", "status", "mutation", "flops", "params",

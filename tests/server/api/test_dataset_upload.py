@@ -20,8 +20,8 @@ from fastapi.testclient import TestClient
 from PIL import Image
 
 from server.main import create_app
+from testkit.livehttp import serve_in_thread
 from tests.server.api.helpers import API, row_counts, search_body
-from tests.server.livehttp import serve_in_thread
 from tests.support.archives import Entry, hostile_archive, lying_zip, tree_archive
 from tests.worker.fixtures import write_folder, write_iit, write_umd
 

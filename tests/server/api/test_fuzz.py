@@ -19,8 +19,8 @@ from pathlib import Path
 
 import pytest
 
-from tests.server.livehttp import wait_for
-from tests.support.services import free_port
+from testkit.livehttp import wait_for
+from testkit.services import free_port
 
 pytestmark = pytest.mark.slow
 

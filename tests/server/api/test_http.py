@@ -10,10 +10,10 @@ from pathlib import Path
 import httpx
 
 from server.main import create_app
+from testkit.factories import add_generation
+from testkit.livehttp import serve_in_thread, wait_for
+from testkit.services import free_port
 from tests.server.api.helpers import API, search_body
-from tests.server.factories import add_generation
-from tests.server.livehttp import serve_in_thread, wait_for
-from tests.support.services import free_port
 
 AFFNAS = Path(sys.executable).parent / "affnas"
 

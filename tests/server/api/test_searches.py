@@ -6,8 +6,8 @@ import pytest
 
 from core.catalog import register_dataset
 from search_space.devices import PAPER_MULTIPLIERS, STM32F746G_DISCO
+from testkit.factories import add_final, add_generation
 from tests.server.api.helpers import API, row_counts, search_body
-from tests.server.factories import add_final, add_generation
 
 
 def _submit(client, auth, **changes):

@@ -1,14 +1,14 @@
 """Fixtures of the browser tests: headless Chromium (Playwright), a live server holding a finished search.
 
-Chromium is the system's (``/usr/bin/chromium``, or ``AFFNAS_CHROMIUM``): Playwright's own
-browser download is not used. Screenshots go to ``$AFFNAS_TEST_OUTPUT/browser/``
+Chromium is the system's (``/usr/bin/chromium``, or ``AFFNAS_CHROMIUM``: :mod:`testkit.browser`):
+Playwright's own browser download is not used. Without it the tests marked ``browser`` skip, or
+fail under ``AFFNAS_REQUIRE_BROWSER=1`` (``scripts/test``). Screenshots go to ``$AFFNAS_TEST_OUTPUT/browser/``
 (default: ``test-output/browser/`` under the repository root).
 """
 
 from __future__ import annotations
 
 import os
-import shutil
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,7 +17,8 @@ from typing import TYPE_CHECKING, Any
 import httpx
 import pytest
 
-from tests.server.livehttp import serve_in_thread
+from testkit import browser as testkit_browser
+from testkit.livehttp import serve_in_thread
 from tests.support.finished import Finished, finished_search
 
 if TYPE_CHECKING:
@@ -27,7 +28,6 @@ if TYPE_CHECKING:
     from tests.support.doubles import RecordingOrchestrator
 
 ROOT = Path(__file__).resolve().parents[3]
-CHROMIUM = os.environ.get("AFFNAS_CHROMIUM", "/usr/bin/chromium")
 VIEWPORT = {"width": 1280, "height": 900}
 RENDER_TIMEOUT_MS = 20_000
 
@@ -42,12 +42,12 @@ def output_dir() -> Path:
 
 @pytest.fixture(scope="module")
 def browser() -> Iterator[Browser]:
+    reason = testkit_browser.missing()  # reached only under AFFNAS_REQUIRE_BROWSER=1 (see tests/conftest.py)
+    if reason is not None:
+        pytest.fail(f"{reason} ({testkit_browser.REQUIRE_ENV}=1: these tests are the dashboard's evidence)")
     from playwright import sync_api  # a dev dependency: installed by scripts/setup
 
-    executable = shutil.which(CHROMIUM) or (CHROMIUM if Path(CHROMIUM).is_file() else None)
-    if executable is None:  # a failure, not a skip: these tests are the dashboard's evidence
-        pytest.fail(f"no Chromium at {CHROMIUM}: run scripts/browser (apt-get install chromium), "
-                    "or set AFFNAS_CHROMIUM to a Chromium binary")
+    executable = testkit_browser.chromium()
     with sync_api.sync_playwright() as playwright:
         chromium = playwright.chromium.launch(executable_path=executable, headless=True)
         try:
@@ -125,8 +125,8 @@ def live(pg_session_url: str, _redis_db: int, tmp_path_factory: pytest.TempPathF
     from core.settings import Settings
     from server.main import create_app
     from server.store import Store
+    from testkit import services
     from tests.conftest import truncate_all
-    from tests.support import services
     from tests.support.doubles import RecordingOrchestrator
 
     truncate_all(pg_session_url)

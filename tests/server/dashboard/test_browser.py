@@ -11,7 +11,11 @@ import uuid
 from pathlib import Path
 from typing import Any
 
+import pytest
+
 from tests.server.dashboard.conftest import Live, Tab, output_dir
+
+pytestmark = pytest.mark.browser
 
 FAILED_WITH = "Failed to load resource: the server responded with a status of {}"
 TRAINED_POINTS = """() => document.getElementById('scatter').data

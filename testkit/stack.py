@@ -4,7 +4,7 @@ Each test gets its own PostgreSQL database (unique name, dropped afterwards), it
 Redis database number (claimed, flushed before and after), its own data directory with a
 small synthetic dataset, the API (`affnas serve`, with its reconciler) and workers
 (`affnas worker`) as separate processes, and a team key. The services are found as
-:mod:`tests.support.services` says (the same environment variables as ``tests/conftest.py``).
+:mod:`testkit.services` says (the same environment variables as ``tests/conftest.py``).
 """
 
 from __future__ import annotations
@@ -14,7 +14,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -27,7 +26,8 @@ from sqlalchemy.engine import make_url
 
 from core.catalog import register_dataset
 from core.db.session import normalize_url
-from tests.support import services
+from testkit import services
+from testkit.waiting import wait_until
 
 SMALL_DATASET = "synth-e2e"
 SMALL_DATASET_IMAGES = 160
@@ -78,11 +78,8 @@ class Stack:
         """Until every named worker has registered with RQ (it is then listening on the queue)."""
         from rq import Worker
 
-        deadline = time.monotonic() + timeout_s
-        while {w.name for w in Worker.all(connection=self.redis())} < names:
-            if time.monotonic() > deadline:
-                raise AssertionError(f"workers {sorted(names)} did not register within {timeout_s} s")
-            time.sleep(0.2)
+        wait_until(lambda: {w.name for w in Worker.all(connection=self.redis())} >= names,
+                   f"workers {sorted(names)} did not register", timeout_s, interval_s=0.2)
 
     def kill(self, name: str, sig: int = signal.SIGKILL) -> None:
         proc = self.procs[name]
@@ -103,16 +100,14 @@ class Stack:
     def start_api(self, timeout_s: float = 60.0, processes: int = 1) -> None:
         """`affnas serve` on the stack's port, once it answers its health check."""
         self.start("api", "serve", "--host", "127.0.0.1", "--port", str(self.port), "--processes", str(processes))
-        deadline = time.monotonic() + timeout_s
-        while True:
-            try:
-                if httpx.get(f"{self.base_url}/api/v1/health", timeout=2).status_code == 200:
-                    return
-            except httpx.HTTPError:
-                pass
-            if time.monotonic() > deadline or self.procs["api"].poll() is not None:
-                raise AssertionError(f"the API did not start:\n{self.log('api')[-3000:]}")
-            time.sleep(0.2)
+
+        def healthy() -> bool:
+            if self.procs["api"].poll() is not None:
+                raise AssertionError(f"the API exited with {self.procs['api'].returncode}:\n{self.log('api')[-3000:]}")
+            return httpx.get(f"{self.base_url}/api/v1/health", timeout=2).status_code == 200
+
+        wait_until(healthy, lambda: f"the API did not start:\n{self.log('api')[-3000:]}", timeout_s, interval_s=0.2,
+                   retry_on=(httpx.HTTPError,))
 
     def submit(self, **overrides: Any) -> dict[str, Any]:
         with self.client as c:
@@ -139,25 +134,26 @@ class Stack:
     def wait(self, search_id: int, timeout_s: float = 240.0, until: tuple[str, ...] = ("succeeded", "failed",
                                                                                     "cancelled")) -> dict[str, Any]:
         """Poll until the search ends and every final training has ended too."""
-        deadline = time.monotonic() + timeout_s
-        while True:
-            for name, proc in self.procs.items():
-                if name == "api" and proc.poll() is not None:
-                    raise AssertionError(f"the API exited with {proc.returncode}:\n{self.log('api')[-3000:]}")
-            search = self.search(search_id)
+        seen: dict[str, Any] = {}
+
+        def ended() -> dict[str, Any] | None:
+            api = self.procs.get("api")
+            if api is not None and api.poll() is not None:
+                raise AssertionError(f"the API exited with {api.returncode}:\n{self.log('api')[-3000:]}")
+            search = seen["search"] = self.search(search_id)
             finals_done = all(
                 run["status"] in ("failed", "cancelled")
                 or (run.get("final") or {}).get("status") in ("succeeded", "failed", "cancelled")
                 for run in search["runs"]
             )
-            if search["status"] in until and (finals_done or search["status"] == "cancelled"):
-                return search
-            if time.monotonic() > deadline:
-                logs = "\n".join(f"--- {n}\n{self.log(n)[-2000:]}" for n in self.procs)
-                raise AssertionError(
-                    f"search {search_id} still {search['status']} after {timeout_s} s:\n{search}\n{logs}"
-                )
-            time.sleep(0.5)
+            return search if search["status"] in until and (finals_done or search["status"] == "cancelled") else None
+
+        def still() -> str:
+            logs = "\n".join(f"--- {n}\n{self.log(n)[-2000:]}" for n in self.procs)
+            search = seen.get("search", {})
+            return f"search {search_id} still {search.get('status')}:\n{search}\n{logs}"
+
+        return wait_until(ended, still, timeout_s, interval_s=0.5)
 
     def stop(self) -> None:
         for proc in self.procs.values():

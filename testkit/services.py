@@ -1,4 +1,4 @@
-"""The real services the tests talk to, and how a test run takes its own share of them.
+"""The real services the tests and benchmarks talk to, and how a test run takes its own share of them.
 
 PostgreSQL on 127.0.0.1:5432 (trust auth, user ``postgres``) and Redis on 6379 must be
 running (``scripts/services`` starts them). ``AFFNAS_TEST_PG_ADMIN_URL`` and
@@ -12,13 +12,14 @@ from __future__ import annotations
 import os
 import secrets
 import shutil
-import socket
 import subprocess
-import time
 import uuid
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+
+from core.ports import free_port
+from testkit.waiting import wait_until
 
 PG_ADMIN_URL = os.environ.get("AFFNAS_TEST_PG_ADMIN_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/postgres")
 """A URL with the right to create and drop databases."""
@@ -27,14 +28,6 @@ REDIS_SERVER = os.environ.get("AFFNAS_TEST_REDIS", "redis://127.0.0.1:6379")
 REDIS_CLAIM_KEY = "affnas:test-claim"
 REDIS_CLAIM_TTL_S = 2 * 3600
 REDIS_DBS = range(1, 16)
-
-
-def free_port() -> int:
-    """A TCP port on 127.0.0.1 that nothing listens on (at the time of asking)."""
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port: int = s.getsockname()[1]
-        return port
 
 
 def _pg_admin_execute(sql: str) -> None:
@@ -131,16 +124,15 @@ class RedisProcess:
         self.proc = subprocess.Popen(
             [binary, "--port", str(self.port), "--bind", "127.0.0.1", "--save", "", "--appendonly", "no",
              "--dir", str(self.directory)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        deadline = time.monotonic() + timeout_s
-        while True:
-            try:
-                with Redis.from_url(self.url) as client:
-                    client.ping()
-                return
-            except RedisConnectionError:
-                if time.monotonic() > deadline or self.proc.poll() is not None:
-                    raise RuntimeError(f"redis-server on port {self.port} did not start") from None
-                time.sleep(0.1)
+
+        def answers() -> bool:
+            if self.proc is not None and self.proc.poll() is not None:
+                raise RuntimeError(f"redis-server on port {self.port} exited with status {self.proc.returncode}")
+            with Redis.from_url(self.url) as client:
+                return bool(client.ping())
+
+        wait_until(answers, f"redis-server on port {self.port} did not start", timeout_s,
+                   retry_on=(RedisConnectionError,))
 
     def kill(self) -> None:
         """SIGKILL: the server and everything it held are gone."""

@@ -1,9 +1,8 @@
-"""A live HTTP server for tests: uvicorn in a thread, on a free port."""
+"""A live HTTP server for tests and benchmarks: uvicorn in a thread, on a free port."""
 
 from __future__ import annotations
 
 import threading
-import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 
@@ -11,20 +10,14 @@ import httpx
 import uvicorn
 from fastapi import FastAPI
 
-from tests.support.services import free_port
+from core.ports import free_port
+from testkit.waiting import wait_until
 
 
 def wait_for(url: str, timeout_s: float = 20.0) -> None:
     """Poll ``url`` until it answers (any status)."""
-    deadline = time.monotonic() + timeout_s
-    while True:
-        try:
-            httpx.get(url, timeout=1.0)
-            return
-        except httpx.TransportError:
-            if time.monotonic() > deadline:
-                raise
-            time.sleep(0.05)
+    wait_until(lambda: httpx.get(url, timeout=1.0), f"nothing answers at {url}", timeout_s,
+               retry_on=(httpx.TransportError,))
 
 
 @contextmanager
