@@ -69,11 +69,12 @@ def add_generation(
 
 
 def add_final(factory: sessionmaker[Session], run_id: int, status: str, files: dict[str, str] | None = None,
-              artifacts: dict[str, bytes] | None = None) -> None:
+              artifacts: dict[str, bytes] | None = None, metrics: dict[str, Any] | None = None) -> None:
     """A final_models row for ``run_id`` on its first succeeded candidate.
 
     ``artifacts``: files kept in the store (as the planner records them); ``files``: paths on disk,
-    as final models recorded before the store kept artifacts have them.
+    as final models recorded before the store kept artifacts have them; ``metrics``: what the worker
+    reported (default: a test accuracy and F_beta^w, no TFLite export).
     """
     with factory.begin() as session:
         candidate_id = session.scalar(
@@ -83,7 +84,7 @@ def add_final(factory: sessionmaker[Session], run_id: int, status: str, files: d
         files = files or {}
         session.add(FinalModel(
             run_id=run_id, candidate_id=candidate_id, status=status,
-            metrics={"test_accuracy": {"mean": 0.8}, "f_beta_w": 0.7} if status == "succeeded" else None,
+            metrics=(metrics or {"test_accuracy": {"mean": 0.8}, "f_beta_w": 0.7}) if status == "succeeded" else None,
             onnx_path=files.get("onnx"), overlay_path=files.get("overlay"), metrics_path=files.get("metrics"),
             weights_path=files.get("weights"),
         ))

@@ -1,4 +1,4 @@
-"""One vocabulary: what tests and benchmarks share lives in ``testkit/`` (never in the product), and names are spelled once.
+"""One vocabulary: what tests and benchmarks share lives in ``testkit/`` (never in the product); names spelled once.
 
 These read the source (``ast``), as tests/test_architecture.py does.
 """

@@ -15,8 +15,7 @@ import re
 import subprocess
 import sys
 import threading
-import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -24,13 +23,14 @@ import httpx
 import pytest
 
 from affnas.cli import main
-from affnas.client_commands import CLASSES, CSV_FIELDS, RESULT_FIELDS
+from affnas.client_commands import CLASSES, CSV_FIELDS, RESULT_FIELDS, Screen
 from core.recipe import DEFAULT_RECIPE
 from core.states import SearchStatus
 from search_space.devices import DEFAULT_DEVICE, PAPER_MULTIPLIERS
 from server.main import create_app
 from testkit.livehttp import serve_in_thread
 from testkit.services import free_port
+from testkit.waiting import wait_until
 from tests.support.finished import Finished, finished_search
 
 API = "/api/v1"
@@ -188,14 +188,23 @@ def test_watch_of_a_finished_search_prints_once_and_exits_0(capsys, base, finish
     assert "\x1b[" not in out  # not a terminal: plain blocks
 
 
-def test_watch_prints_a_block_per_poll_until_the_search_ends_and_exits_1_unless_succeeded(capsys, base, team_key):
+def test_watch_prints_a_block_per_poll_until_the_search_ends_and_exits_1_unless_succeeded(capsys, monkeypatch, base,
+                                                                                           team_key):
     search_id = queued_search(base, team_key)
+    shown: list[Sequence[str]] = []
+    show = Screen.show
 
-    def cancel_soon() -> None:
-        time.sleep(0.6)
+    def observed_show(screen: Screen, lines: Sequence[str]) -> None:
+        show(screen, lines)
+        shown.append(lines)
+
+    monkeypatch.setattr(Screen, "show", observed_show)  # the real one, observed
+
+    def cancel_once_a_queued_block_is_shown() -> None:
+        wait_until(lambda: shown, "the watch showed no block", timeout_s=30)
         httpx.post(f"{base}{API}/searches/{search_id}/cancel", headers={"Authorization": f"Bearer {team_key}"})
 
-    canceller = threading.Thread(target=cancel_soon)
+    canceller = threading.Thread(target=cancel_once_a_queued_block_is_shown)
     canceller.start()
     status, out, _ = run(capsys, "status", str(search_id), "--watch", "--interval", "0.1", "--url", base,
                          "--key", team_key)

@@ -10,6 +10,8 @@ from pathlib import Path
 
 import pytest
 
+from testkit.waiting import wait_until
+
 pytestmark = pytest.mark.slow
 
 
@@ -43,7 +45,6 @@ def test_demo_runs_a_search_and_writes_its_report(tmp_path: Path) -> None:
 
 def test_a_terminated_demo_stops_the_processes_it_started(tmp_path: Path) -> None:
     import signal
-    import time
 
     env = {k: v for k, v in os.environ.items() if not k.startswith("AFFNAS_")}
     proc = subprocess.Popen(
@@ -59,7 +60,5 @@ def test_a_terminated_demo_stops_the_processes_it_started(tmp_path: Path) -> Non
     assert len(children) == 3, children  # the API and two workers
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(timeout=60) == 130
-    deadline = time.monotonic() + 30
-    while any(Path(f"/proc/{pid}").exists() for pid in children) and time.monotonic() < deadline:
-        time.sleep(0.2)
-    assert not [pid for pid in children if Path(f"/proc/{pid}").exists()]
+    wait_until(lambda: not [pid for pid in children if Path(f"/proc/{pid}").exists()],
+               lambda: f"processes the demo started are still there: {children}", timeout_s=30, interval_s=0.2)

@@ -3,21 +3,14 @@
 from __future__ import annotations
 
 import threading
-import time
 import uuid
-from collections.abc import Callable
+from typing import Any
 
 from redis import Redis
 from rq import Queue
 
 from core.queue_loop import LISTENER_WAKE_S, QueueWorker
-
-
-def _until(condition: Callable[[], bool], timeout_s: float = 10.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        assert time.monotonic() < deadline, "timed out"
-        time.sleep(0.01)
+from testkit.waiting import wait_until
 
 
 def test_a_listener_that_has_read_the_unsubscribe_reply_still_ends_when_stopped(redis_url: str) -> None:
@@ -30,10 +23,21 @@ def test_a_listener_that_has_read_the_unsubscribe_reply_still_ends_when_stopped(
     worker.subscribe()
     assert worker.pubsub is not None and worker.pubsub_thread is not None
     pubsub, listener = worker.pubsub, worker.pubsub_thread
-    _until(lambda: pubsub.subscribed)
+    reads = [0]  # the listener's calls of get_message (each waits up to LISTENER_WAKE_S for a message)
+    get_message = pubsub.get_message
+
+    def counted_get_message(*args: Any, **kwargs: Any) -> Any:
+        reads[0] += 1
+        return get_message(*args, **kwargs)
+
+    pubsub.get_message = counted_get_message  # type: ignore[method-assign]  # the real one, counted
+    wait_until(lambda: pubsub.subscribed, "the worker never subscribed", timeout_s=10, interval_s=0.01)
     pubsub.unsubscribe()
-    _until(lambda: not pubsub.subscribed)  # the listener has handled the reply
-    time.sleep(0.2)  # and is waiting again
+    wait_until(lambda: not pubsub.subscribed, "the listener did not handle the unsubscribe reply", timeout_s=10,
+               interval_s=0.01)
+    handled = reads[0]
+    wait_until(lambda: reads[0] > handled, "the listener did not wait again after the reply", timeout_s=10,
+               interval_s=0.01)  # it is in get_message again, waiting for a subscription that never comes
 
     stopper = threading.Thread(target=listener.stop, daemon=True)
     stopper.start()

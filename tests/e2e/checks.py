@@ -9,7 +9,6 @@ running, or claimed by a job that no longer names it.
 
 from __future__ import annotations
 
-import time
 from collections import defaultdict
 from typing import Any
 
@@ -17,6 +16,7 @@ import psycopg
 import pytest
 
 from testkit.stack import Stack
+from testkit.waiting import wait_until
 
 
 def assert_consistent(stack: Stack, search: dict[str, Any], *, children: int, generations: int,
@@ -54,25 +54,23 @@ def db_rows(stack: Stack, sql: str) -> list[tuple[Any, ...]]:
 
 
 def wait_for_running(stack: Stack, search_id: int, worker: str | None = None, timeout_s: float = 120) -> dict[str, Any]:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        for c in stack.candidates(search_id, status="running"):
-            if worker is None or c["worker"] == worker:
-                return c
-        time.sleep(0.2)
-    pytest.fail(f"no candidate of search {search_id} started running on {worker or 'any worker'}")
+    def running() -> dict[str, Any] | None:
+        return next((c for c in stack.candidates(search_id, status="running") if worker in (None, c["worker"])), None)
+
+    return wait_until(running, f"no candidate of search {search_id} started running on {worker or 'any worker'}",
+                      timeout_s, interval_s=0.2)
 
 
 def wait_for_progress(stack: Stack, search_id: int, candidate_id: int, timeout_s: float = 120) -> dict[str, Any]:
     """Until the running candidate reports a finished epoch (its progress in the API)."""
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
+    def progress() -> dict[str, Any] | None:
         [c] = [c for c in stack.candidates(search_id) if c["id"] == candidate_id]
         if c["status"] == "running" and c["progress"] is not None:
             return dict(c["progress"])
         assert c["status"] in ("queued", "running"), c
-        time.sleep(0.1)
-    pytest.fail(f"candidate {candidate_id} reported no progress")
+        return None
+
+    return wait_until(progress, f"candidate {candidate_id} reported no progress", timeout_s, interval_s=0.1)
 
 
 def assert_nothing_lost(stack: Stack, search_id: int, generations: int, children: int) -> None:

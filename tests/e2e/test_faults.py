@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import signal
 import sys
-import time
 from pathlib import Path
 
 import httpx
@@ -17,7 +16,8 @@ import pytest
 
 from testkit.services import redis_process
 from testkit.stack import SMALL_SEARCH, Stack, open_stack
-from tests.e2e.checks import assert_consistent, assert_nothing_lost, wait_for_progress, wait_for_running
+from testkit.waiting import wait_until
+from tests.e2e.checks import assert_consistent, assert_nothing_lost, db_rows, wait_for_progress, wait_for_running
 from tests.support.tcpproxy import tcp_proxy
 
 pytestmark = pytest.mark.slow
@@ -35,12 +35,21 @@ def finish(stack: Stack, search_id: int, generations: int = GENERATIONS, childre
     return search
 
 
+def _ended_children(stack: Stack, search_id: int) -> int:
+    """Children of the search that have ended (trained, cached or failed), straight from SQL."""
+    [(n,)] = db_rows(stack, f"SELECT count(*) FROM candidates WHERE search_id = {search_id} "
+                            "AND status IN ('succeeded', 'cached', 'failed')")
+    return int(n)
+
+
 def test_the_api_restarted_mid_search(stack: Stack) -> None:
     stack.start_worker("w1")
     submitted = stack.submit(generations=3, epochs=3, patience=3)
     wait_for_running(stack, submitted["id"])
     stack.kill("api", signal.SIGKILL)
-    time.sleep(3)  # the workers go on without the API (and its reconciler)
+    before = _ended_children(stack, submitted["id"])
+    wait_until(lambda: _ended_children(stack, submitted["id"]) > before,  # the workers go on without the API
+               "no child ended while the API was down", timeout_s=120, interval_s=0.2)
     stack.start_api()
     finish(stack, submitted["id"], generations=3)
 
@@ -51,9 +60,9 @@ def test_redis_restarted_with_its_data_gone(tmp_path: Path) -> None:
         submitted = stack.submit(generations=3, epochs=10, patience=10)
         wait_for_running(stack, submitted["id"])
         redis_server.kill()
-        time.sleep(2)
         with stack.client as c:  # the API says what is down instead of failing
-            assert c.get("/health").status_code == 503
+            wait_until(lambda: c.get("/health").status_code == 503, "the API did not report Redis as down",
+                       timeout_s=30, interval_s=0.2)
         redis_server.start()  # same port, nothing in it
         finish(stack, submitted["id"], generations=3)
         assert stack.procs["w1"].poll() is None, stack.log("w1")[-3000:]  # the worker outlived its Redis
@@ -74,8 +83,7 @@ def test_postgresql_unreachable_for_ten_seconds_while_children_finish(tmp_path: 
                           timeout=30) as c:
             during = c.get(f"/searches/{submitted['id']}")
         assert during.status_code == 503 and "unreachable" in during.json()["detail"]
-        while proxy.is_cut():
-            time.sleep(0.5)
+        wait_until(lambda: not proxy.is_cut(), "the database outage did not end", timeout_s=60, interval_s=0.5)
         finish(stack, submitted["id"], generations=2)
         assert proxy.refused > 0
         log = stack.log("w1") + stack.log("w2")

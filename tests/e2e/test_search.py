@@ -8,7 +8,6 @@ from __future__ import annotations
 import json
 import signal
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +18,7 @@ import pytest
 from prometheus_client.parser import text_string_to_metric_families
 
 from testkit.stack import SMALL_SEARCH, Stack
+from testkit.waiting import wait_until
 from tests.e2e.checks import assert_consistent, db_rows, wait_for_progress, wait_for_running
 
 pytestmark = pytest.mark.slow
@@ -161,13 +161,12 @@ def test_halving_with_inheritance_survives_a_worker_killed_mid_rung(stack: Stack
     submitted = stack.submit(flops_multipliers=[1.0], epochs=40, patience=40, fidelity="halving", inherit=True)
     assert (submitted["fidelity"], submitted["eta"], submitted["rung_epochs"], submitted["inherit"]) == (
         "halving", 3, [13, 40], True)
-    deadline = time.monotonic() + 300
-    victim = None
-    while victim is None and time.monotonic() < deadline:
+
+    def on_its_second_rung() -> dict[str, Any] | None:
         running = [c for c in stack.candidates(submitted["id"], status="running") if c["rung"] == 1]
-        victim = next((c for c in running if c["progress"] and c["progress"]["epoch"] > 13), None)
-        time.sleep(0.2)
-    assert victim is not None, "no child reached its second rung"
+        return next((c for c in running if c["progress"] and c["progress"]["epoch"] > 13), None)
+
+    victim = wait_until(on_its_second_rung, "no child reached its second rung", timeout_s=300, interval_s=0.2)
     stack.kill("doomed", signal.SIGKILL)
     stack.start_worker("w2")
     search = stack.wait(submitted["id"])
@@ -214,9 +213,8 @@ def test_cancel_withdraws_queued_work_and_stops_running_children(stack: Stack) -
     assert response.json()["status"] == "cancelled"
     search = stack.wait(submitted["id"], until=("cancelled",))
     assert search["status"] == "cancelled"
-    deadline = time.monotonic() + 60
-    while stack.candidates(submitted["id"], status="running") and time.monotonic() < deadline:
-        time.sleep(0.5)
+    wait_until(lambda: not stack.candidates(submitted["id"], status="running"),
+               "children still running 60 s after the cancel", timeout_s=60, interval_s=0.5)
     candidates = stack.candidates(submitted["id"])
     assert not [c for c in candidates if c["status"] in ("queued", "running")]
     assert {c["error"] for c in candidates if c["status"] == "failed"} <= {

@@ -2,7 +2,8 @@
 
 The golden figures were measured in the TFLM host interpreter (tflite-micro 0.dev20261023182759)
 on networks exported by worker/tflite with random weights and BN statistics; the head (the
-planned activations) is predicted exactly, the persistent tail by a fitted model.
+planned activations) is predicted exactly, the persistent tail by a fitted model, checked on
+genomes outside its fit too (:data:`HELD_OUT`).
 """
 
 from __future__ import annotations
@@ -43,6 +44,36 @@ MEASURED: dict[str, tuple[int, int, int, int]] = {
 }
 TAIL_TOLERANCE = 0.05
 
+HELD_OUT: dict[str, tuple[int, int, int, int]] = {
+    "i54_h17/e15_k9_s1_r6_f18/e36_k7_s2_r6_f32/e147_k3_s1_r6_f54/e63_k8_s2_r6_f63"
+    "/e204_k8_s1_r6_f16/e166_k11_s2_hs_f16/e41_k2_s1_r6_f57/e63_k4_s1_hs_f28/e254_k5_s2_r6_f19"
+    "/e248_k5_s2_hs_f9": (857312, 33344, 214336, 33408),
+    "i42_h23/e24_k7_s2_r6_f46/e181_k7_s2_r6_f27/e98_k6_s2_hs_f52/e88_k4_s2_hs_f53"
+    "/e53_k2_s2_r6_f55/e99_k8_s1_hs_f31/e104_k11_s1_hs_f10": (488064, 21648, 122016, 21712),
+    "i42_h27/e70_k9_s2_hs_f41/e72_k9_s2_r6_f45/e199_k7_s2_r6_f35/e250_k3_s1_hs_f40"
+    "/e164_k7_s1_hs_f25/e244_k10_s1_hs_f51/e89_k6_s2_r6_f59/e28_k12_s1_hs_f38": (987840, 30688, 246976, 30752),
+    "i44_h8/e16_k5_s2_hs_f60/e72_k9_s2_hs_f17/e22_k12_s1_hs_f29": (394944, 8144, 98736, 8208),
+    "i42_h22/e35_k4_s2_hs_f17/e23_k8_s2_r6_f37/e244_k11_s1_hs_f39/e184_k7_s2_hs_f26"
+    "/e128_k8_s2_r6_f15/e104_k10_s1_hs_f63/e94_k4_s1_hs_f25/e139_k10_s2_r6_f58/e211_k7_s1_hs_f31"
+    "/e151_k12_s2_hs_f24/e205_k6_s2_r6_f45/e226_k2_s2_hs_f28/e179_k6_s2_hs_f60/e136_k12_s2_hs_f30"
+    "/e78_k12_s2_hs_f30/e244_k4_s2_hs_f29/e140_k4_s1_r6_f61/e100_k9_s2_r6_f54/e179_k8_s1_hs_f27"
+    "/e167_k10_s2_r6_f20": (493920, 74144, 123488, 74208),
+    "i46_h19/e202_k12_s1_r6_f38/e65_k4_s1_r6_f15/e89_k4_s2_r6_f43/e17_k8_s2_hs_f30"
+    "/e105_k12_s1_r6_f23/e191_k7_s2_r6_f30/e111_k6_s2_r6_f52/e220_k10_s2_r6_f43/e165_k6_s1_hs_f42"
+    "/e139_k7_s2_hs_f60/e41_k8_s2_hs_f37/e44_k4_s2_hs_f20/e255_k4_s1_hs_f60/e236_k12_s1_hs_f14"
+    "/e91_k11_s1_hs_f48/e232_k11_s2_hs_f35": (3419456, 56944, 854880, 57008),
+    "i54_h15/e106_k4_s2_hs_f39/e72_k8_s1_hs_f27/e133_k6_s1_hs_f9/e39_k12_s2_r6_f26"
+    "/e18_k4_s2_r6_f38/e144_k10_s2_r6_f38/e208_k2_s2_r6_f39/e76_k4_s2_hs_f26/e134_k11_s2_r6_f9"
+    "/e202_k4_s2_hs_f42/e189_k7_s2_r6_f37": (2472768, 35936, 618208, 36000),
+    "i50_h8/e8_k6_s2_r6_f64/e183_k10_s2_r6_f8/e117_k8_s2_hs_f38/e108_k12_s1_hs_f37"
+    "/e220_k3_s2_hs_f61/e8_k8_s2_hs_f27/e44_k4_s2_hs_f29/e145_k4_s2_r6_f12/e195_k5_s2_r6_f58"
+    "/e24_k12_s1_hs_f54/e117_k3_s2_hs_f11/e39_k3_s1_r6_f53/e237_k4_s2_hs_f17/e54_k11_s1_hs_f59"
+    "/e49_k3_s1_r6_f43/e35_k12_s2_r6_f25/e22_k11_s1_hs_f64/e167_k4_s1_hs_f13/e88_k12_s2_hs_f30"
+    "/e248_k12_s2_r6_f16": (741216, 60016, 185312, 60080),
+}
+"""Genomes the tail's fit (search_space.arena.TAIL_FIT) never saw, measured the same way:
+``benchmarks/bench_tflm.py --genomes 8 --seed 5`` (the fit used seeds 0 and 1 and :data:`MEASURED`)."""
+
 
 @pytest.mark.parametrize("canonical", list(MEASURED))
 def test_the_head_is_tflms_plan_exactly(canonical: str) -> None:
@@ -55,6 +86,7 @@ def test_the_head_is_tflms_plan_exactly(canonical: str) -> None:
 
 @pytest.mark.parametrize("canonical", [c for c, m in MEASURED.items() if m[1]])
 def test_the_tail_is_close_to_tflms(canonical: str) -> None:
+    """In sample: these genomes are among those the tail was fitted on (out of sample: :data:`HELD_OUT`)."""
     genome = Genome.from_canonical(canonical)
     fp32_head, fp32_tail, int8_head, int8_tail = MEASURED[canonical]
     cases: list[tuple[ArenaPrecision, int, int]] = [("fp32", fp32_head, fp32_tail), ("int8", int8_head, int8_tail)]
@@ -63,6 +95,25 @@ def test_the_tail_is_close_to_tflms(canonical: str) -> None:
         assert abs(predicted - tail) <= TAIL_TOLERANCE * tail, (precision, predicted, tail)
         total = predicted_arena_bytes(genome, precision)
         assert abs(total - (head + tail)) <= 0.02 * (head + tail)  # the tiny HAND: 1.1%, the tail being most of it
+
+
+def test_the_held_out_genomes_are_not_the_fitted_ones() -> None:
+    assert not set(HELD_OUT) & set(MEASURED)
+    assert len(HELD_OUT) == 8
+
+
+@pytest.mark.parametrize("canonical", list(HELD_OUT))
+def test_the_predictor_holds_out_of_sample(canonical: str) -> None:
+    """On genomes not used in fitting: the head exactly, the tail within the same tolerance, the total within 1%."""
+    genome = Genome.from_canonical(canonical)
+    net = resolve(genome)
+    fp32_head, fp32_tail, int8_head, int8_tail = HELD_OUT[canonical]
+    cases: list[tuple[ArenaPrecision, int, int]] = [("fp32", fp32_head, fp32_tail), ("int8", int8_head, int8_tail)]
+    for precision, head, tail in cases:
+        assert predicted_arena_head_bytes(net, precision) == head, precision
+        predicted = predicted_arena_tail_bytes(net, precision)
+        assert abs(predicted - tail) <= TAIL_TOLERANCE * tail, (precision, predicted, tail)
+        assert abs(predicted_arena_bytes(genome, precision) - (head + tail)) <= 0.01 * (head + tail)
 
 
 def test_hand_genome_ops_and_plan() -> None:
