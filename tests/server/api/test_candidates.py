@@ -6,7 +6,7 @@ import itertools
 
 import pytest
 
-from server.store import SORT_COLUMNS
+from server.store.candidates import SORT_COLUMNS
 from testkit.factories import add_generation
 from tests.server.api.helpers import API, search_body
 
