@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import json
 from types import TracebackType
-from typing import Any, TypeVar
+from typing import Any, NotRequired, TypeVar
 from urllib.parse import urlsplit
 
 import httpx
@@ -47,12 +47,12 @@ class ServerError(ApiError):
 
 # -- the answers, as far as the commands read them -----------------------------------------
 class Accuracy(TypedDict):
-    """Per-class pixel accuracy (validation or test split)."""
+    """Per-class pixel accuracy (validation or test split); null for a class the split holds no pixel of."""
 
-    background: float
-    grasp: float
-    dont_grasp: float
-    mean: float
+    background: float | None
+    grasp: float | None
+    dont_grasp: float | None
+    mean: float | None
 
 
 class Candidate(TypedDict):
@@ -83,7 +83,7 @@ class Final(TypedDict):
     status: str
     candidate: int
     metrics: dict[str, Any] | None
-    measured: Measured | None
+    measured: NotRequired[Measured | None]  # the document gives it a default: an answer may leave it out
     error: str | None
 
 

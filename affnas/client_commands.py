@@ -26,8 +26,9 @@ from typing import Any, TextIO
 from affnas.client import DEFAULT_URL, Client, Run, Search
 from affnas.errors import CommandError
 from core.states import BARRIER_DONE, CandidateStatus, SearchStatus
+from search_space.classes import ACCURACY_KEYS
 
-CLASSES = ("background", "grasp", "dont_grasp", "mean")
+CLASSES = ACCURACY_KEYS
 FORMATS = ("table", "csv", "json")
 DEFAULT_INTERVAL_S = 2.0
 BAR_WIDTH = 24
@@ -284,7 +285,7 @@ def result_row(run: Run) -> dict[str, Any]:
     metrics = final["metrics"] if final and final["metrics"] else {}
     test = metrics.get("test_accuracy")
     int8_test = ((metrics.get("tflite") or {}).get("int8") or {}).get("test_accuracy")
-    measured = final["measured"] if final else None
+    measured = final.get("measured") if final else None
     row: dict[str, Any] = dict.fromkeys(RESULT_FIELDS)
     row.update(run=run["id"], multiplier=run["multiplier"], flops_threshold=run["flops_threshold"],
                run_status=run["status"], final_status=final["status"] if final else None,

@@ -24,6 +24,7 @@ import httpx
 from affnas.client_commands import bar
 from affnas.errors import CommandError
 from core.states import ACTIVE, BARRIER_DONE, FINISHED, CandidateStatus, RunStatus, SearchStatus
+from search_space.classes import ACCURACY_KEYS
 
 DEMO_SEARCH: dict[str, Any] = {
     "dataset": "synthetic",
@@ -249,7 +250,7 @@ def _follow(client: httpx.Client, search_id: int, procs: Processes, timeout_s: f
 def _fmt_acc(acc: dict[str, float] | None) -> str:
     if not acc:
         return "-"
-    return " / ".join(f"{acc[k]:.3f}" for k in ("background", "grasp", "dont_grasp", "mean"))
+    return " / ".join(f"{acc[k]:.3f}" for k in ACCURACY_KEYS)
 
 
 def _report(client: httpx.Client, search: dict[str, Any], data_dir: Path) -> str:

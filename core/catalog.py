@@ -23,7 +23,8 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-from core.splits import CLASS_NAMES, DEFAULT_TEST_FRACTION, split_counts
+from core.splits import DEFAULT_TEST_FRACTION, split_counts
+from search_space.classes import CLASS_NAMES
 
 DATASET_KINDS: tuple[str, ...] = ("synthetic", "umd", "iit_aff", "folder")
 SYNTHETIC = "synthetic"

@@ -28,7 +28,8 @@ import numpy as np
 import scipy.io
 from PIL import Image, UnidentifiedImageError
 
-from core.splits import CLASS_NAMES, DEFAULT_TEST_FRACTION, held_out_groups, split_counts
+from core.splits import DEFAULT_TEST_FRACTION, held_out_groups, split_counts
+from search_space.classes import BACKGROUND, CLASS_NAMES, DONT_GRASP, GRASP
 
 __all__ = ["BACKGROUND", "CLASS_NAMES", "DEFAULT_TEST_FRACTION", "DONT_GRASP", "FOLDER", "GRASP", "IIT_AFF",
            "LAYOUTS", "UMD", "DatasetError", "Decoded", "Layout", "Source", "UnreadableFileError", "check_same_size",
@@ -36,7 +37,6 @@ __all__ = ["BACKGROUND", "CLASS_NAMES", "DEFAULT_TEST_FRACTION", "DONT_GRASP", "
            "label_files", "list_sources", "object_boxes", "read_boxes", "read_int_grid", "read_label_png",
            "read_rgb", "read_umd_label", "require_dir", "require_subdirs", "split_counts", "to_three_class"]
 
-BACKGROUND, GRASP, DONT_GRASP = 0, 1, 2
 IMAGE_SUFFIXES: tuple[str, ...] = (".png", ".jpg", ".jpeg")
 Box = tuple[int, int, int, int]
 

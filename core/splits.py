@@ -12,8 +12,6 @@ from __future__ import annotations
 import hashlib
 from collections.abc import Mapping, Sequence
 
-CLASS_NAMES: tuple[str, ...] = ("background", "grasp", "dont_grasp")
-"""The three classes, by id (0, 1, 2)."""
 DEFAULT_TEST_FRACTION = 0.2
 
 

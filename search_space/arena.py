@@ -21,8 +21,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
+from search_space.classes import NUM_CLASSES
 from search_space.genome import Genome
-from search_space.resolve import INPUT_CHANNELS, NUM_CLASSES, ResolvedNetwork, resolve
+from search_space.resolve import INPUT_CHANNELS, ResolvedNetwork, resolve
 
 ArenaPrecision = Literal["fp32", "int8"]
 ARENA_ELEMENT_BYTES: dict[str, int] = {"fp32": 4, "int8": 1}

@@ -15,8 +15,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from search_space.classes import NUM_CLASSES
 from search_space.genome import Genome
-from search_space.resolve import INPUT_CHANNELS, NUM_CLASSES, ResolvedNetwork, resolve
+from search_space.resolve import INPUT_CHANNELS, ResolvedNetwork, resolve
 
 FLOAT32_BYTES = 4
 

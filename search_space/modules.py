@@ -10,7 +10,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from search_space.resolve import NUM_CLASSES, ResolvedBlock
+from search_space.classes import NUM_CLASSES
+from search_space.resolve import ResolvedBlock
 
 
 def activation_module(name: str) -> nn.Module:

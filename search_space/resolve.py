@@ -11,8 +11,6 @@ from dataclasses import dataclass
 
 from search_space.genome import Genome
 
-NUM_CLASSES = 3
-CLASS_NAMES: tuple[str, ...] = ("background", "grasp", "dont_grasp")
 INPUT_CHANNELS = 3
 
 

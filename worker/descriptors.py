@@ -22,7 +22,8 @@ import math
 
 import numpy as np
 
-from worker.metrics import ELONGATION_MIN, GRASP
+from search_space.classes import GRASP
+from worker.metrics import ELONGATION_MIN
 
 
 def barycenter(mask: np.ndarray) -> tuple[float, float] | None:

@@ -21,10 +21,8 @@ from collections.abc import Sequence
 import numpy as np
 from scipy import ndimage
 
-from search_space.resolve import CLASS_NAMES
+from search_space.classes import CLASS_NAMES, MEAN, NUM_CLASSES
 
-NUM_CLASSES = len(CLASS_NAMES)
-GRASP = CLASS_NAMES.index("grasp")
 BETA2 = 1.0
 """beta^2 of F^w_beta; 1 weighs weighted precision and recall equally (Margolin et al.'s default)."""
 ELONGATION_MIN = 4.0
@@ -49,7 +47,7 @@ def per_class_accuracy(confusion: np.ndarray) -> dict[str, float]:
     acc = {
         name: float(confusion[i, i] / true[i]) if true[i] else math.nan for i, name in enumerate(CLASS_NAMES)
     }
-    acc["mean"] = _nanmean(list(acc.values()))
+    acc[MEAN] = _nanmean(list(acc.values()))
     return acc
 
 
@@ -109,5 +107,5 @@ def weighted_f_per_class(targets: np.ndarray, preds: np.ndarray) -> dict[str, fl
     for c, name in enumerate(CLASS_NAMES):
         scores = [weighted_f_measure(p == c, t == c) for t, p in zip(targets, preds, strict=True)]
         out[name] = _nanmean(scores)
-    out["mean"] = _nanmean([out[n] for n in CLASS_NAMES])
+    out[MEAN] = _nanmean([out[n] for n in CLASS_NAMES])
     return out

@@ -1,4 +1,4 @@
-"""The state vocabulary the dashboard's scripts read (one source: :mod:`core.states`)."""
+"""The vocabulary the dashboard's scripts read: states (one source: :mod:`core.states`), classes (:mod:`search_space.classes`)."""
 
 from __future__ import annotations
 
@@ -6,6 +6,10 @@ import json
 from typing import Any
 
 from core.states import ACTIVE, FINISHED, PENDING, RANKED, CandidateStatus, SearchStatus
+from search_space.classes import ACCURACY_KEYS, CLASS_LABELS, CLASS_NAMES, CLASS_SHORT_LABELS
+
+CLASS_COLOURS = ("#7f7f7f", "#2ca02c", "#d62728", "#1f77b4")
+"""The plots' colour of each class, by id, then of their mean."""
 
 
 def vocabulary() -> dict[str, Any]:
@@ -20,8 +24,10 @@ def vocabulary() -> dict[str, Any]:
         # by member name, e.g. ``candidate.rejected``, so no value is spelled twice
         "candidate": {status.name.lower(): status.value for status in CandidateStatus},
         "search": {status.name.lower(): status.value for status in SearchStatus},
-        "classes": ["background", "grasp", "dont_grasp"],
-        "class_names": {"background": "background", "grasp": "grasp", "dont_grasp": "don't grasp"},
+        "classes": list(CLASS_NAMES),
+        "class_names": CLASS_LABELS,
+        "class_short_names": CLASS_SHORT_LABELS,
+        "class_colours": dict(zip(ACCURACY_KEYS, CLASS_COLOURS, strict=True)),
     }
 
 

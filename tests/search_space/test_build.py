@@ -13,10 +13,11 @@ from torch.utils.flop_counter import FlopCounterMode
 
 from affnas.describe import describe_genome
 from search_space.build import AffordanceNet, build_model
+from search_space.classes import NUM_CLASSES
 from search_space.cost import genome_cost
 from search_space.genome import Block, Genome
 from search_space.modules import InvertedResidual, LRASPPHead
-from search_space.resolve import NUM_CLASSES, resolve, same_padding
+from search_space.resolve import resolve, same_padding
 from testkit.genomes import CONTRACT_GENOME, HAND
 from tests.search_space.strategies import genomes
 

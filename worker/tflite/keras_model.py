@@ -26,8 +26,9 @@ import numpy as np
 import torch
 from torch import nn
 
+from search_space.classes import NUM_CLASSES
 from search_space.genome import Genome
-from search_space.resolve import INPUT_CHANNELS, NUM_CLASSES, ResolvedNetwork, resolve
+from search_space.resolve import INPUT_CHANNELS, ResolvedNetwork, resolve
 from worker.tflite.deps import require
 
 

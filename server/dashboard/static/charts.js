@@ -11,7 +11,6 @@
   const V = affnas.vocabulary;
   const PALETTE = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f",
                    "#bcbd22", "#17becf"];
-  const CLASS_COLOURS = {background: "#7f7f7f", grasp: "#2ca02c", dont_grasp: "#d62728", mean: "#1f77b4"};
   const FONT = {family: "system-ui, -apple-system, Segoe UI, Roboto, sans-serif", size: 12};
 
   function runColour(index) {
@@ -165,7 +164,7 @@
     const data = [...V.classes, "mean"].map((name) => ({
       type: "scatter", mode: "lines+markers", name: V.class_names[name] || name, meta: {kind: "test_accuracy", class: name},
       x, y: runs.map((run) => (run.final.metrics.test_accuracy || {})[name] ?? null),
-      text: runs.map(runLabel), line: {color: CLASS_COLOURS[name], dash: name === "mean" ? "dot" : "solid"},
+      text: runs.map(runLabel), line: {color: V.class_colours[name], dash: name === "mean" ? "dot" : "solid"},
       hovertemplate: "%{text}: %{y:.3f} at %{x:.3f} s<extra>" + (V.class_names[name] || name) + "</extra>",
     }));
     return {

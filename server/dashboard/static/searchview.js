@@ -99,7 +99,7 @@
         h("th", {colspan: 4}, "validation accuracy"), h("th", {colspan: 4}, "test accuracy (final model)"),
         h("th", {rowspan: 2, title: `fits the ${search.device}'s SRAM and flash`}, "Fits"),
         ...["Flops", "Params", "Predicted latency", "Peak RAM", "Flash"].map((t) => h("th", {rowspan: 2, class: "num"}, t))),
-      h("tr", {}, [0, 1].flatMap(() => ["back.", "grasp", "don't gr.", "mean"].map((t) => h("th", {class: "num"}, t)))));
+      h("tr", {}, [0, 1].flatMap(() => [...V.classes, "mean"].map((n) => h("th", {class: "num"}, V.class_short_names[n] || n)))));
     const body = h("tbody", {}, search.runs.map((run) => {
       const best = run.best;
       if (!best) {
