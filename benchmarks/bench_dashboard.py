@@ -54,6 +54,7 @@ from core.states import CandidateStatus, SearchStatus  # noqa: E402
 from search_space.devices import STM32F746G_DISCO  # noqa: E402
 from server.schemas.searches import SearchRequest  # noqa: E402
 from server.store import Store  # noqa: E402
+from testkit import browser as testkit_browser  # noqa: E402
 from testkit import services  # noqa: E402
 from testkit.factories import add_generation  # noqa: E402
 from testkit.livehttp import wait_for  # noqa: E402
@@ -62,7 +63,7 @@ from testkit.services import free_port  # noqa: E402
 MULTIPLIERS = (0.5, 1.0, 2.0, 4.0)
 GENERATIONS = 25
 CHILDREN = 100
-CHROMIUM = os.environ.get("AFFNAS_CHROMIUM", "/usr/bin/chromium")
+CHROMIUM = testkit_browser.CHROMIUM
 VIEWPORT = {"width": 1280, "height": 900}
 
 RENDERED_AT = """
