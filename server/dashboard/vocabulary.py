@@ -1,4 +1,4 @@
-"""The vocabulary the dashboard's scripts read: states (one source: :mod:`core.states`), classes (:mod:`search_space.classes`)."""
+"""What the dashboard's scripts read: the states (:mod:`core.states`) and the classes (:mod:`search_space.classes`)."""
 
 from __future__ import annotations
 
