@@ -8,8 +8,9 @@ from collections.abc import Callable
 from typing import Any
 
 from affnas.client import Run, Search
+from search_space.classes import ACCURACY_KEYS
 
-CLASSES = ("background", "grasp", "dont_grasp", "mean")
+CLASSES = ACCURACY_KEYS
 
 
 RESULT_FIELDS = ("run", "multiplier", "flops_threshold", "run_status", "candidate", "genome", "hash", "flops",
@@ -31,7 +32,7 @@ def result_row(run: Run) -> dict[str, Any]:
     metrics = final["metrics"] if final and final["metrics"] else {}
     test = metrics.get("test_accuracy")
     int8_test = ((metrics.get("tflite") or {}).get("int8") or {}).get("test_accuracy")
-    measured = final["measured"] if final else None
+    measured = final.get("measured") if final else None
     row: dict[str, Any] = dict.fromkeys(RESULT_FIELDS)
     row.update(run=run["id"], multiplier=run["multiplier"], flops_threshold=run["flops_threshold"],
                run_status=run["status"], final_status=final["status"] if final else None,

@@ -1,5 +1,5 @@
-"""The vocabulary the dashboard's scripts read: states (one source: :mod:`core.states`) and the search's
-concepts (one source: the registries of :mod:`search_space.concepts`)."""
+"""The vocabulary the dashboard's scripts read: states (one source: :mod:`core.states`), the classes (one source:
+:mod:`search_space.classes`) and the search's concepts (one source: the registries of :mod:`search_space.concepts`)."""
 
 from __future__ import annotations
 
@@ -7,8 +7,12 @@ import json
 from typing import Any
 
 from core.states import ACTIVE, FINISHED, PENDING, RANKED, CandidateStatus, SearchStatus, TFLiteStatus
+from search_space.classes import ACCURACY_KEYS, CLASS_LABELS, CLASS_NAMES, CLASS_SHORT_LABELS
 from search_space.concepts import FIDELITIES, STRATEGIES
 from search_space.registry import Parameter
+
+CLASS_COLOURS = ("#7f7f7f", "#2ca02c", "#d62728", "#1f77b4")
+"""The plots' colour of each class, by id, then of their mean."""
 
 
 def _parameters(parameters: tuple[Parameter, ...]) -> list[dict[str, str]]:
@@ -40,8 +44,10 @@ def vocabulary() -> dict[str, Any]:
         "candidate": {status.name.lower(): status.value for status in CandidateStatus},
         "search": {status.name.lower(): status.value for status in SearchStatus},
         "tflite": {status.name.lower(): status.value for status in TFLiteStatus},
-        "classes": ["background", "grasp", "dont_grasp"],
-        "class_names": {"background": "background", "grasp": "grasp", "dont_grasp": "don't grasp"},
+        "classes": list(CLASS_NAMES),
+        "class_names": CLASS_LABELS,
+        "class_short_names": CLASS_SHORT_LABELS,
+        "class_colours": dict(zip(ACCURACY_KEYS, CLASS_COLOURS, strict=True)),
     }
 
 

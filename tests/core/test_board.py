@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from core.board import parse_command, parse_reading, run_command
-from tests.support.waiting import process_ended, wait_until
+from testkit.waiting import process_ended, wait_until
 
 
 def test_the_last_non_empty_line_is_the_reading():
@@ -82,7 +82,7 @@ def test_a_hang_is_stopped_at_the_timeout_with_its_children(tmp_path):
     assert "waiting for the board" in outcome.stderr  # printed once its child ran: the child was alive
     pid = int(pid_file.read_text())
     wait_until(lambda: process_ended(pid), timeout_s=10,
-               what=f"the board command's child (pid {pid}) to be stopped with its process group")
+               message=f"the board command's child (pid {pid}) to be stopped with its process group")
 
 
 def test_a_command_that_cannot_start_is_a_failure(tmp_path):

@@ -20,9 +20,9 @@ from core.orchestrator import Orchestrator
 from core.queueing import JobQueue, get_queue
 from core.settings import Settings
 from server.store import Store
+from testkit.waiting import wait_until
 from tests.support.doubles import StubTrainer
 from tests.support.planning import make_search, stand_in_final
-from tests.support.waiting import wait_until
 from worker import tasks
 from worker.context import WorkerContext
 
@@ -104,7 +104,7 @@ def test_heartbeats_refresh_the_row_while_it_trains_and_record_progress(ctx, sto
     def look(epoch: int) -> None:  # mid-epoch: only the heartbeat thread writes the row now
         before = heartbeat_at()
         wait_until(lambda: heartbeat_at() > before, timeout_s=30,
-                   what=f"the heartbeat thread to refresh the row during epoch {epoch}")
+                   message=f"the heartbeat thread to refresh the row during epoch {epoch}")
         current = row(store, job.target_id)
         seen.append((current.status, current.progress_epoch, before, heartbeat_at()))
 

@@ -17,7 +17,7 @@ from core.states import CandidateStatus, FinalStatus, GenerationStatus, RunStatu
 from search_space.devices import STM32F746G_DISCO
 from server.schemas.searches import SearchRequest
 from server.submission import new_search
-from tests.server.factories import add_generation, candidate_rows
+from testkit.factories import add_generation, candidate_rows
 
 
 @pytest.fixture
