@@ -199,3 +199,19 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     for item in items:
         if item.get_closest_marker("browser") is not None:
             item.add_marker(pytest.mark.skip(reason=reason))
+
+
+@pytest.fixture(autouse=True)
+def _absl_writes_to_the_real_stderr() -> Iterator[None]:
+    """Point absl's log handler at the process's own stderr after every test that loaded it (TensorFlow does).
+
+    absl's handler keeps the ``sys.stderr`` of the moment it was made, here a capture of pytest's, and closes that
+    stream when it is closed itself, as ``logging.config.dictConfig`` closes every handler: a later test that
+    configures logging then closed pytest's capture, and the run ended without its report.
+    """
+    yield
+    import sys
+
+    absl_logging = sys.modules.get("absl.logging")
+    if absl_logging is not None:
+        absl_logging.get_absl_handler().python_handler.stream = sys.__stderr__
