@@ -1,23 +1,46 @@
 """Search strategies at equal training budget on ``synthetic``: which finds the better network?
 
-Run from the repository root::
+Run from the repository root (every configuration of BENCHMARKS.md's two "strategies" tables in one run)::
 
-    .venv/bin/python -m benchmarks.bench_strategies [--seeds 3] [--generations 5] [--children 4] [--epochs 3]
+    .venv/bin/python -m benchmarks.bench_strategies --seeds 3 --generations 4 --children 3 --epochs 2 \\
+        --retrain-epochs 8 --processes 2
 
-Each configuration (evolution with ``step`` and with ``resample`` mutations, aging, random)
-runs as a real search through the planner (the same code the service runs: proposal,
-rejection, dedup, generation barrier) on a SQLite store of its own, thresholds ×0.5 and ×2,
-for every seed; children are trained for real by the worker's training function
-(``worker.training.evaluate``, one thread), in-process instead of through RQ. Every
-configuration trains the same number of children for the same epochs (equal budget up to
-early stopping and cached children, which cost nothing); the budget actually spent, images ×
-epochs, is reported.
+Each configuration (evolution with ``step`` and with ``resample`` mutations, aging, random, and the
+successive-halving ones) runs as a real search through the planner (the same code the service runs:
+proposal, rejection, dedup, generation barrier) on a SQLite store of its own, thresholds ×0.5 and ×2,
+for every seed; children are trained for real by the worker's trainer (one thread), in-process
+instead of through RQ. Every configuration trains the same number of children for the same epochs
+(a halving configuration runs as many generations as the same budget buys).
 
-A lucky validation score must not win: each run's best genome is then trained again from
-scratch with one fixed recipe (``--retrain-epochs``, seed 0) and that validation accuracy is
-what is compared, mean ± sd over seeds. Also reported: the budget at which each configuration's
-best-so-far penalty first reaches the default's (evolution, step) final best penalty of the
-same seed and threshold, when it does. Two searches run at a time (``--processes``).
+**Scored on the test split.** The search selects each run's best genome on the validation split, so
+its validation score flatters it. The best genome is therefore trained again from scratch with one
+fixed recipe (``--retrain-epochs``, seed 0, the best epoch by validation loss kept, as the worker's
+child training does) and scored on the dataset's fixed **test** split, which no search decision
+saw (:func:`worker.final.score_predictions`, the scores of the worker's final training); the
+retrained validation scores are kept beside them. The tables lead with the test figures.
+
+**The budget, counted once.** Training a child costs its training crops × the epochs it trained
+(``images_trained``: under halving, all its rungs). Two figures are recorded per run:
+
+- ``budget.spent``: images × epochs the run's children trained; plus ``budget.reused``: the cost of
+  results it took from the search's other run (same genome, same training: the planner's dedup);
+  ``budget.total`` is their sum, what the run alone would have spent. A child repeated within the
+  run costs nothing (it is not trained again). A child that inherits its parent's weights costs
+  only its own epochs here: the parent's epochs are already counted, once, as the parent's own.
+- ``best_training``: for the best network, the images × epochs its *weights* saw: its own
+  (``own``) plus, when it started from its parent's weights, the parent's own training and so on
+  up the inheritance chain (``inherited``). This is not spent again, so it is not added to the
+  budget; it says how much training a search score under inheritance rests on (the retrained
+  figures do not inherit anything).
+
+Also recorded: each run's best-so-far penalty against ``budget.total``, so the tables can say at
+which budget a configuration reached the default's (evolution, step) final best of the same seed
+and threshold. Raw results go to one JSON file per benchmark run (``benchmarks/results/
+strategies-<UTC time>.json``), rewritten after every finished search (a run stopped early keeps
+its finished searches), with the command line, the machine, the commit and the settings;
+``python -m benchmarks.tables`` makes BENCHMARKS.md's tables from those files. The four
+configurations of the first table run all seeds first, then the halving ones. Two searches
+run at a time (``--processes``).
 """
 
 from __future__ import annotations
@@ -26,14 +49,18 @@ import argparse
 import json
 import os
 import platform
-import statistics
+import subprocess
 import sys
 import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from datetime import UTC, datetime
 from functools import partial
 from pathlib import Path
 from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
 
 CONFIGS: dict[str, dict[str, Any]] = {
     "evolution/step": {"strategy": "evolution", "mutation": "step"},
@@ -53,6 +80,11 @@ configurations' budget (or the share ``budget`` of it, rounded down), since each
 MULTIPLIERS = (0.5, 2.0)
 
 
+FIRST_TABLE = ("evolution/step", "evolution/resample", "aging/resample", "random")
+"""The first table's configurations: they run (every seed) before the others."""
+MULTIPLIERS = (0.5, 2.0)
+
+
 def generations_for(config: dict[str, Any], generations: int, children: int, epochs: int) -> int:
     """Generations that spend (at most) ``budget`` × the full-fidelity budget of ``generations`` × ``children`` ×
     ``epochs``: a halving generation trains every child the first rung, then fewer children each rung."""
@@ -67,6 +99,82 @@ def generations_for(config: dict[str, Any], generations: int, children: int, epo
             per_generation += alive * (rung - before)
             alive, before = survivors(alive, eta), rung
     return max(1, int(share * generations * children * epochs / per_generation))
+
+
+def retrain_and_score(genome: Any, spec: Any, recipe: Any, cache: Path) -> dict[str, Any]:
+    """Train ``genome`` from scratch with ``recipe`` as a child is trained; its validation and test scores.
+
+    The same steps as :func:`worker.training.evaluate` (seeded model, optimiser and shuffling, the best
+    epoch by validation loss), keeping the best epoch's weights, which then predict the test split.
+    """
+    import numpy as np
+    import torch
+
+    from search_space.build import build_model
+    from worker.datasets import load_splits
+    from worker.final import score_predictions
+    from worker.metrics import mean_iou, per_class_accuracy
+    from worker.training import TensorData, fit, make_optimizer, predict, prepared_splits
+
+    torch.set_num_threads(1)
+    started = time.perf_counter()
+    _, train, val = prepared_splits(spec, genome.input_size, cache, recipe.seed, recipe.val_fraction)
+    test_split = load_splits(spec, genome.input_size, cache_dir=cache, seed=recipe.seed,
+                             val_fraction=recipe.val_fraction).test
+    torch.manual_seed(recipe.seed)
+    model = build_model(genome, channels_last=True)
+    optimizer = make_optimizer(model, recipe.lr)
+    generator = torch.Generator().manual_seed(recipe.seed)
+    state = fit(model, optimizer, train, val, max_epochs=recipe.epochs, patience=recipe.patience,
+                batch_size=recipe.batch_size, seed=recipe.seed, keep_weights=True, generator=generator)
+    confusion = state.best_confusion_matrix()
+    assert state.best_weights is not None
+    model.load_state_dict(state.best_weights)
+    _, preds = predict(model, TensorData(test_split))
+    scores = score_predictions(np.asarray(test_split.masks), preds)
+    return {"epochs": recipe.epochs, "epochs_run": state.epochs_run, "best_epoch": state.best_epoch,
+            "images_trained": len(train) * state.epochs_run, "n_train": len(train), "n_val": len(val),
+            "n_test": len(preds), "val_accuracy": per_class_accuracy(confusion), "val_miou": mean_iou(confusion),
+            "test_accuracy": scores["test_accuracy"], "test_miou": scores["test_miou"],
+            "test_iou": scores["test_iou"], "seconds": time.perf_counter() - started}
+
+
+def _lineage(session: Any, row: Any) -> dict[str, Any]:
+    """The images × epochs the weights of ``row`` saw: its own, and what it inherited (up the chain)."""
+    from core.db.models import Candidate
+
+    own, inherited, chain, seen = row.images_trained or 0, 0, [], {row.id}
+    current = row
+    while current.inherited and current.inherited.get("parent_candidate_id") not in seen:
+        parent = session.get(Candidate, current.inherited["parent_candidate_id"])
+        if parent is None:
+            break
+        seen.add(parent.id)
+        inherited += parent.images_trained or 0
+        chain.append(parent.canonical)
+        current = parent
+    return {"own": own, "inherited": inherited, "weights_saw": own + inherited, "inherited_from": chain}
+
+
+def _budget(session: Any, run_id: int, children: list[Any]) -> tuple[dict[str, int], list[list[float | None]]]:
+    """The run's budget (the module's docstring) and its best-so-far penalty against it."""
+    from core.db.models import Candidate
+    from core.states import CandidateStatus
+
+    spent = reused = 0
+    best = float("inf")
+    curve: list[list[float | None]] = []
+    for c in children:
+        if c.status == CandidateStatus.SUCCEEDED:
+            spent += c.images_trained or 0
+        elif c.status == CandidateStatus.CACHED and c.cached_from_id is not None:
+            source = session.get(Candidate, c.cached_from_id)
+            if source is not None and source.run_id != run_id:  # trained by the other run of the search
+                reused += c.images_trained or 0
+        if c.penalty is not None and c.fully_trained:  # a lower rung's penalty is not the recipe's
+            best = min(best, c.penalty)
+        curve.append([spent + reused, best if best != float("inf") else None])
+    return {"spent": spent, "reused": reused, "total": spent + reused}, curve
 
 
 def run_search(config: str, seed: int, args: dict[str, Any], work: str) -> dict[str, Any]:
@@ -91,7 +199,6 @@ def run_search(config: str, seed: int, args: dict[str, Any], work: str) -> dict[
     from server.schemas import SearchRequest
     from server.store import Store
     from worker.trainer import TorchTrainer
-    from worker.training import evaluate
 
     data = Path(work) / f"{config.replace('/', '-')}-{seed}"
     settings = Settings(data_dir=data, database_url=f"sqlite:///{data / 'bench.sqlite3'}", redis_url="redis://unused")
@@ -122,103 +229,109 @@ def run_search(config: str, seed: int, args: dict[str, Any], work: str) -> dict[
     runs = []
     with factory() as session:
         for run in session.scalars(select(Run).where(Run.search_id == search_id).order_by(Run.multiplier)):
-            children = session.scalars(select(Candidate).where(
+            children = list(session.scalars(select(Candidate).where(
                 Candidate.run_id == run.id, Candidate.slot.is_not(None)).order_by(
-                Candidate.generation, Candidate.slot)).all()
-            curve, spent, best = [], 0, float("inf")
-            for c in children:
-                if c.status == CandidateStatus.SUCCEEDED:
-                    spent += c.images_trained or 0
-                if c.penalty is not None and c.fully_trained:  # a lower rung's penalty is not the recipe's
-                    best = min(best, c.penalty)
-                curve.append((spent, best))
+                Candidate.generation, Candidate.slot)).all())
+            budget, curve = _budget(session, run.id, children)
+            entry: dict[str, Any] = {
+                "multiplier": run.multiplier, "status": str(run.status), "generations": generations,
+                "children": len(children),
+                "trained": sum(c.status == CandidateStatus.SUCCEEDED for c in children),
+                "cached": sum(c.status == CandidateStatus.CACHED for c in children),
+                "budget": budget, "curve": curve}
             best_row = session.get(Candidate, run.best_candidate_id) if run.best_candidate_id else None
-            entry: dict[str, Any] = {"multiplier": run.multiplier, "status": str(run.status), "budget": spent,
-                                     "curve": curve, "children": len(children), "generations": generations}
             if best_row is not None:
-                genome = Genome.from_dict(best_row.genome)
-                again = evaluate(genome, BUILTIN["synthetic"], retrain, cache_dir=cache, threads=1)
-                entry |= {"best": best_row.canonical, "best_mflops": best_row.flops / 1e6,
-                          "search_penalty": best_row.penalty, "search_val_mean": best_row.val_acc_mean,
-                          "retrained_val": again.val_accuracy.model_dump()}
+                entry |= {"best": best_row.canonical, "best_generation": best_row.generation,
+                          "best_mflops": best_row.flops / 1e6, "search_penalty": best_row.penalty,
+                          "search_val": {"background": best_row.val_acc_background, "grasp": best_row.val_acc_grasp,
+                                         "dont_grasp": best_row.val_acc_dont_grasp, "mean": best_row.val_acc_mean},
+                          "best_training": _lineage(session, best_row),
+                          "retrained": retrain_and_score(Genome.from_dict(best_row.genome), BUILTIN["synthetic"],
+                                                         retrain, cache)}
             runs.append(entry)
-    return {"config": config, "seed": seed, "seconds": search_seconds, "runs": runs}
+    return {"config": config, "settings": CONFIGS[config], "seed": seed, "seconds": search_seconds, "runs": runs}
 
 
-def _reach(curve: list[tuple[int, float]], target: float) -> int | None:
-    """The budget at which the best-so-far penalty first reaches ``target``."""
-    return next((spent for spent, best in curve if best <= target + 1e-12), None)
+def _clean(value: Any) -> Any:
+    """JSON-safe copy: ``nan`` and infinities become ``None``."""
+    if isinstance(value, float) and (value != value or value in (float("inf"), float("-inf"))):
+        return None
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    return value
 
 
-def _mean_sd(values: list[float]) -> str:
-    if not values:
-        return "-"
-    return f"{statistics.mean(values):.3f} ± {statistics.stdev(values) if len(values) > 1 else 0.0:.3f}"
+def _git(*args: str) -> str:
+    return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True, check=False).stdout.strip()
+
+
+def provenance() -> dict[str, Any]:
+    """The command line, the machine and the commit of this benchmark run."""
+    return {
+        "command": ["python", "-m", "benchmarks.bench_strategies", *sys.argv[1:]],
+        "started_utc": datetime.now(UTC).isoformat(timespec="seconds"),
+        "commit": _git("rev-parse", "HEAD"), "dirty": bool(_git("status", "--porcelain", "--untracked-files=no")),
+        "machine": {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version(),
+                    "load_average_at_start": list(os.getloadavg())},
+    }
+
+
+def write_results(path: Path, record: dict[str, Any]) -> None:
+    """Write ``record`` to ``path`` whole (a temporary file, then a rename: a reader never sees half of it)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(_clean(record), indent=1) + "\n", encoding="utf-8")
+    tmp.replace(path)
+
+
+def order(configs: list[str], seeds: int) -> list[tuple[str, int]]:
+    """The searches to run: the first table's configurations for every seed, then the others for every seed."""
+    first = [c for c in configs if c in FIRST_TABLE]
+    rest = [c for c in configs if c not in FIRST_TABLE]
+    return [(c, s) for group in (first, rest) for s in range(seeds) for c in group]
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0] if __doc__ else None)
     parser.add_argument("--seeds", type=int, default=3)
-    parser.add_argument("--generations", type=int, default=5)
-    parser.add_argument("--children", type=int, default=4)
-    parser.add_argument("--epochs", type=int, default=3)
-    parser.add_argument("--retrain-epochs", type=int, default=10)
+    parser.add_argument("--generations", type=int, default=4)
+    parser.add_argument("--children", type=int, default=3)
+    parser.add_argument("--epochs", type=int, default=2)
+    parser.add_argument("--retrain-epochs", type=int, default=8)
     parser.add_argument("--processes", type=int, default=2)
     parser.add_argument("--configs", nargs="+", default=list(CONFIGS), choices=list(CONFIGS))
-    parser.add_argument("--out", type=Path, help="also write the raw results (JSON) here")
+    parser.add_argument("--out", type=Path, help="the results file (default: benchmarks/results/strategies-<UTC>.json)")
     ns = parser.parse_args()
     args = {"generations": ns.generations, "children": ns.children, "epochs": ns.epochs,
             "retrain_epochs": ns.retrain_epochs}
-    print("Search strategies at equal budget on synthetic (in-process planner, real training, one thread each)")
-    print(f"  machine: {platform.platform()}, {os.cpu_count()} CPUs, python {platform.python_version()}")
-    print(f"  thresholds x{' x'.join(str(m) for m in MULTIPLIERS)} of 13.4 MFlops; {ns.generations} generations x "
-          f"{ns.children} children x {ns.epochs} epochs per run; seeds 0..{ns.seeds - 1}; best of each run "
-          f"retrained {ns.retrain_epochs} epochs, seed 0; {ns.processes} searches at a time")
+    out = ns.out or RESULTS / f"strategies-{datetime.now(UTC):%Y%m%d-%H%M}.json"
+    record: dict[str, Any] = {"benchmark": "strategies", **provenance(),
+                              "settings": args | {"seeds": ns.seeds, "processes": ns.processes,
+                                                  "multipliers": list(MULTIPLIERS), "configs": ns.configs},
+                              "finished": False, "searches": []}
+    print(f"Search strategies at equal budget on synthetic; results: {out}")
+    print(f"  machine: {record['machine']}; commit {record['commit']}")
+    write_results(out, record)
     started = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="affnas-bench-strategies-") as work:
-        # the dataset's cache is built once before the searches share it
-        run_search_args = [(config, seed, args, work) for seed in range(ns.seeds) for config in ns.configs]
-        with ProcessPoolExecutor(max_workers=ns.processes) as pool:
-            futures = [pool.submit(run_search, *a) for a in run_search_args]
-            results = []
+        todo = order(ns.configs, ns.seeds)
+        with ProcessPoolExecutor(max_workers=ns.processes) as pool:  # tasks start in the order submitted
+            futures = [pool.submit(run_search, config, seed, args, work) for config, seed in todo]
             for future in as_completed(futures):
-                results.append(future.result())
-                r = results[-1]
-                print(f"  {len(results)}/{len(futures)} {r['config']} seed {r['seed']}: {r['seconds']:.0f} s; "
-                      + ", ".join(f"x{run['multiplier']:g} best {run.get('best', '-')}" for run in r["runs"]),
-                      flush=True)
-    wall = time.perf_counter() - started
-    if ns.out:
-        ns.out.write_text(json.dumps(results, indent=1))
-    default = {(r["seed"], run["multiplier"]): run for r in results if r["config"] == "evolution/step"
-               for run in r["runs"]}
-    print(f"\n{len(results)} searches in {wall:.0f} s")
-    print("  config               mult  retrained val mean   retrained val grasp  search val mean   budget (img x ep)"
-          "   best MFlops   reached the default's best (seeds; budget)")
-    summary: dict[str, Any] = {}
-    for config in ns.configs:
-        for m in MULTIPLIERS:
-            runs = [(r["seed"], run) for r in results if r["config"] == config for run in r["runs"]
-                    if run["multiplier"] == m and "retrained_val" in run]
-            means = [run["retrained_val"]["mean"] for _, run in runs if run["retrained_val"]["mean"] is not None]
-            grasps = [run["retrained_val"]["grasp"] for _, run in runs if run["retrained_val"]["grasp"] is not None]
-            searched = [run["search_val_mean"] for _, run in runs if run["search_val_mean"] is not None]
-            budgets = [run["budget"] for _, run in runs]
-            mflops = [run["best_mflops"] for _, run in runs]
-            reached = []
-            for seed, run in runs:
-                target = default.get((seed, m))
-                if target is not None and target.get("search_penalty") is not None:
-                    reached.append(_reach([tuple(p) for p in run["curve"]], target["search_penalty"]))
-            got = [b for b in reached if b is not None]
-            summary[f"{config} x{m}"] = {"retrained_val_mean": means, "retrained_val_grasp": grasps,
-                                         "search_val_mean": searched, "budget": budgets, "best_mflops": mflops,
-                                         "budget_to_default_best": reached}
-            print(f"  {config:20s} {m:4g}  {_mean_sd(means):18s} {_mean_sd(grasps):20s} {_mean_sd(searched):17s} "
-                  f"{statistics.mean(budgets) if budgets else 0:17,.0f}   {_mean_sd(mflops):12s} "
-                  f"{len(got)}/{len(reached)}; {statistics.mean(got) if got else float('nan'):,.0f}")
-    print(json.dumps({"benchmark": "strategies", "args": vars(ns) | {"out": str(ns.out)}, "wall_s": wall,
-                      "summary": summary}))
+                r = future.result()
+                record["searches"].append(r)
+                record["wall_s"] = time.perf_counter() - started
+                write_results(out, record)
+                print(f"  {len(record['searches'])}/{len(todo)} {r['config']} seed {r['seed']}: {r['seconds']:.0f} s; "
+                      + "; ".join(f"x{run['multiplier']:g} {run.get('best', '-')} test mean "
+                                  f"{run['retrained']['test_accuracy']['mean']:.3f}" if "retrained" in run
+                                  else f"x{run['multiplier']:g} no best" for run in r["runs"]), flush=True)
+    record["finished"] = True
+    record["wall_s"] = time.perf_counter() - started
+    write_results(out, record)
+    print(f"{len(record['searches'])} searches in {record['wall_s']:.0f} s; tables: python -m benchmarks.tables")
     return 0
 
 
