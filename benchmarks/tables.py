@@ -1,0 +1,232 @@
+"""BENCHMARKS.md's strategies and demo tables, made from the raw results committed under ``benchmarks/results/``.
+
+Run from the repository root::
+
+    .venv/bin/python -m benchmarks.tables            # rewrite the tables in BENCHMARKS.md
+    .venv/bin/python -m benchmarks.tables --check    # exit 1 if BENCHMARKS.md is not what the results give
+
+Each table sits between ``<!-- table:NAME:begin -->`` and ``<!-- table:NAME:end -->``; everything
+between the two markers is replaced, nothing else is touched. The strategies and halving tables
+come from the newest ``strategies-*.json`` (``benchmarks.bench_strategies``), the demo's tables
+from the newest ``demo-*.json`` (``benchmarks/bench_demo.py``), its time table from every
+``demo-*.json``. Figures over seeds are mean ± sample sd; the seeds column says how many there are.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import statistics
+import sys
+from collections.abc import Callable, Iterable
+from pathlib import Path
+from typing import Any
+
+from benchmarks.bench_strategies import CONFIGS, FIRST_TABLE, MULTIPLIERS
+from core.states import TFLiteStatus
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_DOC = ROOT / "BENCHMARKS.md"
+DEFAULT_RESULTS = ROOT / "benchmarks" / "results"
+DEFAULT_CONFIG = "evolution/step"
+HALVING_TABLE = (DEFAULT_CONFIG, *(c for c in CONFIGS if c not in FIRST_TABLE))
+CLASSES = ("background", "grasp", "dont_grasp", "mean")
+EXPORTED = TFLiteStatus.EXPORTED.value  # as metrics.json records it
+MARKER = re.compile(r"(<!-- table:(?P<name>[a-z0-9-]+):begin -->\n)(?P<body>.*?)(<!-- table:(?P=name):end -->)",
+                    re.DOTALL)
+
+
+def _mean_sd(values: list[float], digits: int = 3) -> str:
+    if not values:
+        return "-"
+    mean = statistics.mean(values)
+    if len(values) == 1:
+        return f"{mean:.{digits}f}"
+    return f"{mean:.{digits}f} ± {statistics.stdev(values):.{digits}f}"
+
+
+def _count(values: list[float]) -> str:
+    return f"{statistics.mean(values):,.0f}" if values else "-"
+
+
+def _accuracy(acc: dict[str, float] | None) -> str:
+    return " / ".join(f"{acc[k]:.3f}" for k in CLASSES) if acc else "-"
+
+
+def _kib(n: int | None) -> str:
+    return "-" if n is None else f"{n / 1024:,.1f} KiB"
+
+
+def _reach(curve: list[list[Any]], target: float) -> float | None:
+    """The budget at which the best-so-far penalty first reaches ``target``."""
+    return next((spent for spent, best in curve if best is not None and best <= target + 1e-12), None)
+
+
+def _runs(record: dict[str, Any], config: str, multiplier: float) -> list[tuple[int, dict[str, Any]]]:
+    """(seed, run) of ``config`` at ``multiplier`` that have a retrained best, by seed."""
+    found = [(s["seed"], run) for s in record["searches"] if s["config"] == config for run in s["runs"]
+             if run["multiplier"] == multiplier and "retrained" in run]
+    return sorted(found, key=lambda pair: pair[0])
+
+
+def _of(runs: Iterable[tuple[int, dict[str, Any]]], pick: Callable[[dict[str, Any]], Any]) -> list[float]:
+    return [float(v) for v in (pick(run) for _, run in runs) if v is not None]
+
+
+def strategy_rows(record: dict[str, Any], configs: Iterable[str]) -> list[str]:
+    """The markdown table of ``configs`` in a strategies record."""
+    default = {(seed, run["multiplier"]): run for seed, run in
+               (pair for m in MULTIPLIERS for pair in _runs(record, DEFAULT_CONFIG, m))}
+    lines = ["| configuration | × | seeds | **test mean** | **test grasp** | retrained val mean | search val mean "
+             "| budget (img × ep) | best net's weights saw: own + inherited | best MFlops | reached default's best |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for config in configs:
+        for m in MULTIPLIERS:
+            runs = _runs(record, config, m)
+            if not runs:
+                continue
+            reached = []
+            for seed, run in runs:
+                target = default.get((seed, m))
+                if target is not None and target.get("search_penalty") is not None:
+                    reached.append(_reach(run["curve"], target["search_penalty"]))
+            got = [b for b in reached if b is not None]
+            reach = f"{len(got)}/{len(reached)}" + (f" at {_count(got)}" if got else "")
+            lines.append(
+                f"| `{config}` | {m:g} | {len(runs)} "
+                f"| {_mean_sd(_of(runs, lambda r: r['retrained']['test_accuracy']['mean']))} "
+                f"| {_mean_sd(_of(runs, lambda r: r['retrained']['test_accuracy']['grasp']))} "
+                f"| {_mean_sd(_of(runs, lambda r: r['retrained']['val_accuracy']['mean']))} "
+                f"| {_mean_sd(_of(runs, lambda r: r['search_val']['mean']))} "
+                f"| {_count(_of(runs, lambda r: r['budget']['total']))} "
+                f"| {_count(_of(runs, lambda r: r['best_training']['own']))} + "
+                f"{_count(_of(runs, lambda r: r['best_training']['inherited']))} "
+                f"| {_mean_sd(_of(runs, lambda r: r['best_mflops']), 2)} | {reach} |")
+    return lines
+
+
+def strategy_source(record: dict[str, Any], name: str, configs: Iterable[str]) -> str:
+    """The line under a strategies table: which file, commit, machine and how much of the run finished."""
+    wanted = set(configs)
+    settings = record["settings"]
+    done = sum(s["config"] in wanted for s in record["searches"])
+    planned = sum(c in wanted for c in settings["configs"]) * settings["seeds"]
+    machine = record["machine"]
+    load = ", ".join(f"{v:.1f}" for v in machine.get("load_average_at_start", []))
+    wall = f"{record.get('wall_s', 0):,.0f} s"
+    state = f"the run finished after {wall}" if record.get("finished") else \
+        f"the file was written {wall} into the run, which had not finished"
+    return (f"From `benchmarks/results/{name}` (`{' '.join(record['command'][2:])}`): commit "
+            f"`{record['commit'][:7]}`, {machine['cpus']} CPUs ({machine['platform']}, Python {machine['python']}), "
+            f"load average {load} at the start; {done} of these {planned} searches done; {state}.")
+
+
+def demo_runs(record: dict[str, Any]) -> list[str]:
+    lines = ["| × | best genome | gen. | MFlops | peak RAM | final epochs (best) | test acc bg / grasp / dont / mean |",
+             "|---|---|---|---|---|---|---|"]
+    for run in record["runs"]:
+        flops = f"{run['flops'] / 1e6:.2f}" if run["flops"] else "-"
+        lines.append(f"| {run['multiplier']:g} | `{run['best']}` | {run['generation']} | {flops} "
+                     f"| {_kib(run['peak_ram_bytes'])} | {run['epochs_run']} ({run['best_epoch']}) "
+                     f"| {_accuracy(run['test_accuracy'])} |")
+    return lines
+
+
+def demo_tflite(record: dict[str, Any]) -> list[str]:
+    sram, flash = record["search"].get("sram_bytes"), record["search"].get("device_flash_bytes")
+    lines = ["| run | precision | TFLM arena | predicted arena | `.tflite` | fits (measured) "
+             "| test acc bg / grasp / dont / mean |", "|---|---|---|---|---|---|---|"]
+    for run in record["runs"]:
+        tfl = run["tflite"]
+        if tfl.get("status") != EXPORTED:
+            lines.append(f"| ×{run['multiplier']:g} | - | {tfl.get('status')}: {tfl.get('reason')} | | | | |")
+            continue
+        for precision in ("fp32", "int8"):
+            measured = tfl["measured"][precision]
+            fits = sram is not None and flash is not None and measured["arena_bytes"] <= sram \
+                and measured["flash_bytes"] <= flash
+            label = f"×{run['multiplier']:g} ({run['flops'] / 1e6:.2f} MFlops)" if precision == "fp32" \
+                else f"×{run['multiplier']:g}"
+            lines.append(f"| {label} | {precision} | {_kib(measured['arena_bytes'])} "
+                         f"| {_kib(tfl['predicted'][f'{precision}_arena_bytes'])} | {_kib(measured['flash_bytes'])} "
+                         f"| {'yes' if fits else 'no'} | {_accuracy(tfl[precision]['test_accuracy'])} |")
+    return lines
+
+
+def _seconds(value: float | None) -> str:
+    return "-" if value is None else f"{value:,.0f} s"
+
+
+def demo_times(records: list[tuple[str, dict[str, Any]]]) -> list[str]:
+    lines = ["| results file | commit | exit | wall time in all | set-up and start | search | final trainings after it "
+             "| exit after the last | load average before / after | what else ran |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for name, r in records:
+        p, machine = r["phases"], r["machine"]
+        load = f"{machine['load_average'][0]:.1f} / {machine['load_average_after'][0]:.1f}"
+        lines.append(f"| `{name}` | `{r['commit'][:7]}` | {r['exit_status']} | **{_seconds(r['total_s'])}** "
+                     f"| {_seconds(p['setup_s'])} | {_seconds(p['search_s'])} | {_seconds(p['finals_s'])} "
+                     f"| {_seconds(p['exit_s'])} | {load} | {r.get('note') or 'nothing recorded'} |")
+    return lines
+
+
+def _load(results: Path, prefix: str) -> list[tuple[str, dict[str, Any]]]:
+    return [(p.name, json.loads(p.read_text(encoding="utf-8"))) for p in sorted(results.glob(f"{prefix}-*.json"))]
+
+
+def tables(results: Path) -> dict[str, str]:
+    """Every table the results give, by marker name (a kind with no results file gives none)."""
+    out: dict[str, str] = {}
+    strategies, demos = _load(results, "strategies"), _load(results, "demo")
+    if strategies:
+        name, record = strategies[-1]
+        for table, configs in (("strategies", FIRST_TABLE), ("halving", HALVING_TABLE)):
+            out[table] = "\n".join([*strategy_rows(record, configs), "", strategy_source(record, name, configs)])
+    if demos:
+        name, record = demos[-1]
+        source = f"From `benchmarks/results/{name}`, commit `{record['commit'][:7]}`."
+        out["demo-runs"] = "\n".join([*demo_runs(record), "", source])
+        out["demo-tflite"] = "\n".join([*demo_tflite(record), "", source])
+        out["demo-times"] = "\n".join(demo_times(demos))
+    return out
+
+
+def regenerate(doc: str, generated: dict[str, str]) -> tuple[str, list[str]]:
+    """``doc`` with every marked table replaced by its generated text; the names of marked tables with no results."""
+    missing: list[str] = []
+
+    def replace(match: re.Match[str]) -> str:
+        name = match["name"]
+        if name not in generated:
+            missing.append(name)
+            return match[0]
+        return f"{match[1]}{generated[name]}\n{match[4]}"
+
+    return MARKER.sub(replace, doc), missing
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
+    parser.add_argument("--check", action="store_true", help="fail if the document differs from what the results give")
+    parser.add_argument("--doc", type=Path, default=DEFAULT_DOC)
+    parser.add_argument("--results", type=Path, default=DEFAULT_RESULTS)
+    ns = parser.parse_args(argv)
+    doc = ns.doc.read_text(encoding="utf-8")
+    new, missing = regenerate(doc, tables(ns.results))
+    if missing:
+        print(f"no results for the tables {', '.join(missing)} in {ns.results}", file=sys.stderr)
+        return 1
+    if ns.check:
+        if new != doc:
+            print(f"{ns.doc} differs from what {ns.results} gives: run python -m benchmarks.tables", file=sys.stderr)
+            return 1
+        return 0
+    if new != doc:
+        ns.doc.write_text(new, encoding="utf-8")
+        print(f"{ns.doc}: tables rewritten")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,108 @@
+"""`python -m benchmarks.tables` makes BENCHMARKS.md's tables from the raw results; `--check` catches a stale one."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from benchmarks import tables
+
+DOC = """# Benchmarks
+
+Prose before, kept as it is.
+
+<!-- table:strategies:begin -->
+| a hand-typed table |
+<!-- table:strategies:end -->
+
+Prose between.
+
+<!-- table:demo-tflite:begin -->
+<!-- table:demo-tflite:end -->
+"""
+
+
+def _run(multiplier: float, test_mean: float, penalty: float, curve: list[list[Any]]) -> dict[str, Any]:
+    acc = {"background": 0.9, "grasp": test_mean / 2, "dont_grasp": 0.5, "mean": test_mean}
+    return {"multiplier": multiplier, "budget": {"spent": 9000, "reused": 1000, "total": 10000}, "curve": curve,
+            "best": "i32_h4/e8_k3_s2_hs_f8", "best_mflops": 1.5, "search_penalty": penalty, "search_val": acc,
+            "best_training": {"own": 4000, "inherited": 2000}, "retrained": {"test_accuracy": acc, "val_accuracy": acc}}
+
+
+def _strategies() -> dict[str, Any]:
+    searches = []
+    for seed in (0, 1):
+        searches.append({"config": "evolution/step", "seed": seed, "runs": [
+            _run(m, 0.5, 0.5, [[5000, 0.6], [10000, 0.5]]) for m in (0.5, 2.0)]})
+        searches.append({"config": "random", "seed": seed, "runs": [
+            _run(m, 0.6 + 0.2 * seed, 0.4, [[1000, 0.6], [2000 + 2000 * seed, 0.45]]) for m in (0.5, 2.0)]})
+    return {"benchmark": "strategies", "command": ["python", "-m", "benchmarks.bench_strategies", "--seeds", "2"],
+            "commit": "0123456789abcdef", "finished": False, "wall_s": 1234.0,
+            "machine": {"cpus": 2, "platform": "Linux", "python": "3.11", "load_average_at_start": [1.0, 2.0, 3.0]},
+            "settings": {"seeds": 2, "configs": ["evolution/step", "random", "aging/resample"]}, "searches": searches}
+
+
+def _demo() -> dict[str, Any]:
+    acc = {"background": 0.94, "grasp": 0.46, "dont_grasp": 0.75, "mean": 0.72}
+    tflite = {"status": "exported", "measured": {"fp32": {"arena_bytes": 400 * 1024, "flash_bytes": 50 * 1024},
+                                                 "int8": {"arena_bytes": 100 * 1024, "flash_bytes": 40 * 1024}},
+              "predicted": {"fp32_arena_bytes": 400 * 1024, "int8_arena_bytes": 100 * 1024},
+              "fp32": {"test_accuracy": acc}, "int8": {"test_accuracy": acc}}
+    return {"benchmark": "demo", "commit": "fedcba9876543210", "exit_status": 0, "total_s": 400.0, "note": "",
+            "machine": {"load_average": [0.5], "load_average_after": [2.0]},
+            "phases": {"setup_s": 90.0, "search_s": 150.0, "finals_s": 120.0, "exit_s": 3.0},
+            "search": {"sram_bytes": 320 * 1024, "device_flash_bytes": 1024 * 1024},
+            "runs": [{"multiplier": 1.0, "best": "i32_h4", "generation": 5, "flops": 4_330_000,
+                      "peak_ram_bytes": 1024 * 1024, "epochs_run": 15, "best_epoch": 14, "test_accuracy": acc,
+                      "tflite": tflite}]}
+
+
+def _results(tmp_path: Path) -> Path:
+    results = tmp_path / "results"
+    results.mkdir()
+    (results / "strategies-20260101-0000.json").write_text(json.dumps({"stale": True}))  # an older file: not read
+    (results / "strategies-20260102-0000.json").write_text(json.dumps(_strategies()))
+    (results / "demo-20260102-0000.json").write_text(json.dumps(_demo()))
+    return results
+
+
+def test_the_strategies_table_is_the_newest_results_mean_and_sd_over_seeds(tmp_path):
+    text = tables.tables(_results(tmp_path))["strategies"]
+    rows = [line for line in text.splitlines() if line.startswith("| `random` | 0.5 ")]
+    # random's test means 0.6 and 0.8: mean 0.700, sample sd 0.141; it reaches the default's 0.5 at 2,000 and 4,000
+    assert rows == ["| `random` | 0.5 | 2 | 0.700 ± 0.141 | 0.350 ± 0.071 | 0.700 ± 0.141 | 0.700 ± 0.141 | 10,000 "
+                    "| 4,000 + 2,000 | 1.50 ± 0.00 | 2/2 at 3,000 |"]
+    assert "`aging/resample`" not in text  # no results for it: no row, and the source line says how many ran
+    assert "4 of these 6 searches done" in text and "had not finished" in text and "`0123456`" in text
+
+
+def test_the_demo_tflite_table_says_what_fits_the_device(tmp_path):
+    text = tables.tables(_results(tmp_path))["demo-tflite"]
+    assert "| ×1 (4.33 MFlops) | fp32 | 400.0 KiB | 400.0 KiB | 50.0 KiB | no | 0.940 / 0.460 / 0.750 / 0.720 |" in text
+    assert "| ×1 | int8 | 100.0 KiB | 100.0 KiB | 40.0 KiB | yes |" in text
+
+
+def test_only_the_marked_tables_change_and_check_fails_until_they_are_written(tmp_path):
+    results, doc = _results(tmp_path), tmp_path / "BENCHMARKS.md"
+    doc.write_text(DOC)
+    args = ["--doc", str(doc), "--results", str(results)]
+    assert tables.main([*args, "--check"]) == 1
+    assert doc.read_text() == DOC  # --check writes nothing
+    assert tables.main(args) == 0
+    new = doc.read_text()
+    assert "hand-typed" not in new and "| `random` | 2 | 2 |" in new and "| ×1 | int8 |" in new
+    assert new.startswith("# Benchmarks\n\nProse before, kept as it is.\n\n<!-- table:strategies:begin -->\n")
+    assert "<!-- table:strategies:end -->\n\nProse between.\n\n<!-- table:demo-tflite:begin -->\n" in new
+    assert tables.main([*args, "--check"]) == 0
+    doc.write_text(new.replace("0.700 ± 0.141", "0.750 ± 0.100", 1))  # a figure typed by hand
+    assert tables.main([*args, "--check"]) == 1
+
+
+def test_a_marked_table_without_results_fails(tmp_path):
+    doc = tmp_path / "BENCHMARKS.md"
+    doc.write_text(DOC)
+    empty = tmp_path / "none"
+    empty.mkdir()
+    assert tables.main(["--doc", str(doc), "--results", str(empty)]) == 1
+
