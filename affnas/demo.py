@@ -40,15 +40,16 @@ DEMO_SEARCH: dict[str, Any] = {
     "fidelity": "full",
     "inherit": True,
 }
-"""A search of about 6 minutes on two cores, set-up included (BENCHMARKS.md, "The demo"), that ends with a network
-worth deploying.
+"""A search that ends with a network worth deploying (the ×1 network's test grasp accuracy is above 0.4) in about
+6 minutes on two idle cores, set-up included (BENCHMARKS.md, "The demo", has its figures and their conditions).
 
-The benchmark's best evolution (BENCHMARKS.md, "strategies"): ``resample`` mutations, so a
-short search can reach its budget from the minimal network, and children that inherit their
-parent's weights, so two epochs a child are enough to rank them. With four children of two
-epochs halving has a single rung, so the fidelity stays ``full``. Final training stops at 15
-epochs: the ×1 network's test grasp accuracy is 0.49 there (0.59 at 20 epochs, for a third
-more of the final training that ends the demo).
+``evolution`` with ``resample`` mutations, so a short search can reach its budget from the minimal
+network, and children that start from their parent's trained weights, so a child's two epochs go
+on from where its parent stopped. The configuration was chosen for the demo; the strategies
+benchmark (BENCHMARKS.md, "strategies") never ran it: it compares shorter searches, where
+``random`` led at ×2 and evolution with ±1-step mutations came last at both thresholds. With four
+children of two epochs halving has a single rung, so the fidelity stays ``full``. Final training
+stops at 15 epochs: the ×1 network's final training is what ends the demo.
 """
 
 

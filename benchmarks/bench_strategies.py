@@ -237,7 +237,7 @@ def run_search(config: str, seed: int, args: dict[str, Any], work: str) -> dict[
                 "multiplier": run.multiplier, "status": str(run.status), "generations": generations,
                 "children": len(children),
                 "trained": sum(c.status == CandidateStatus.SUCCEEDED for c in children),
-                "cached": sum(c.status == CandidateStatus.CACHED for c in children),
+                "deduplicated": sum(c.status == CandidateStatus.CACHED for c in children),
                 "budget": budget, "curve": curve}
             best_row = session.get(Candidate, run.best_candidate_id) if run.best_candidate_id else None
             if best_row is not None:
