@@ -43,8 +43,9 @@ DEMO_SEARCH: dict[str, Any] = {
     "fidelity": FULL,
     "inherit": True,
 }
-"""A search that ends with a network worth deploying (the ×1 network's test grasp accuracy is above 0.4) in about
-6 minutes on two idle cores, set-up included (BENCHMARKS.md, "The demo", has its figures and their conditions).
+"""A search that ends with a network worth deploying (the ×1 network's test grasp accuracy is above 0.4), aiming at
+about 6 minutes on two idle cores, set-up included (BENCHMARKS.md, "The demo", has the measured runs and their
+conditions: so far on a busy host, and longer).
 
 ``evolution`` with ``resample`` mutations, so a short search can reach its budget from the minimal
 network, and children that start from their parent's trained weights, so a child's two epochs go

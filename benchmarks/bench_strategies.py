@@ -82,7 +82,6 @@ MULTIPLIERS = (0.5, 2.0)
 
 FIRST_TABLE = ("evolution/step", "evolution/resample", "aging/resample", "random")
 """The first table's configurations: they run (every seed) before the others."""
-MULTIPLIERS = (0.5, 2.0)
 
 
 def generations_for(config: dict[str, Any], generations: int, children: int, epochs: int) -> int:
@@ -194,6 +193,7 @@ def run_search(config: str, seed: int, args: dict[str, Any], work: str) -> dict[
     from core.recipe import Recipe
     from core.settings import Settings
     from core.states import CandidateStatus
+    from search_space.classes import ACCURACY_KEYS
     from search_space.devices import STM32F746G_DISCO
     from search_space.genome import Genome
     from server.schemas.searches import SearchRequest
@@ -245,8 +245,7 @@ def run_search(config: str, seed: int, args: dict[str, Any], work: str) -> dict[
             if best_row is not None:
                 entry |= {"best": best_row.canonical, "best_generation": best_row.generation,
                           "best_mflops": best_row.flops / 1e6, "search_penalty": best_row.penalty,
-                          "search_val": {"background": best_row.val_acc_background, "grasp": best_row.val_acc_grasp,
-                                         "dont_grasp": best_row.val_acc_dont_grasp, "mean": best_row.val_acc_mean},
+                          "search_val": {k: getattr(best_row, f"val_acc_{k}") for k in ACCURACY_KEYS},
                           "best_training": _lineage(session, best_row),
                           "retrained": retrain_and_score(Genome.from_dict(best_row.genome), BUILTIN["synthetic"],
                                                          retrain, cache)}

@@ -23,15 +23,15 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
-from benchmarks.bench_strategies import CONFIGS, FIRST_TABLE, MULTIPLIERS
+from benchmarks.bench_strategies import FIRST_TABLE
 from core.states import TFLiteStatus
+from search_space.classes import ACCURACY_KEYS
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_DOC = ROOT / "BENCHMARKS.md"
 DEFAULT_RESULTS = ROOT / "benchmarks" / "results"
 DEFAULT_CONFIG = "evolution/step"
-HALVING_TABLE = (DEFAULT_CONFIG, *(c for c in CONFIGS if c not in FIRST_TABLE))
-CLASSES = ("background", "grasp", "dont_grasp", "mean")
+CLASSES = ACCURACY_KEYS
 EXPORTED = TFLiteStatus.EXPORTED.value  # as metrics.json records it
 MARKER = re.compile(r"(<!-- table:(?P<name>[a-z0-9-]+):begin -->\n)(?P<body>.*?)(<!-- table:(?P=name):end -->)",
                     re.DOTALL)
@@ -76,13 +76,14 @@ def _of(runs: Iterable[tuple[int, dict[str, Any]]], pick: Callable[[dict[str, An
 
 def strategy_rows(record: dict[str, Any], configs: Iterable[str]) -> list[str]:
     """The markdown table of ``configs`` in a strategies record."""
+    multipliers = record["settings"]["multipliers"]  # the record's own, not today's code's
     default = {(seed, run["multiplier"]): run for seed, run in
-               (pair for m in MULTIPLIERS for pair in _runs(record, DEFAULT_CONFIG, m))}
+               (pair for m in multipliers for pair in _runs(record, DEFAULT_CONFIG, m))}
     lines = ["| configuration | × | seeds | **test mean** | **test grasp** | retrained val mean | search val mean "
              "| budget (img × ep) | best net's weights saw: own + inherited | best MFlops | reached default's best |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for config in configs:
-        for m in MULTIPLIERS:
+        for m in multipliers:
             runs = _runs(record, config, m)
             if not runs:
                 continue
@@ -181,7 +182,10 @@ def tables(results: Path) -> dict[str, str]:
     strategies, demos = _load(results, "strategies"), _load(results, "demo")
     if strategies:
         name, record = strategies[-1]
-        for table, configs in (("strategies", FIRST_TABLE), ("halving", HALVING_TABLE)):
+        ran = record["settings"]["configs"]
+        first = tuple(c for c in ran if c in FIRST_TABLE)
+        halving = (DEFAULT_CONFIG, *(c for c in ran if c not in FIRST_TABLE))
+        for table, configs in (("strategies", first), ("halving", halving)):
             out[table] = "\n".join([*strategy_rows(record, configs), "", strategy_source(record, name, configs)])
     if demos:
         name, record = demos[-1]

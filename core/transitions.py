@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from enum import StrEnum
 from typing import Any, cast
 
-from sqlalchemy import ColumnElement, CursorResult, update
+from sqlalchemy import ColumnElement, CursorResult, Update, update
 from sqlalchemy.orm import Session
 from sqlalchemy.orm.attributes import set_committed_value
 
@@ -96,6 +96,12 @@ StatefulModel = (type[Search] | type[Run] | type[FinalModel] | type[Candidate] |
                  | type[BoardMeasurement])
 
 
+def updated(session: Session, statement: Update) -> int:
+    """Execute a conditional UPDATE; the number of rows it changed (0: the condition no longer held)."""
+    result = session.execute(statement.execution_options(synchronize_session=False))
+    return int(cast(CursorResult[Any], result).rowcount)
+
+
 def transition(session: Session, target: Stateful | StatefulModel, to: StrEnum, *where: ColumnElement[bool],
                sources: Iterable[StrEnum] | None = None, **values: Any) -> bool:
     """``UPDATE … SET status = :to, **values WHERE *where AND status IN (sources)``; whether a row moved.
@@ -114,8 +120,7 @@ def transition(session: Session, target: Stateful | StatefulModel, to: StrEnum, 
     if row is not None:
         where = (*where, model.id == row.id)
     statement = update(model).where(*where, model.status.in_(sorted(chosen))).values(status=to, **values)
-    result = session.execute(statement.execution_options(synchronize_session=False))
-    moved = cast(CursorResult[Any], result).rowcount > 0
+    moved = updated(session, statement) > 0
     if moved and row is not None:
         for column, value in {"status": to, **values}.items():
             set_committed_value(row, column, value)

@@ -11,7 +11,9 @@ import tomllib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-PRODUCT = ("affnas", "core", "search_space", "server", "worker")
+PRODUCT = tuple(p.rstrip("*") for p in tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
+                ["tool"]["setuptools"]["packages"]["find"]["include"] if p.rstrip("*") != "migrations")
+"""The product's packages, as pyproject.toml installs them (migrations aside: Alembic's scripts)."""
 
 
 def _imports(path: Path) -> set[str]:

@@ -25,10 +25,9 @@ from core.db.types import utcnow
 from core.jobs import Job, JobKind, job_id_for
 from core.planner.rungs import drop_checkpoints, first_rung, next_rung
 from core.planner.runs import fail_run
-from core.planner.statements import updated
 from core.recipe import Recipe
 from core.states import ACTIVE, BARRIER_DONE, RANKED, CandidateStatus, FinalStatus, GenerationStatus
-from core.transitions import transition
+from core.transitions import transition, updated
 from search_space.cost import genome_cost
 from search_space.devices import DeviceProfile
 from search_space.genome import Genome

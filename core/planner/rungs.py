@@ -18,18 +18,19 @@ from core.artifacts import sha256_hex
 from core.db.models import Candidate, CandidateCheckpoint, Generation, Search
 from core.db.types import utcnow
 from core.jobs import Job, JobKind, ParentWeights, job_id_for
-from core.planner.statements import updated
 from core.recipe import Recipe
 from core.states import CandidateStatus
-from core.transitions import transition
+from core.transitions import transition, updated
 from search_space.fidelity import DEFAULT_ETA, FIDELITIES, RungResult, fully_trained, promoted
 from search_space.genome import Genome
 from search_space.registry import resolve_parameters
 
 
 def eta_of(search: Search) -> int:
-    """The halving rate of a search (its ``eta`` parameter)."""
-    return int((search.strategy_params or {}).get("eta", DEFAULT_ETA))
+    """The halving rate of a search (its ``eta`` parameter, resolved as :func:`rungs_of` resolves it)."""
+    fidelity = FIDELITIES.get(search.fidelity)
+    params = resolve_parameters(fidelity.parameters, search.strategy_params or {}, search.children)
+    return int(params.get("eta", DEFAULT_ETA))
 
 
 def rungs_of(search: Search) -> tuple[int, ...]:

@@ -25,11 +25,10 @@ from core.planner.generations import settle_generation
 from core.planner.measurements import queue_measurements, waiting_measurements
 from core.planner.rungs import child_inputs, store_checkpoint, trained_columns
 from core.planner.runs import fail_run, mark_started, succeed_run
-from core.planner.statements import updated
 from core.recipe import Recipe
 from core.results import EvaluationResult, Failure, FinalOutcome, FinalTrainingResult, TrainingOutcome
 from core.states import ACTIVE, CandidateStatus, FinalStatus, SearchStatus
-from core.transitions import transition
+from core.transitions import transition, updated
 from search_space.genome import Genome
 
 

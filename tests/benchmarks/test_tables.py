@@ -40,7 +40,8 @@ def _strategies() -> dict[str, Any]:
     return {"benchmark": "strategies", "command": ["python", "-m", "benchmarks.bench_strategies", "--seeds", "2"],
             "commit": "0123456789abcdef", "finished": False, "wall_s": 1234.0,
             "machine": {"cpus": 2, "platform": "Linux", "python": "3.11", "load_average_at_start": [1.0, 2.0, 3.0]},
-            "settings": {"seeds": 2, "configs": ["evolution/step", "random", "aging/resample"]}, "searches": searches}
+            "settings": {"seeds": 2, "multipliers": [0.5, 2.0], "configs": ["evolution/step", "random", "aging/resample"]},
+            "searches": searches}
 
 
 def _demo() -> dict[str, Any]:
@@ -75,6 +76,19 @@ def test_the_strategies_table_is_the_newest_results_mean_and_sd_over_seeds(tmp_p
                     "| 4,000 + 2,000 | 1.50 ± 0.00 | 2/2 at 3,000 |"]
     assert "`aging/resample`" not in text  # no results for it: no row, and the source line says how many ran
     assert "4 of these 6 searches done" in text and "had not finished" in text and "`0123456`" in text
+
+
+def test_the_tables_show_the_multipliers_and_configurations_the_record_ran_not_todays_code(tmp_path):
+    record = _strategies()
+    record["settings"] |= {"multipliers": [2.0], "configs": ["evolution/step", "random", "future/config"]}
+    record["searches"].append({"config": "future/config", "seed": 0, "runs": [_run(2.0, 0.55, 0.5, [[1, 0.5]])]})
+    results = tmp_path / "results"
+    results.mkdir()
+    (results / "strategies-20260102-0000.json").write_text(json.dumps(record))
+    generated = tables.tables(results)
+    assert not [line for line in generated["strategies"].splitlines() if " | 0.5 | " in line]
+    assert [line for line in generated["strategies"].splitlines() if line.startswith("| `random` | 2 ")]
+    assert "| `future/config` | 2 | 1 | 0.550 |" in generated["halving"]
 
 
 def test_the_demo_tflite_table_says_what_fits_the_device(tmp_path):
