@@ -18,7 +18,13 @@ without being recorded, and too many attempts raise ``ChildGenerationError``.
   ones arrive, however good it was); each child is a mutation of the winner of a tournament
   among S members drawn from it (:func:`tournament`, :func:`aging_children`).
 
-Each strategy is a :class:`~search_space.strategies.base.Strategy` registered in :data:`STRATEGIES`
+- ``nsga2``: NSGA-II (Deb et al. 2002), the pareto objective's strategy: the population kept
+  by non-dominated sorting and crowding over each member's error, latency and arena
+  (:func:`nsga2_population`), each child a mutation of a binary tournament's winner
+  (:func:`nsga2_children`). It needs :attr:`Member.objectives` and is not registered: the pareto
+  objective names it (:mod:`search_space.objectives`).
+
+Each strategy is a :class:`~search_space.strategies.base.Strategy`, all but ``nsga2`` registered in :data:`STRATEGIES`
 (:mod:`search_space.registry`) by its module: its name, parameters, admission under a threshold and
 proposal. The request schema, admission, the planner, the CLI, the demo and the dashboard ask the
 registry; adding a strategy is one module that registers it (imported below, or by whoever uses it).
@@ -59,6 +65,9 @@ from search_space.strategies.aging import (
     tournament,
 )
 
+# isort: split
+from search_space.strategies.nsga2 import NSGA2, NSGA2_ATTEMPTS_PER_CHILD, nsga2_children, nsga2_population
+
 StrategyName = str
 """The name of a strategy registered in :data:`STRATEGIES`."""
 
@@ -66,6 +75,8 @@ __all__ = [
     "AGING",
     "AGING_ATTEMPTS_PER_CHILD",
     "EVOLUTION",
+    "NSGA2",
+    "NSGA2_ATTEMPTS_PER_CHILD",
     "RANDOM",
     "RANDOM_ATTEMPTS_PER_CHILD",
     "RANDOM_ATTEMPTS_PER_GENERATION",
@@ -79,6 +90,8 @@ __all__ = [
     "StrategyName",
     "aging_children",
     "aging_population",
+    "nsga2_children",
+    "nsga2_population",
     "random_children",
     "tournament",
 ]

@@ -32,6 +32,11 @@ AGING_ATTEMPTS_PER_CHILD = 50
 MAX_POPULATION = 10_000
 AGING_POPULATION_PER_CHILD = 4
 """An aging search's default population: this many children per generation (its first generations sample it)."""
+POPULATION = Parameter(
+    "population", f"aging only: the population P (default {AGING_POPULATION_PER_CHILD} × children)",
+    2, MAX_POPULATION, lambda children, params: max(2, AGING_POPULATION_PER_CHILD * children))
+"""The population P, a request field: aging's, and the one the pareto objective's NSGA-II shares (one field, one
+set of bounds and default)."""
 
 
 def aging_population(history: Sequence[Member], size: int) -> list[Member]:
@@ -117,8 +122,7 @@ class Aging(Strategy):
     description = ("regularized evolution: a tournament of sample_size among the population most recent "
                    "children, the oldest removed")
     parameters = (
-        Parameter("population", f"aging only: the population P (default {AGING_POPULATION_PER_CHILD} × children)",
-                  2, MAX_POPULATION, lambda children, params: max(2, AGING_POPULATION_PER_CHILD * children)),
+        POPULATION,
         Parameter("sample_size", "aging only: the tournament sample S, at most population (default population / 4, "
                   "at least 2)", 1, MAX_POPULATION, lambda children, params: max(2, params["population"] // 4),
                   label="tournament"),

@@ -18,6 +18,7 @@ from typing import Protocol
 from search_space.cost import genome_flops
 from search_space.genome import Genome
 from search_space.mutation import Offspring
+from search_space.pareto import Objectives
 from search_space.registry import Parameter, Problem, Registry
 from search_space.space import SearchSpace
 
@@ -33,6 +34,11 @@ class Member:
     """Lower is better."""
     order: int
     """When it was trained: a strictly increasing position in the run's history (older = smaller)."""
+    generation: int = 0
+    """The generation it was spawned in: NSGA-II's population takes a generation's members in together."""
+    objectives: Objectives | None = None
+    """Its error (the penalty), predicted latency and arena, for a strategy that ranks by all three
+    (:attr:`Strategy.multi_objective`; :func:`search_space.pareto.genome_objectives`); ``None`` for the others."""
 
 
 class RunHistory(Protocol):
@@ -94,6 +100,9 @@ class Strategy(ABC):
     """Whether a generation's children all come from one parent (recorded as the generation's parent)."""
     mutates: bool = True
     """Whether its children are mutations (so the mutation reach matters)."""
+    multi_objective: bool = False
+    """Whether it ranks members by their :attr:`Member.objectives` (error, latency and arena together), so it
+    runs only under a multi-objective objective (:mod:`search_space.objectives`), whose runs fill them in."""
 
     def check(self, params: Mapping[str, int]) -> None:
         """``ValueError`` when the parameters do not go together (each is within its bounds already)."""

@@ -1,0 +1,138 @@
+"""``nsga2``: NSGA-II (Deb et al., *A fast and elitist multiobjective genetic algorithm: NSGA-II*, 2002), the
+pareto objective's strategy: one population evolved towards the whole error–latency–arena front.
+
+The population P_t is replayed from the run's history (:func:`nsga2_population`): each
+generation's fully trained members join the survivors of the one before, and NSGA-II's
+elitist selection (:func:`search_space.pareto.survivor_selection`: whole fronts by Pareto
+rank, the last cut by crowding distance) keeps ``population`` of them. Each child is one
+mutation, with the search's reach, of the winner of a binary tournament on rank then
+crowding (:func:`nsga2_children`); there is no crossover, as the paper's evolution has none.
+Until a run has ``population`` trained members its generations sample the space, as
+``aging``'s do. Members need :attr:`~search_space.strategies.base.Member.objectives`.
+
+It lives here, one module per strategy, because it does what every strategy does (propose a
+generation from the run's members, under the rejection loop of
+:func:`search_space.mutation.collect_children`); what a pareto search does differently from a
+threshold search besides proposing (its runs, its rungs, its finalists) is
+:mod:`search_space.objectives`'s. It is not registered in :data:`~search_space.strategies.STRATEGIES`:
+the pareto objective names it (:meth:`search_space.objectives.Objective.strategy_for`), and a
+threshold search cannot ask for it.
+"""
+
+from __future__ import annotations
+
+import itertools
+import random
+from collections.abc import Sequence
+from collections.abc import Set as AbstractSet
+
+from search_space.genome import Genome
+from search_space.mutation import MutationReach, Offspring, Proposal, _check_reach, _Mutator, collect_children
+from search_space.pareto import Point, binary_tournament, standings, survivor_selection
+from search_space.reaches import STEP
+from search_space.registry import Problem
+from search_space.space import SearchSpace
+from search_space.strategies.aging import POPULATION
+from search_space.strategies.base import Admitting, Member, Proposing, Strategy, smallest_fits
+from search_space.strategies.random_sampling import sample_generation
+
+NSGA2_ATTEMPTS_PER_CHILD = 50
+"""Default mutations per child of :func:`nsga2_children`, as :func:`~search_space.mutation.spawn_children`."""
+
+
+def _point(member: Member) -> Point:
+    if member.objectives is None:
+        raise ValueError(f"member {member.id}: has no objectives (NSGA-II ranks by error, latency and arena)")
+    return member.objectives.point
+
+
+def _youngest_first(members: Sequence[Member]) -> list[Member]:
+    """Ties of rank and crowding go to the younger member (the higher ``order``), as aging's do."""
+    return sorted(members, key=lambda m: -m.order)
+
+
+def nsga2_population(history: Sequence[Member], size: int) -> list[Member]:
+    """NSGA-II's population after the run's last generation, oldest first by ``order``.
+
+    Generations are taken in ascending order; each one's members join the population, and
+    while the pool is larger than ``size`` only its :func:`~search_space.pareto.survivor_selection`
+    stays. ``ValueError`` when ``size`` is below 1, two members share an ``order`` or a member
+    lacks objectives.
+    """
+    if size < 1:
+        raise ValueError(f"size: must be at least 1 (got {size})")
+    ordered = sorted(history, key=lambda m: m.order)
+    for older, newer in itertools.pairwise(ordered):
+        if older.order == newer.order:
+            raise ValueError(f"history: members {older.id} and {newer.id} share order {older.order}")
+    population: list[Member] = []
+    for _, joining in itertools.groupby(sorted(ordered, key=lambda m: m.generation), key=lambda m: m.generation):
+        pool = _youngest_first([*population, *joining])
+        if len(pool) > size:
+            pool = [pool[i] for i in survivor_selection([_point(m) for m in pool], size)]
+        population = sorted(pool, key=lambda m: m.order)
+    return population
+
+
+def nsga2_children(
+    population: Sequence[Member],
+    space: SearchSpace,
+    n_children: int,
+    flops_threshold: int,
+    rng: random.Random,
+    mutation: MutationReach = STEP,
+    seen: AbstractSet[str] = frozenset(),
+    max_attempts: int | None = None,
+) -> Offspring:
+    """NSGA-II's children: each a mutation of a fresh binary tournament's winner among ``population``.
+
+    The tournament draws two distinct members uniformly; the lower Pareto rank wins, then the
+    larger crowding distance, then the younger. Each child and rejected genome names its
+    parent in ``parent_id``; over-threshold and duplicate genomes are handled as in
+    :func:`~search_space.strategies.aging_children`. After ``max_attempts`` attempts (default
+    ``NSGA2_ATTEMPTS_PER_CHILD * n_children``), ``ChildGenerationError``.
+    """
+    if not population:
+        raise ValueError("population: must hold at least one member")
+    _check_reach(mutation)
+    members = _youngest_first(population)
+    standing = standings([_point(m) for m in members])
+    limit = max_attempts if max_attempts is not None else NSGA2_ATTEMPTS_PER_CHILD * n_children
+    mutators: dict[Genome, _Mutator] = {}
+
+    def propose() -> Proposal:
+        parent = members[binary_tournament(standing, rng)]
+        mutator = mutators.get(parent.genome)
+        if mutator is None:
+            mutator = mutators[parent.genome] = _Mutator(parent.genome, space, mutation)
+        m = mutator.draw(rng)
+        return Proposal(m.child, m.action, parent.id)
+
+    tries = f"mutations of binary tournament winners (population {len(population)})"
+    return collect_children(propose, n_children, flops_threshold, limit, tries, seen)
+
+
+class Nsga2(Strategy):
+    name = "nsga2"
+    title = "NSGA-II"
+    description = ("NSGA-II: mutations of binary tournament winners on Pareto rank and crowding over error, latency "
+                   "and arena; the population kept by non-dominated sorting")
+    parameters = (POPULATION,)
+    multi_objective = True
+
+    def admission(self, admitting: Admitting) -> list[Problem]:
+        """The first generations sample the space: some network of it fits under the run's threshold."""
+        return smallest_fits(admitting)
+
+    def propose(self, proposing: Proposing) -> Offspring:
+        """Random samples until the run has ``population`` trained members, then NSGA-II's children."""
+        p = proposing
+        population = nsga2_population(p.history.members(), p.params["population"])
+        if len(population) < p.params["population"]:  # the initial population: random samples
+            return sample_generation(p)
+        return nsga2_children(population, p.space, p.children, p.flops_threshold, p.rng, mutation=p.mutation,
+                              seen=p.history.seen())
+
+
+NSGA2 = Nsga2()
+"""The pareto objective's strategy (not in :data:`~search_space.strategies.STRATEGIES`; see the module docstring)."""
