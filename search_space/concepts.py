@@ -1,7 +1,9 @@
 """Every registry of the search's concepts together: what a search request names and sets.
 
-A search names one strategy, one mutation reach and one fidelity; the strategies' and the
-fidelities' parameters are request fields of their own (:func:`parameters`).
+A search names one objective, one strategy, one mutation reach and one fidelity; the
+strategies' and the fidelities' parameters are request fields of their own (:func:`parameters`).
+The objectives' (``final_front`` of ``pareto``) are not among them yet: the request does not
+take an objective until the planner runs one (issue 22).
 """
 
 from __future__ import annotations
@@ -9,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from search_space.fidelity import FIDELITIES
+from search_space.objectives import OBJECTIVES
 from search_space.reaches import REACHES
 from search_space.registry import Parameter
 from search_space.strategies import STRATEGIES
@@ -30,4 +33,4 @@ def parameters() -> list[OwnedParameter]:
     return owned
 
 
-__all__ = ["FIDELITIES", "REACHES", "STRATEGIES", "OwnedParameter", "parameters"]
+__all__ = ["FIDELITIES", "OBJECTIVES", "REACHES", "STRATEGIES", "OwnedParameter", "parameters"]
