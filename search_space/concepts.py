@@ -1,14 +1,17 @@
 """Every registry of the search's concepts together: what a search request names and sets.
 
-A search names one strategy, one mutation reach and one fidelity; the strategies' and the
-fidelities' parameters are request fields of their own (:func:`parameters`).
+A search names one strategy, one mutation reach, one fidelity, one deployment precision and a
+list of constraints; the strategies' and the fidelities' parameters are request fields of
+their own (:func:`parameters`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+from search_space.constraints import CONSTRAINTS
 from search_space.fidelity import FIDELITIES
+from search_space.precisions import PRECISIONS
 from search_space.reaches import REACHES
 from search_space.registry import Parameter
 from search_space.strategies import STRATEGIES
@@ -30,4 +33,4 @@ def parameters() -> list[OwnedParameter]:
     return owned
 
 
-__all__ = ["FIDELITIES", "REACHES", "STRATEGIES", "OwnedParameter", "parameters"]
+__all__ = ["CONSTRAINTS", "FIDELITIES", "PRECISIONS", "REACHES", "STRATEGIES", "OwnedParameter", "parameters"]

@@ -1,6 +1,8 @@
-"""The search request's strategy, mutation reach and fidelity, derived from the registries of ``search_space``.
+"""The search request's strategy, mutation reach, fidelity, precision and constraints, from the registries of
+``search_space``.
 
-:data:`StrategyName`, :data:`ReachName` and :data:`FidelityName` are strings checked against
+:data:`StrategyName`, :data:`ReachName`, :data:`FidelityName`, :data:`PrecisionName` and
+:data:`ConstraintName` are strings checked against
 their registry when a request is validated, and documented in OpenAPI with the names
 registered when the document is built (so a strategy registered after this module was
 imported is accepted and listed too). An unknown name is refused as a ``Literal`` refuses
@@ -21,7 +23,7 @@ from pydantic import Field, GetCoreSchemaHandler, GetJsonSchemaHandler
 from pydantic.json_schema import JsonSchemaValue
 from pydantic_core import PydanticCustomError, core_schema
 
-from search_space.concepts import FIDELITIES, REACHES, STRATEGIES, parameters
+from search_space.concepts import CONSTRAINTS, FIDELITIES, PRECISIONS, REACHES, STRATEGIES, parameters
 from search_space.registry import Parameter, Registry, resolve_parameters, spoken
 
 
@@ -29,6 +31,11 @@ def _choices(registry: Registry[Any]) -> str:
     """``evolution (what it does; default), random (what it does) or aging (...)``."""
     return spoken([f"{item.name} ({item.description}{'; default' if item.name == registry.default else ''})"
                    for item in registry])
+
+
+def _listed(registry: Registry[Any]) -> str:
+    """``latency (what it is), sram (...) or flash (...)``, with no default (a list's default is the field's)."""
+    return spoken([f"{item.name} ({item.description})" for item in registry])
 
 
 class Registered:
@@ -57,11 +64,18 @@ class Registered:
 StrategyName = Annotated[str, Registered(STRATEGIES, lambda r: f"How each run proposes children: {_choices(r)}")]
 ReachName = Annotated[str, Registered(REACHES, lambda r: f"How far a mutation moves: {_choices(r)}")]
 FidelityName = Annotated[str, Registered(FIDELITIES, lambda r: f"How long children train: {_choices(r)}")]
+PrecisionName = Annotated[str, Registered(PRECISIONS, lambda r: f"The format the team ships, which children's "
+                                          f"predicted memory and the deliverable are of: {_choices(r)}")]
+ConstraintName = Annotated[str, Registered(CONSTRAINTS, lambda r: f"What a child must satisfy to be trained: "
+                                           f"{_listed(r)}")]
 
 StrategyOut = Annotated[str, Registered(STRATEGIES, lambda r: f"How runs propose children: {', '.join(r.names())}")]
 ReachOut = Annotated[str, Registered(REACHES, lambda r: f"How far a mutation moves: {', '.join(r.names())}")]
 FidelityOut = Annotated[str, Registered(FIDELITIES, lambda r: "How long children train: " + spoken(
     [f"{item.name} ({item.description})" for item in r]))]
+PrecisionOut = Annotated[str, Registered(PRECISIONS, lambda r: f"The format the team ships: {', '.join(r.names())}")]
+ConstraintOut = Annotated[str, Registered(CONSTRAINTS, lambda r: f"A constraint every trained child met: "
+                                          f"{_listed(r)}")]
 
 
 def parameter_fields() -> dict[str, Any]:

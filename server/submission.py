@@ -30,5 +30,5 @@ def new_search(
         request=request.model_dump(mode="json", exclude_unset=True), device_id=device_id,
         measure_on_board=request.measure_on_board, strategy=request.strategy, mutation_reach=request.mutation,
         fidelity=request.fidelity, inherit=request.inherit, strategy_params=request.strategy_params(),
-        dataset_snapshot=dataset_snapshot,
+        precision=request.precision, constraints=tuple(request.constraints), dataset_snapshot=dataset_snapshot,
     )

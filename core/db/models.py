@@ -9,7 +9,7 @@ child's training state) and ``final_models`` (one per run), ``final_artifacts`` 
 
 Statuses are short strings checked by a constraint built from the enums of
 :mod:`core.states`, and read back as members of those enums; a search's strategy, mutation
-reach and fidelity are names of the registries of :mod:`search_space.registry`, their form
+reach, fidelity and precision are names of the registries of :mod:`search_space.registry`, their form
 checked by a constraint (:mod:`core.db.base`). The declarative base is :mod:`core.db.base`;
 the final models' tables are :mod:`core.db.finals`. Every timestamp is
 timezone-aware UTC. ``runs``, ``generations`` and ``candidates`` reference each other (a
@@ -46,8 +46,10 @@ from core.db.finals import BoardMeasurement, FinalArtifact, FinalModel
 from core.db.types import StatusType, utcnow
 from core.results import EvaluationResult, ValAccuracy
 from core.states import CandidateStatus, GenerationStatus, RunStatus, SearchStatus
+from search_space.constraints import DEFAULT_CONSTRAINTS
 from search_space.devices import DeviceProfile
 from search_space.fidelity import FIDELITIES
+from search_space.precisions import PRECISIONS
 from search_space.reaches import REACHES
 from search_space.registry import MAX_NAME_LENGTH
 from search_space.strategies import STRATEGIES
@@ -134,6 +136,7 @@ class Search(Base):
         name_check("strategy"),
         name_check("mutation_reach"),
         name_check("fidelity"),
+        name_check("precision"),
         Index(None, "team_id", "created_at"),
     )
 
@@ -170,6 +173,12 @@ class Search(Base):
     """The strategy's parameters (aging: ``population``, ``sample_size``); NULL for the others."""
     measure_on_board: Mapped[bool] = mapped_column(Boolean, default=False, server_default=false())
     """Whether each final model's ``.tflite`` files are measured by a board agent (:class:`BoardMeasurement`)."""
+    precision: Mapped[str] = mapped_column(String(MAX_NAME_LENGTH), default=PRECISIONS.default)
+    """The format the team ships, which its children's predicted memory is of: a name of
+    :data:`search_space.precisions.PRECISIONS` (a search older than migration 0011: ``fp32``)."""
+    constraints: Mapped[list[Any]] = mapped_column(default=lambda: list(DEFAULT_CONSTRAINTS))
+    """What a child must meet to be trained, in registration order: names of
+    :data:`search_space.constraints.CONSTRAINTS` (a search older than migration 0011: ``["latency"]``)."""
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     started_at: Mapped[datetime | None] = mapped_column(default=None)
     finished_at: Mapped[datetime | None] = mapped_column(default=None)
@@ -265,6 +274,10 @@ class Candidate(Base):
     flash_bytes: Mapped[int] = mapped_column(BigInteger)
     peak_ram_bytes: Mapped[int] = mapped_column(BigInteger)
     fits_device: Mapped[bool] = mapped_column()
+    predicted_arena_bytes: Mapped[int | None] = mapped_column(BigInteger, default=None)
+    """The TensorFlow Lite Micro arena predicted at its search's precision (NULL: recorded before migration 0011)."""
+    predicted_tflite_bytes: Mapped[int | None] = mapped_column(BigInteger, default=None)
+    """The ``.tflite`` file size predicted at its search's precision (NULL: recorded before migration 0011)."""
     device_profile_id: Mapped[int | None] = mapped_column(ForeignKey("device_profiles.id"), default=None)
     """The device profile its latency and fit were judged on (its search's; NULL only if never recorded)."""
     flops_threshold: Mapped[int | None] = mapped_column(BigInteger, default=None)

@@ -17,8 +17,10 @@ from core.planner.generations import advance
 from core.recipe import Recipe
 from core.states import ACTIVE, CandidateStatus, FinalStatus, RunStatus, SearchStatus
 from core.transitions import transition
+from search_space.constraints import CONSTRAINTS, DEFAULT_CONSTRAINTS, constraints_problem, in_order
 from search_space.devices import DeviceProfile, flops_threshold
 from search_space.fidelity import FIDELITIES, FULL
+from search_space.precisions import PRECISIONS
 from search_space.reaches import REACHES, STEP
 from search_space.space import SearchSpace, minimal_parent
 from search_space.strategies import EVOLUTION, STRATEGIES
@@ -59,6 +61,12 @@ class NewSearch:
     inherit: bool = False
     strategy_params: dict[str, Any] | None = None
     """The strategy's parameters (aging: ``population`` and ``sample_size``)."""
+    precision: str = PRECISIONS.default
+    """The format the team ships, which children's predicted memory is of: a name of
+    :data:`search_space.precisions.PRECISIONS`."""
+    constraints: tuple[str, ...] = DEFAULT_CONSTRAINTS
+    """What a child must meet to be trained: names of :data:`search_space.constraints.CONSTRAINTS`, ``latency``
+    among them (recorded in registration order)."""
 
 
 def create_search(session: Session, new: NewSearch) -> int:
@@ -66,10 +74,14 @@ def create_search(session: Session, new: NewSearch) -> int:
 
     The dataset row is a snapshot of the catalog entry, upserted by name; the device is the
     team's own profile row, or the snapshot of a built-in (see :func:`_device_id`). The strategy,
-    mutation reach and fidelity must be registered (``ValueError`` naming the registered ones):
-    the database checks only their form.
+    mutation reach, fidelity, precision and constraints must be registered (``ValueError`` naming
+    the registered ones): the database checks only the form of the first four.
     """
     STRATEGIES.get(new.strategy), REACHES.get(new.mutation_reach), FIDELITIES.get(new.fidelity)
+    PRECISIONS.get(new.precision)
+    problem = constraints_problem(new.constraints)
+    if problem is not None:
+        raise ValueError(f"{CONSTRAINTS.concept}s: {problem}")
     search = Search(
         team_id=new.team_id,
         dataset_id=_upsert_by_name(session, Dataset, new.dataset.name, _dataset_values(new.dataset)),
@@ -90,6 +102,8 @@ def create_search(session: Session, new: NewSearch) -> int:
         fidelity=new.fidelity,
         inherit=new.inherit,
         strategy_params=new.strategy_params,
+        precision=new.precision,
+        constraints=list(in_order(new.constraints)),
         dataset_snapshot=new.dataset_snapshot,
     )
     session.add(search)

@@ -53,6 +53,10 @@ class CandidateOut(Out):
     predicted_latency_s: float = Field(description="Predicted inference latency on the search's device, seconds")
     flash_bytes: int = Field(description="Float32 weights, bytes")
     peak_ram_bytes: int = Field(description="Peak float32 activation memory during inference, bytes")
+    predicted_arena_bytes: int | None = Field(description="TensorFlow Lite Micro's arena predicted at the search's "
+                                              "precision, bytes (null: recorded before it was predicted)")
+    predicted_tflite_bytes: int | None = Field(description="The .tflite file predicted at the search's precision, "
+                                               "bytes (null: recorded before it was predicted)")
     fits_device: bool = Field(description="Whether weights fit in flash and peak activations in SRAM")
     judged_by: JudgedBy | None = Field(description="The device profile and Flops threshold that judged it "
                                        "(null when they were not recorded)")

@@ -24,7 +24,8 @@ from core.recipe import (
     Seed,
 )
 from core.states import SearchStatus, spelled
-from search_space.concepts import FIDELITIES, REACHES, STRATEGIES
+from search_space.concepts import FIDELITIES, PRECISIONS, REACHES, STRATEGIES
+from search_space.constraints import DEFAULT_CONSTRAINTS, constraints_problem, in_order
 from search_space.devices import (
     BASE_FLOPS,
     BASE_LATENCY_S,
@@ -38,8 +39,12 @@ from search_space.devices import (
 from search_space.genome import ACTIVATIONS, STRIDES, Activation
 from search_space.space import DEFAULT_SPACE, RANGE_LIMITS, SearchSpace
 from server.concepts import (
+    ConstraintName,
+    ConstraintOut,
     FidelityName,
     FidelityOut,
+    PrecisionName,
+    PrecisionOut,
     ReachName,
     ReachOut,
     StrategyName,
@@ -56,6 +61,7 @@ MAX_GENERATIONS = 1000
 MAX_CHILDREN = 256
 MAX_MULTIPLIERS = 32
 MAX_BASE_FLOPS = 10**13
+MAX_CONSTRAINTS = 16
 
 
 
@@ -164,6 +170,20 @@ class _SearchRequestFields(BaseModel):
         default=False, strict=True,
         description="Measure each final model's fp32 and int8 .tflite on the team's board: a measure job per file "
         "on the board queue, taken by `affnas board-agent --command CMD` (default false)")
+    precision: PrecisionName = PRECISIONS.default
+    constraints: list[ConstraintName] = Field(
+        default_factory=lambda: list(DEFAULT_CONSTRAINTS), min_length=1, max_length=MAX_CONSTRAINTS,
+        description=f"The constraints a child must meet to be trained, distinct, 'latency' among them (default "
+        f"all: {', '.join(DEFAULT_CONSTRAINTS)}; [\"latency\"] is the paper's Flops-only search); a child "
+        "that breaks one is recorded rejected with the constraint and both figures, never trained")
+
+    @field_validator("constraints")
+    @classmethod
+    def _valid_constraints(cls, values: list[str]) -> list[str]:
+        problem = constraints_problem(values)
+        if problem is not None:
+            raise ValueError(problem)
+        return list(in_order(values))
 
     @model_validator(mode="after")
     def _strategy_parameters(self) -> _SearchRequestFields:
@@ -242,6 +262,9 @@ class SearchSummary(Out):
     sample_size: int | None = Field(description="aging: the tournament sample S")
     budget: TrainingBudget = Field(description="The training its children have cost so far")
     measure_on_board: bool = Field(description="Whether final models are measured on the team's board")
+    precision: PrecisionOut
+    constraints: list[ConstraintOut] = Field(description="What a child had to meet to be trained, in the order "
+                                             "they are checked")
     dataset_snapshot: str | None = Field(description=(
         "Fingerprint (sha256 hex) of the dataset's files as the API saw them at submission (synthetic: of its "
         "generator's version and options); every worker checks its own copy against it before it trains and "

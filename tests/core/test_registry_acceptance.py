@@ -70,7 +70,7 @@ def test_the_database_checks_the_form_of_a_name_not_the_list(throwaway, api_clie
     """A registered name needs no migration; a value that cannot be a name is refused by the CHECK itself
     (on PostgreSQL and on SQLite)."""
     sid = api_client.post(f"{API}/searches", headers=auth, json=BODY).json()["id"]
-    for column in ("strategy", "mutation_reach", "fidelity"):
+    for column in ("strategy", "mutation_reach", "fidelity", "precision"):
         with store.session_factory() as s:
             s.execute(update(Search).where(Search.id == sid).values({column: "throwaway"}))
             s.flush()  # a name of the right form: accepted

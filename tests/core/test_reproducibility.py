@@ -23,8 +23,9 @@ from tests.support.planning import PINNED_SEARCH, PINNED_WORKER, drive, hashed_r
 GOLDEN = Path(__file__).with_name("golden")
 
 TIGHT_SEARCH = {"dataset": "synthetic", "flops_multipliers": [0.25, 0.5], "base_flops": 800_000, "generations": 3,
-                "children": 2, "epochs": 1, "seed": 3}
-"""Thresholds of 200,000 and 400,000 Flops, just above the minimal parent's 191,552: many children are rejected."""
+                "children": 2, "epochs": 1, "seed": 3, "constraints": ["latency"]}
+"""Thresholds of 200,000 and 400,000 Flops, just above the minimal parent's 191,552: many children are rejected
+(by Flops alone, as before memory constraints)."""
 
 
 def genome_sequence(factory: Any, search_id: int) -> list[str]:

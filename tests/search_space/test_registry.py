@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import get_args
 
 import pytest
 
-from search_space.concepts import FIDELITIES, REACHES, STRATEGIES, parameters
+from core.artifacts import TFLITE_ARTIFACTS, Precision
+from search_space.arena import ARENA_ELEMENT_BYTES, TAIL_FIT, ArenaPrecision
+from search_space.concepts import CONSTRAINTS, FIDELITIES, PRECISIONS, REACHES, STRATEGIES, parameters
+from search_space.constraints import DEFAULT_CONSTRAINTS, constraints_problem, in_order
 from search_space.registry import Registry, resolve_parameters, spoken
 
 
@@ -19,6 +23,8 @@ def test_the_built_in_names_in_order_the_first_the_default() -> None:
     assert (STRATEGIES.names(), STRATEGIES.default) == (("evolution", "random", "aging"), "evolution")
     assert (REACHES.names(), REACHES.default) == (("step", "resample"), "step")
     assert (FIDELITIES.names(), FIDELITIES.default) == (("full", "halving"), "full")
+    assert (PRECISIONS.names(), PRECISIONS.default) == (("int8", "fp32"), "int8")
+    assert CONSTRAINTS.names() == DEFAULT_CONSTRAINTS == ("latency", "sram", "flash")
     assert [(o.concept, o.owner, o.parameter.name) for o in parameters()] == [
         ("strategy", "aging", "population"), ("strategy", "aging", "sample_size"), ("fidelity", "halving", "eta")]
 
@@ -63,3 +69,20 @@ def test_spoken_lists_as_pydantic_does() -> None:
     assert spoken(["a"], quote=True) == "'a'"
     assert spoken(["a", "b", "c"], quote=True) == "'a', 'b' or 'c'"
     assert spoken(["x", "y"], last="and") == "x and y"
+
+
+def test_the_precision_types_agree_with_the_precision_registry() -> None:
+    names = set(PRECISIONS.names())
+    assert set(get_args(ArenaPrecision)) == names == set(ARENA_ELEMENT_BYTES) == set(TAIL_FIT)
+    assert set(get_args(Precision)) == names == set(TFLITE_ARTIFACTS)
+
+
+def test_a_searchs_constraints_are_distinct_registered_with_latency_and_kept_in_order() -> None:
+    assert constraints_problem(["latency"]) is None and constraints_problem(["flash", "latency", "sram"]) is None
+    assert constraints_problem([]) == "at least one constraint"
+    assert constraints_problem(["sram", "flash"]) == "must include 'latency' (every run is its Flops threshold)"
+    assert constraints_problem(["latency", "sram", "sram"]) == "duplicate constraints: 'sram'"
+    with pytest.raises(ValueError, match=r"^constraint: must be one of latency, sram, flash \(got 'ram'\)$"):
+        constraints_problem(["latency", "ram"])
+    assert in_order(["flash", "latency"]) == ("latency", "flash")
+    assert [c.name for c in CONSTRAINTS if c.required] == ["latency"]

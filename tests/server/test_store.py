@@ -65,6 +65,26 @@ def test_create_search_writes_the_search_its_runs_and_snapshots(store):
             (0.25, 3_350_000, "queued", 0), (6.0, 80_400_000, "queued", 0)]
 
 
+def test_create_search_records_precision_and_constraints_and_refuses_unregistered_ones(store):
+    import dataclasses
+
+    team, _ = store.create_team("memory")
+    request = _request(precision="fp32", constraints=["sram", "latency"])
+    new = new_search(team.id, request, BUILTIN["synthetic"], STM32F746G_DISCO, request.resolved_space())
+    assert (new.precision, new.constraints) == ("fp32", ("latency", "sram"))
+    search_id = create_search(store.session_factory, new)
+    with store.session_factory() as session:
+        search = session.get_one(Search, search_id)
+        assert (search.precision, search.constraints) == ("fp32", ["latency", "sram"])
+    for changes, message in [({"precision": "fp16"}, r"precision: must be one of int8, fp32 \(got 'fp16'\)"),
+                             ({"constraints": ("flash",)}, "constraints: must include 'latency'"),
+                             ({"constraints": ("latency", "ram")}, "constraint: must be one of")]:
+        with pytest.raises(ValueError, match=message):
+            create_search(store.session_factory, dataclasses.replace(new, **changes))
+    with store.session_factory() as session:
+        assert session.scalar(select(func.count()).select_from(Search)) == 1
+
+
 def test_dataset_snapshot_follows_the_catalog(store, tmp_path):
     team, _ = store.create_team("snap")
     request = _request(dataset="mine")

@@ -101,8 +101,9 @@ def drive(
 
 PINNED_WORKER = "pin-worker"
 PINNED_SEARCH: dict[str, Any] = {"dataset": "synthetic", "flops_multipliers": [0.25, 1.0], "generations": 4,
-                                 "children": 4, "epochs": 2, "seed": 11}
-"""The search whose genomes and API answers are pinned (``tests/core/golden``, ``tests/server/api/golden``)."""
+                                 "children": 4, "epochs": 2, "seed": 11, "constraints": ["latency"]}
+"""The search whose genomes and API answers are pinned (``tests/core/golden``, ``tests/server/api/golden``), judged
+by Flops alone as the paper's (and every search before memory constraints) was."""
 
 
 def hashed_result(session: Session, candidate_id: int) -> EvaluationResult:

@@ -41,7 +41,7 @@ def _tables(url):
 def test_upgrade_matches_the_orm_and_downgrade_empties(empty_url):
     assert current_revision(empty_url) is None
     upgrade(empty_url)
-    assert current_revision(empty_url) == head_revision() == "0010"
+    assert current_revision(empty_url) == head_revision() == "0011"
     assert _tables(empty_url) == set(Base.metadata.tables) | {"alembic_version"}
     assert _diff(empty_url) == []
     downgrade(empty_url, "base")
@@ -190,5 +190,40 @@ def test_0004_gives_profiles_teams_and_candidates_their_judges(empty_url):
         with pytest.raises(IntegrityError), engine.begin() as c:
             c.execute(text("INSERT INTO device_profiles (id, name, seconds_per_mflop, intercept_s, sram_bytes, "
                            "flash_bytes) VALUES (14, 'stm32f746g-disco', 0.1, 0.1, 1, 1)"))
+    finally:
+        engine.dispose()
+
+
+def test_0011_judges_existing_searches_as_they_were_judged(empty_url):
+    """A search recorded before 0011 gets precision fp32 and constraints ["latency"] (Flops alone, float32 memory);
+    its candidates no predicted arena or file; the precision's form is checked; downgrading restores 0010."""
+    import json
+
+    from sqlalchemy import text
+    from sqlalchemy.exc import IntegrityError
+
+    upgrade(empty_url, "0003")
+    engine = make_engine(empty_url)
+    try:
+        with engine.begin() as c:
+            _seed_0003(c)
+            before = _references(c)
+        upgrade(empty_url, "0010")
+        upgrade(empty_url)
+        assert _diff(empty_url) == []
+        with engine.begin() as c:
+            assert _references(c) == before
+            precision, constraints = c.execute(text("SELECT precision, constraints FROM searches")).one()
+            assert (precision, json.loads(constraints) if isinstance(constraints, str) else constraints) == (
+                "fp32", ["latency"])
+            assert c.execute(text("SELECT predicted_arena_bytes, predicted_tflite_bytes, fits_device FROM candidates "
+                                  "ORDER BY id")).all() == [(None, None, True), (None, None, True)]
+        with pytest.raises(IntegrityError), engine.begin() as c:
+            c.execute(text("UPDATE searches SET precision = 'FP-32'"))
+        downgrade(empty_url, "0010")
+        with engine.begin() as c:
+            assert _references(c) == before
+            assert "precision" not in {col["name"] for col in inspect(c).get_columns("searches")}
+            assert "predicted_arena_bytes" not in {col["name"] for col in inspect(c).get_columns("candidates")}
     finally:
         engine.dispose()

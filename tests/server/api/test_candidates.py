@@ -12,7 +12,8 @@ from tests.server.api.helpers import API, search_body
 
 ITEM_FIELDS = {
     "id", "run", "generation", "slot", "genome", "canonical", "hash", "status", "mutation", "flops", "params",
-    "predicted_latency_s", "flash_bytes", "peak_ram_bytes", "fits_device", "judged_by", "rejection_reason",
+    "predicted_latency_s", "flash_bytes", "peak_ram_bytes", "predicted_arena_bytes", "predicted_tflite_bytes",
+    "fits_device", "judged_by", "rejection_reason",
     "val_accuracy", "val_miou", "val_loss", "penalty", "epochs_run", "train_seconds", "rung", "epochs_target",
     "fully_trained", "inherited", "worker", "progress",
     "cached_from", "error", "created_at", "started_at", "finished_at", "heartbeat_at",

@@ -65,6 +65,43 @@ def test_every_submitted_parameter_is_kept(api_client, auth, store):
         assert row.request["base_flops"] == 10_000_000 and "device" not in row.request
 
 
+def test_precision_and_constraints_default_to_int8_under_every_constraint(api_client, auth, store):
+    search = _submit(api_client, auth)
+    assert (search["precision"], search["constraints"]) == ("int8", ["latency", "sram", "flash"])
+    listed = api_client.get(f"{API}/searches", headers=auth).json()["items"][0]
+    assert (listed["precision"], listed["constraints"]) == ("int8", ["latency", "sram", "flash"])
+    from core.db.models import Search
+
+    with store.session_factory() as session:
+        row = session.get_one(Search, search["id"])
+        assert (row.precision, row.constraints) == ("int8", ["latency", "sram", "flash"])
+
+
+def test_precision_and_constraints_are_kept_in_the_order_they_are_checked(api_client, auth, store):
+    search = _submit(api_client, auth, precision="fp32", constraints=["flash", "latency"])
+    assert (search["precision"], search["constraints"]) == ("fp32", ["latency", "flash"])
+    again = api_client.get(f"{API}/searches/{search['id']}", headers=auth).json()
+    assert (again["precision"], again["constraints"]) == ("fp32", ["latency", "flash"])
+    from core.db.models import Search
+
+    with store.session_factory() as session:
+        row = session.get_one(Search, search["id"])
+        assert (row.precision, row.constraints) == ("fp32", ["latency", "flash"])
+        assert row.request["constraints"] == ["latency", "flash"] and row.request["precision"] == "fp32"
+
+
+@pytest.mark.parametrize(("constraints", "message"), [
+    (["sram"], "must include 'latency'"),
+    (["latency", "flash", "flash"], "duplicate constraints: 'flash'"),
+    (["latency", "ram"], "Input should be 'latency', 'sram' or 'flash'"),
+])
+def test_bad_constraints_say_what_is_wrong(api_client, auth, constraints, message):
+    response = api_client.post(f"{API}/searches", json=search_body(constraints=constraints), headers=auth)
+    assert response.status_code == 422, response.text
+    [error] = response.json()["detail"]
+    assert error["loc"][:2] == ["body", "constraints"] and message in error["msg"], error
+
+
 def test_a_registered_dataset_is_accepted_and_snapshotted(api_client, auth, settings, tmp_path, store):
     files = tmp_path / "umd"
     files.mkdir()
@@ -110,6 +147,13 @@ BAD_BODIES: list[tuple[dict, tuple]] = [
     ({"patience": 0}, ("body", "patience")),
     ({"penalty": "miou"}, ("body", "penalty")),
     ({"unknown_field": 1}, ("body", "unknown_field")),
+    ({"precision": "fp16"}, ("body", "precision")),
+    ({"precision": 8}, ("body", "precision")),
+    ({"constraints": []}, ("body", "constraints")),
+    ({"constraints": "latency"}, ("body", "constraints")),
+    ({"constraints": ["latency", "ram"]}, ("body", "constraints")),
+    ({"constraints": ["latency", "sram", "sram"]}, ("body", "constraints")),
+    ({"constraints": ["sram", "flash"]}, ("body", "constraints")),
 ]
 
 
