@@ -40,7 +40,8 @@ def _strategies() -> dict[str, Any]:
     return {"benchmark": "strategies", "command": ["python", "-m", "benchmarks.bench_strategies", "--seeds", "2"],
             "commit": "0123456789abcdef", "finished": False, "wall_s": 1234.0,
             "machine": {"cpus": 2, "platform": "Linux", "python": "3.11", "load_average_at_start": [1.0, 2.0, 3.0]},
-            "settings": {"seeds": 2, "multipliers": [0.5, 2.0], "configs": ["evolution/step", "random", "aging/resample"]},
+            "settings": {"seeds": 2, "multipliers": [0.5, 2.0],
+                         "configs": ["evolution/step", "random", "aging/resample"]},
             "searches": searches}
 
 
