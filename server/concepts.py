@@ -23,6 +23,7 @@ from pydantic import Field, GetCoreSchemaHandler, GetJsonSchemaHandler
 from pydantic.json_schema import JsonSchemaValue
 from pydantic_core import PydanticCustomError, core_schema
 
+from core.request_fields import PARAMETER_OF
 from search_space.concepts import CONSTRAINTS, FIDELITIES, PRECISIONS, REACHES, STRATEGIES, parameters
 from search_space.registry import Parameter, Registry, resolve_parameters, spoken
 
@@ -80,16 +81,24 @@ ConstraintOut = Annotated[str, Registered(CONSTRAINTS, lambda r: f"A constraint 
 
 def parameter_fields() -> dict[str, Any]:
     """``name → (type, Field)`` of every registered parameter, for :func:`pydantic.create_model`: an optional
-    strict integer within its bounds, ``None`` (its default, worked out from the request) when left out."""
-    fields: dict[str, Any] = {}
+    strict integer within its bounds, ``None`` (its default, worked out from the request) when left out.
+
+    Its schema names its owners (:data:`core.request_fields.PARAMETER_OF`: ``{"strategy": ["aging"]}``; the
+    concept is the request field that names the owner), so that a form offers it only while an owner is chosen.
+    """
     seen: dict[str, Parameter] = {}
+    owners: dict[str, dict[str, list[str]]] = {}
     for owned in parameters():
         p = owned.parameter
         if seen.setdefault(p.name, p) != p:  # one request field cannot have two sets of bounds
             raise ValueError(f"parameter {p.name!r} of {owned.concept} {owned.owner!r} differs from another's "
                              "of the same name")
-        fields[p.name] = (int | None, Field(default=None, ge=p.minimum, le=p.maximum, strict=True,
-                                            description=p.description))
+        owners.setdefault(p.name, {}).setdefault(owned.concept, []).append(owned.owner)
+    fields: dict[str, Any] = {}
+    for name, p in seen.items():
+        extra: dict[str, Any] = {PARAMETER_OF: owners[name]}
+        fields[name] = (int | None, Field(default=None, ge=p.minimum, le=p.maximum, strict=True,
+                                          description=p.description, json_schema_extra=extra))
     return fields
 
 

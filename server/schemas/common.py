@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Generic, TypeVar
+from collections.abc import Callable
+from typing import Annotated, Any, Generic, TypeVar, cast
 
 from pydantic import BaseModel, ConfigDict, Field, GetJsonSchemaHandler, TypeAdapter
 from pydantic.json_schema import JsonSchemaValue
-from pydantic_core import core_schema
+from pydantic_core import core_schema, to_jsonable_python
 
 from search_space.genome import Genome
 
@@ -37,6 +38,18 @@ class _DocumentedAsGenome:
 
 GenomeJSON = Annotated[dict[str, Any], _DocumentedAsGenome()]
 """A genome in its JSON form (CONTRACT §1), documented as the ``Genome`` schema."""
+
+
+def document_factory_defaults(schema: dict[str, Any], model: type[BaseModel]) -> None:
+    """A request model's ``json_schema_extra``: the default of each field with a ``default_factory`` written into its
+    schema (pydantic leaves it out), so that the OpenAPI document states every default the API applies, and the
+    forms derived from it (:mod:`core.request_fields`) show it."""
+    properties = schema.get("properties", {})
+    for name, info in model.model_fields.items():
+        key = info.alias or name
+        if info.default_factory is not None and not info.default_factory_takes_validated_data and key in properties:
+            factory = cast(Callable[[], Any], info.default_factory)  # it takes no data: checked above
+            properties[key].setdefault("default", to_jsonable_python(factory()))
 
 
 class StrictIn(BaseModel):

@@ -23,6 +23,7 @@ from core.recipe import (
     Recipe,
     Seed,
 )
+from core.request_fields import CHOICES_FROM
 from core.states import SearchStatus, spelled
 from search_space.concepts import FIDELITIES, PRECISIONS, REACHES, STRATEGIES
 from search_space.constraints import DEFAULT_CONSTRAINTS, constraints_problem, in_order
@@ -53,7 +54,7 @@ from server.concepts import (
     concept_problems,
     parameter_fields,
 )
-from server.schemas.common import FLOPS_TEXT, Out, Page, StrictIn
+from server.schemas.common import FLOPS_TEXT, Out, Page, StrictIn, document_factory_defaults
 from server.schemas.devices import DeviceOut
 from server.schemas.runs import RunOut
 
@@ -125,9 +126,10 @@ class SearchSpaceOverrides(StrictIn):
 class _SearchRequestFields(BaseModel):
     """A search to submit: one run per Flops multiplier, each a (1, λ) evolution under its threshold."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", json_schema_extra=document_factory_defaults)
 
-    dataset: str = Field(description="Name of a dataset from GET /datasets", min_length=1, max_length=64)
+    dataset: str = Field(description="Name of a dataset from GET /datasets", min_length=1, max_length=64,
+                         json_schema_extra={CHOICES_FROM: "/datasets"})
     flops_multipliers: list[Multiplier] = Field(
         default_factory=lambda: list(PAPER_MULTIPLIERS),
         min_length=1,
@@ -148,6 +150,7 @@ class _SearchRequestFields(BaseModel):
         default=DEFAULT_DEVICE, min_length=1, max_length=64,
         description="Name of a device profile from GET /devices (a built-in or one of the team's own): its latency "
         "model and memories judge every candidate (default: the STM32F746G-DISCO of the paper's eq. 4)",
+        json_schema_extra={CHOICES_FROM: "/devices"},
     )
     search_space: SearchSpaceOverrides | None = Field(
         default=None,
