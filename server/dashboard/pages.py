@@ -8,8 +8,10 @@ visitor, and a key never reaches the server except in the API's ``Authorization`
 from __future__ import annotations
 
 import html
+from collections.abc import Mapping
 from dataclasses import dataclass
 from string import Template
+from typing import Any
 
 from server.dashboard.assets import PLOTLY_JS
 from server.dashboard.vocabulary import script_json, vocabulary
@@ -66,12 +68,14 @@ $scripts
 """)
 
 
-def render_page(name: str, **ids: int) -> str:
-    """The HTML of page ``name``; ``ids`` (``search_id=3``) become ``data-`` attributes its script reads."""
+def render_page(name: str, words: Mapping[str, Any] | None = None, **ids: int) -> str:
+    """The HTML of page ``name``; ``ids`` (``search_id=3``) become ``data-`` attributes its script reads, ``words``
+    join the vocabulary (the same for every team: the submit form's fields, say)."""
     page = PAGES[name]
     scripts = [*COMMON_SCRIPTS, *page.scripts]
     attributes = "".join(f' data-{key.replace("_", "-")}="{int(value)}"' for key, value in ids.items())
+    words = {**vocabulary(), **(words or {})}
     return _SHELL.substitute(
-        title=html.escape(page.title), page=name, ids=attributes, vocabulary=script_json(vocabulary()),
+        title=html.escape(page.title), page=name, ids=attributes, vocabulary=script_json(words),
         scripts="\n".join(f'<script src="/static/{name}"></script>' for name in scripts),
     )

@@ -2,28 +2,30 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Any
 
-from fastapi import APIRouter, HTTPException, Path
+from fastapi import APIRouter, HTTPException, Path, Request
 from fastapi.responses import FileResponse, HTMLResponse
 
 from core.db.models import ID_MAX
 from server.dashboard.assets import asset_path, media_type
 from server.dashboard.pages import SECURITY_HEADERS, render_page
+from server.dashboard.vocabulary import submit_fields
 
 PageId = Annotated[int, Path(ge=1, le=ID_MAX)]
 
 
-def _page(name: str, **ids: int) -> HTMLResponse:
-    return HTMLResponse(render_page(name, **ids), headers=SECURITY_HEADERS)
+def _page(name: str, words: dict[str, Any] | None = None, **ids: int) -> HTMLResponse:
+    return HTMLResponse(render_page(name, words, **ids), headers=SECURITY_HEADERS)
 
 
 def dashboard_router() -> APIRouter:
     router = APIRouter(include_in_schema=False)
 
     @router.get("/", response_class=HTMLResponse)
-    def searches_page() -> HTMLResponse:
-        return _page("searches")
+    def searches_page(request: Request) -> HTMLResponse:
+        # the form's fields are those of the document /openapi.json serves: a field of the request model is one
+        return _page("searches", {"submit_fields": submit_fields(request.app.openapi())})
 
     @router.get("/signin", response_class=HTMLResponse)
     def signin_page() -> HTMLResponse:

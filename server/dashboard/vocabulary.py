@@ -1,15 +1,21 @@
 """The vocabulary the dashboard's scripts read: states (one source: :mod:`core.states`), the classes (one source:
-:mod:`search_space.classes`) and the search's concepts (one source: the registries of :mod:`search_space.concepts`)."""
+:mod:`search_space.classes`), the search's concepts (one source: the registries of :mod:`search_space.concepts`)
+and the submit form's fields (one source: the request model, through the app's OpenAPI document)."""
 
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from typing import Any
 
+from core.request_fields import FieldKind, request_fields
 from core.states import ACTIVE, FINISHED, PENDING, RANKED, CandidateStatus, SearchStatus, TFLiteStatus
 from search_space.classes import ACCURACY_KEYS, CLASS_LABELS, CLASS_NAMES, CLASS_SHORT_LABELS
 from search_space.concepts import FIDELITIES, STRATEGIES
 from search_space.registry import Parameter
+from server.urls import API_PREFIX
+
+SUBMIT_ROUTE = ("post", API_PREFIX + "/searches")
 
 CLASS_COLOURS = ("#7f7f7f", "#2ca02c", "#d62728", "#1f77b4")
 """The plots' colour of each class, by id, then of their mean."""
@@ -30,6 +36,13 @@ def concepts() -> dict[str, Any]:
     }
 
 
+def submit_fields(document: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """The submit form's fields: every field of ``POST /searches`` in the OpenAPI ``document`` (the app's own, the
+    one ``/openapi.json`` serves), in its order, with its kind, default, bounds, choices and description
+    (:mod:`core.request_fields`; the scripts draw each by its kind)."""
+    return [field.as_json() for field in request_fields(document, *SUBMIT_ROUTE)]
+
+
 def vocabulary() -> dict[str, Any]:
     """Status values and the sets the pages group them by, and the search's concepts, as the scripts use them."""
     return {
@@ -44,6 +57,7 @@ def vocabulary() -> dict[str, Any]:
         "candidate": {status.name.lower(): status.value for status in CandidateStatus},
         "search": {status.name.lower(): status.value for status in SearchStatus},
         "tflite": {status.name.lower(): status.value for status in TFLiteStatus},
+        "field_kinds": {kind.name.lower(): kind.value for kind in FieldKind},
         "classes": list(CLASS_NAMES),
         "class_names": CLASS_LABELS,
         "class_short_names": CLASS_SHORT_LABELS,

@@ -6,20 +6,7 @@
   const PAGE_SIZE = 50;
   const POLL_MS = 3000;
 
-  /** The form's fields: name in the API, label, input attributes. Bounds, defaults and choices (a "choice"'s
-   *  options: the names the OpenAPI document lists, the registries' of search_space) come from the API. */
-  const FIELDS = [
-    {name: "dataset", label: "Dataset", kind: "select"},
-    {name: "flops_multipliers", label: "Flops threshold multipliers", kind: "list",
-     help: "of the base Flops, one run each, e.g. 0.25, 0.5, 1 (empty: the paper's seven)"},
-    {name: "generations", label: "Generations", kind: "integer", help: "per run"},
-    {name: "children", label: "Children per generation (λ)", kind: "integer"},
-    {name: "epochs", label: "Training epochs per child", kind: "integer"},
-    {name: "seed", label: "Seed", kind: "integer"},
-    {name: "strategy", label: "Strategy", kind: "choice"},
-    {name: "mutation", label: "Mutation reach", kind: "choice"},
-    {name: "fidelity", label: "Fidelity", kind: "choice"},
-  ];
+  const KIND = affnas.vocabulary.field_kinds;
 
   function searchRow(search) {
     const p = search.progress;
@@ -55,52 +42,131 @@
     return parts.map((part) => (/^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$/.test(part) ? Number(part) : part));
   }
 
-  function parseInteger(text) {
-    return /^[-+]?\d+$/.test(text) ? Number(text) : text;
+  function parseNumber(text, integer) {
+    const pattern = integer ? /^[-+]?\d+$/ : /^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$/;
+    return pattern.test(text) ? Number(text) : text;  // the API names a value that is not a number
   }
 
-  function submitForm(schema, datasets) {
-    const properties = (schema && schema.properties) || {};
+  function parseJson(text) {
+    try {
+      return JSON.parse(text);
+    } catch (_) {
+      return text;  // sent as it is: the API says what it should be
+    }
+  }
+
+  const same = (a, b) => JSON.stringify(a) === JSON.stringify(b);
+  const shown = (value) => (typeof value === "string" ? value : JSON.stringify(value));
+
+  function initialText(field) {
+    if (!field.has_default || field.default === null) return "";
+    if (field.kind === KIND.json) return JSON.stringify(field.default);
+    return Array.isArray(field.default) ? field.default.join(", ") : String(field.default);
+  }
+
+  /** A select of `values` (any JSON values), the field's default selected; read(): the value chosen. */
+  function selectOf(field, id, values, blank) {
+    const select = h("select", {id, name: field.name},
+      blank ? h("option", {value: ""}, blank) : null,
+      values.map((value, i) => h("option", {value: String(i), selected: field.has_default && same(value, field.default)},
+        shown(value))));
+    return {node: select, focus: select, read: () => (select.value === "" ? {given: false}
+      : {given: true, value: values[Number(select.value)]})};
+  }
+
+  /** The input of one request field, by its kind: {node, focus (what gets aria-describedby), read() → {given, value}}. */
+  function fieldInput(field, lists) {
+    const id = "field-" + field.name;
+    const optional = field.required ? null : "(the server's default)";
+    if (field.kind === KIND.choice) {
+      const values = field.choices_from ? (lists[field.name] || []).map((item) => item.name) : field.choices;
+      return selectOf(field, id, values, field.has_default && field.default !== null ? null : optional);
+    }
+    if (field.kind === KIND.boolean && !field.nullable && field.has_default) {
+      const box = h("input", {type: "checkbox", id, name: field.name, checked: field.default === true});
+      return {node: box, focus: box, read: () => ({given: true, value: box.checked})};
+    }
+    if (field.kind === KIND.boolean) return selectOf(field, id, [true, false], optional);
+    if (field.kind === KIND.choices) {
+      const boxes = field.choices.map((value, i) => h("input", {type: "checkbox", id: `${id}-${i}`,
+        name: field.name, value: shown(value), checked: field.has_default && (field.default || []).some((d) => same(d, value))}));
+      const group = h("span", {id, class: "choices", role: "group"},
+        boxes.map((box, i) => h("label", {class: "choice"}, box, " ", shown(field.choices[i]))));
+      return {node: group, focus: group,
+              read: () => ({given: true, value: field.choices.filter((_, i) => boxes[i].checked)})};
+    }
+    const integer = field.kind === KIND.integer || (field.kind === KIND.numbers && field.item_kind === KIND.integer);
+    const json = field.kind === KIND.json;
+    const input = json
+      ? h("textarea", {id, name: field.name, rows: 2, cols: 48, spellcheck: "false"}, initialText(field))
+      : h("input", {id, name: field.name, value: initialText(field), placeholder: field.bounds || null,
+                    inputmode: field.kind === KIND.text ? null : integer ? "numeric" : "decimal",
+                    size: field.kind === KIND.numbers ? 32 : field.kind === KIND.text ? 24 : 14});
+    const parse = field.kind === KIND.numbers ? parseList : json ? parseJson
+      : field.kind === KIND.integer || field.kind === KIND.number ? (text) => parseNumber(text, integer) : (text) => text;
+    return {node: input, focus: input, read: () => {
+      const text = input.value.trim();
+      return text === "" ? {given: false} : {given: true, value: parse(text)};  // empty: the server's default
+    }};
+  }
+
+  /** What the API says of a field beside its description: required, bounds, whose parameter it is. */
+  function notes(field) {
+    const parts = [];
+    if (field.required) parts.push("required");
+    if (field.bounds) parts.push((field.kind === KIND.numbers ? "each " : "") + field.bounds);
+    for (const [name, values] of Object.entries(field.parameter_of)) parts.push(`with ${name} ${values.join(" or ")}`);
+    return parts.join(" · ");
+  }
+
+  /** The form of POST /searches: a row per field the API documents (the vocabulary's `submit_fields`), each
+   *  with its default, bounds, choices and description; a refused field shows the API's message beside it. */
+  function submitForm(fields, lists) {
     const inputs = {};
     const errors = {};
-    const rows = FIELDS.map((field) => {
-      const property = properties[field.name] || {};
-      let input;
-      if (field.kind === "select") {
-        input = h("select", {id: "field-" + field.name, name: field.name},
-          datasets.map((d) => h("option", {value: d.name}, d.kind === d.name ? d.name : `${d.name} (${d.kind})`)));
-      } else if (field.kind === "choice") {
-        input = h("select", {id: "field-" + field.name, name: field.name},
-          (property.enum || []).map((name) => h("option", {value: name, selected: name === property.default}, name)));
-      } else {
-        const initial = property.default === undefined ? ""
-          : Array.isArray(property.default) ? property.default.join(", ") : String(property.default);
-        const bounds = field.kind === "list" ? property.items || {} : property;
-        const range = bounds.minimum !== undefined ? `${bounds.minimum}–${bounds.maximum}` : "";
-        input = h("input", {id: "field-" + field.name, name: field.name, value: initial,
-                            inputmode: field.kind === "integer" ? "numeric" : "decimal",
-                            placeholder: range, size: field.kind === "list" ? 32 : 12});
-      }
+    const rows = {};
+    for (const field of fields) {
+      const input = fieldInput(field, lists);
       inputs[field.name] = input;
       errors[field.name] = h("span", {class: "field-error", id: `error-${field.name}`, role: "alert"});
-      input.setAttribute("aria-describedby", `error-${field.name}`);
-      return h("div", {class: "field"},
-        h("label", {for: input.id}, field.label), input,
-        field.help ? h("span", {class: "help"}, field.help) : null, errors[field.name]);
-    });
+      input.focus.setAttribute("aria-describedby", `error-${field.name} help-${field.name}`);
+      const note = notes(field);
+      rows[field.name] = h("div", {class: "field", id: `row-${field.name}`},
+        h("label", {for: input.focus.tagName === "SPAN" ? null : input.focus.id, class: "mono"}, field.name),
+        input.node,
+        h("span", {class: "help", id: `help-${field.name}`}, field.description,
+          note ? h("span", {class: "notes"}, ` [${note}]`) : null),
+        errors[field.name]);
+    }
+    /** A strategy's or fidelity's parameter is offered while its owner is chosen. */
+    const applies = (field) => {
+      const owners = Object.entries(field.parameter_of);
+      return owners.length === 0 || owners.some(([name, values]) => {
+        const chosen = inputs[name] ? inputs[name].read() : {given: false};
+        return chosen.given && values.some((value) => same(value, chosen.value));
+      });
+    };
+    const refresh = () => {
+      for (const field of fields) rows[field.name].hidden = !applies(field);
+    };
+    refresh();
     const general = h("p", {class: "field-error", id: "error-form", role: "alert"});
     const button = h("button", {type: "submit", id: "submit-search"}, "Submit search");
     const form = h("form", {id: "submit", class: "card", novalidate: true},
-      h("h2", {}, "Submit a search"), rows, general, h("div", {class: "actions"}, button));
+      h("h2", {}, "Submit a search"),
+      h("p", {class: "help"}, "Every field of POST /searches, with the API's defaults; a field left empty takes "
+        + "the server's default."),
+      fields.map((field) => rows[field.name]), general, h("div", {class: "actions"}, button));
+    form.addEventListener("change", refresh);
 
     form.addEventListener("submit", async (event) => {
       event.preventDefault();
       for (const node of [...Object.values(errors), general]) node.textContent = "";
       const body = {};
-      for (const field of FIELDS) {
-        const text = inputs[field.name].value.trim();
-        if (text === "") continue;  // the API names a missing required field
-        body[field.name] = field.kind === "list" ? parseList(text) : field.kind === "integer" ? parseInteger(text) : text;
+      for (const field of fields) {
+        if (rows[field.name].hidden) continue;
+        const entry = inputs[field.name].read();
+        if (entry.given) body[field.name] = entry.value;  // the API names a missing required field
       }
       button.disabled = true;
       try {
@@ -111,7 +177,8 @@
         if (!(error instanceof api.ApiError)) throw error;
         for (const problem of error.problems) {
           const target = problem.field && errors[problem.field] ? errors[problem.field] : general;
-          target.append(h("span", {class: "message"}, problem.message));
+          const where = problem.path && problem.path !== problem.field ? `${problem.path}: ` : "";
+          target.append(h("span", {class: "message"}, (target === general ? where : "") + problem.message));
         }
       }
     });
@@ -119,10 +186,10 @@
   }
 
   affnas.page(async (main) => {
-    const [datasets, openapi] = await Promise.all([
-      api.get("/datasets"),
-      fetch("/openapi.json").then((r) => r.json()),
-    ]);
+    const fields = affnas.vocabulary.submit_fields;
+    const listed = fields.filter((field) => field.choices_from);  // e.g. the team's datasets
+    const answers = await Promise.all(listed.map((field) => api.get(field.choices_from)));
+    const lists = Object.fromEntries(listed.map((field, i) => [field.name, answers[i]]));
     const list = h("section", {id: "search-list", class: "card"});
     let offset = 0;
     let active = false;
@@ -134,7 +201,7 @@
       return active;
     };
     affnas.clear(main, h("h1", {}, "Searches"), list,
-      submitForm(openapi.components.schemas.SearchRequest, datasets));
+      submitForm(fields, lists));
     await load(0);
     affnas.poll(() => load(offset), POLL_MS);
   });

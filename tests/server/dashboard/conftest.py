@@ -22,6 +22,7 @@ from testkit.livehttp import serve_in_thread
 from tests.support.finished import Finished, finished_search
 
 if TYPE_CHECKING:
+    from fastapi import FastAPI
     from playwright.sync_api import Browser, ConsoleMessage, Page
 
     from server.store import Store
@@ -102,6 +103,7 @@ class Live:
     finished: Finished
     store: Store
     orchestrator: RecordingOrchestrator
+    app: FastAPI
 
     def api(self, key: str | None = None) -> httpx.Client:
         return httpx.Client(base_url=self.base + "/api/v1", timeout=30,
@@ -135,8 +137,9 @@ def live(pg_session_url: str, _redis_db: int, tmp_path_factory: pytest.TempPathF
     store = Store(session_factory_for(settings))
     orchestrator = RecordingOrchestrator(store)
     finished = finished_search(store, settings.artifacts_dir)
-    with serve_in_thread(create_app(settings, orchestrator=orchestrator)) as base:
-        yield Live(base, finished, store, orchestrator)
+    app = create_app(settings, orchestrator=orchestrator)
+    with serve_in_thread(app) as base:
+        yield Live(base, finished, store, orchestrator, app)
 
 
 @pytest.fixture(scope="module")

@@ -14,6 +14,7 @@ from typing import Any
 import pytest
 
 from tests.server.dashboard.conftest import Live, Tab, output_dir
+from tests.support.throwaway_request import THROWAWAY_DEFAULTS, throwaway_document
 
 pytestmark = pytest.mark.browser
 
@@ -197,6 +198,83 @@ def test_a_bad_field_shows_the_apis_message_beside_it_and_creates_nothing(new_ta
     assert live.get("/searches")["total"] == before
     assert live.orchestrator.started == []
     tab.screenshot("searches-422")
+    tab.assert_clean(allowed=(FAILED_WITH.format(422),))
+
+
+def test_the_form_offers_every_field_and_submits_the_options_chosen(new_tab, live):
+    with live.api() as client:
+        request = client.get(live.base + "/openapi.json").json()["components"]["schemas"]["SearchRequest"]
+    tab = _signed_in(new_tab, live)
+    tab.open("/")
+    for name in request["properties"]:  # every field of POST /searches has its row
+        assert tab.page.locator(f"#row-{name}").count() == 1, name
+    for name, prop in request["properties"].items():  # the API's defaults, filled in
+        if prop.get("type") == "integer" and "default" in prop:
+            assert tab.page.input_value(f"#field-{name}") == str(prop["default"]), name
+    assert tab.page.is_hidden("#row-population") and tab.page.is_hidden("#row-eta")  # parameters of others
+    tab.page.select_option("#field-strategy", label="aging")
+    tab.page.wait_for_selector("#row-population", state="visible")
+    assert tab.page.is_hidden("#row-eta")
+    tab.page.select_option("#field-fidelity", label="halving")
+    tab.page.wait_for_selector("#row-eta", state="visible")
+    _fill_form(tab, flops_multipliers="0.5", generations="2", children="4", epochs="4", population="8",
+               sample_size="2", eta="2", batch_size="32", lr="0.01", final_epochs="7",
+               search_space='{"input_size": {"low": 40, "high": 48}}')
+    tab.page.select_option("#field-penalty", label="val_loss")
+    tab.page.select_option("#field-mutation", label="resample")
+    tab.page.check("#field-inherit")
+    tab.page.check("#field-measure_on_board")
+    tab.screenshot("searches-form-options")
+    tab.page.click("#submit-search")
+    tab.page.wait_for_url(re.compile(r"/searches/\d+$"))
+    tab.wait_rendered()
+    search = live.get(f"/searches/{int(tab.page.url.rsplit('/', 1)[1])}")
+    chosen = ("strategy", "population", "sample_size", "fidelity", "eta", "mutation", "inherit", "measure_on_board",
+              "batch_size", "lr", "penalty", "flops_multipliers", "children", "epochs")
+    assert {name: search[name] for name in chosen} == {
+        "strategy": "aging", "population": 8, "sample_size": 2, "fidelity": "halving", "eta": 2,
+        "mutation": "resample", "inherit": True, "measure_on_board": True, "batch_size": 32, "lr": 0.01,
+        "penalty": "val_loss", "flops_multipliers": [0.5], "children": 4, "epochs": 4}
+    assert search["recipe"]["final_epochs"] == 7
+    assert (search["search_space"]["input_size"]["low"], search["search_space"]["input_size"]["high"]) == (40, 48)
+    tab.assert_clean()
+
+
+def test_a_field_added_to_the_request_model_is_drawn_and_sent_by_the_form(new_tab, live, monkeypatch):
+    """The page of an app whose document has four throwaway fields (tests.support.throwaway_request): the form
+    draws each by its kind, with its default, and sends it; the API, which has no such field, refuses each,
+    and its message shows beside it."""
+    monkeypatch.setattr(live.app, "openapi", throwaway_document)
+    before = live.get("/searches")["total"]
+    tab = _signed_in(new_tab, live)
+    tab.open("/")
+    page = tab.page
+    assert page.eval_on_selector("#field-throwaway_choice", "s => [...s.options].map(o => o.text)") == [
+        "plain", "spicy"]
+    assert page.eval_on_selector("#field-throwaway_choice", "s => s.selectedOptions[0].text") == "plain"
+    assert [page.is_checked(f"#field-throwaway_choices-{i}") for i in range(3)] == [True, True, False]
+    assert not page.is_checked("#field-throwaway_flag")
+    assert page.input_value("#field-throwaway_count") == "3"
+    assert page.get_attribute("#field-throwaway_count", "placeholder") == "1–9"
+    assert "A throwaway bounded integer" in page.inner_text("#row-throwaway_count")
+
+    page.select_option("#field-throwaway_choice", label="spicy")
+    page.uncheck("#field-throwaway_choices-0")
+    page.check("#field-throwaway_choices-2")
+    page.check("#field-throwaway_flag")
+    _fill_form(tab, throwaway_count="7", flops_multipliers="1", generations="1", children="1", epochs="1")
+    with page.expect_request(lambda r: r.method == "POST" and r.url.endswith("/api/v1/searches")) as sent:
+        page.click("#submit-search")
+    body = sent.value.post_data_json
+    assert {name: body[name] for name in THROWAWAY_DEFAULTS} == {
+        "throwaway_choice": "spicy", "throwaway_choices": ["sound", "touch"], "throwaway_flag": True,
+        "throwaway_count": 7}
+    for name in THROWAWAY_DEFAULTS:
+        page.wait_for_function(f"() => document.getElementById('error-{name}').textContent !== ''")
+        assert "Extra inputs are not permitted" in page.inner_text(f"#error-{name}")
+    assert page.inner_text("#error-form") == ""
+    assert live.get("/searches")["total"] == before
+    tab.screenshot("searches-form-throwaway")
     tab.assert_clean(allowed=(FAILED_WITH.format(422),))
 
 
