@@ -17,7 +17,8 @@ DESCRIPTION = (
     "Hardware-aware neural architecture search for tiny affordance-segmentation networks on microcontrollers."
 )
 
-# command module → it defines add_parser(subparsers), which sets `handler`.
+# command module → it defines add_parser(subparsers), which sets `handler` (and `takes_extra` if the command
+# parses the rest of its arguments itself, as `submit` does once it has read the server's options).
 COMMAND_MODULES: tuple[str, ...] = (
     "affnas.describe",
     "affnas.worker_commands",
@@ -38,7 +39,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra and not getattr(args, "takes_extra", False):
+        parser.error(f"unrecognized arguments: {' '.join(extra)}")
+    args.extra = extra
     try:
         status: int = args.handler(args)
     except CommandError as exc:

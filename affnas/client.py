@@ -27,6 +27,8 @@ from affnas.errors import CommandError
 DEFAULT_URL = "http://127.0.0.1:8000"
 """Where ``affnas serve`` listens by default."""
 API_PREFIX = "/api/v1"
+OPENAPI_PATH = "/openapi.json"
+"""Where the server describes its API (outside the prefix, no key needed)."""
 DEFAULT_TIMEOUT_S = 30.0
 """Connect, read and write timeout of one request, seconds."""
 MAX_DETAIL_CHARS = 300
@@ -214,6 +216,37 @@ def _json_or_none(response: httpx.Response) -> Any:
 
 
 # -- the client ----------------------------------------------------------------------------
+def _send(http: httpx.Client, url: str, timeout_s: float, method: str, path: str, **options: Any) -> httpx.Response:
+    """``http``'s answer to ``method path``; an :class:`ApiError` naming the server at ``url`` if none came."""
+    try:
+        return http.request(method, path, **options)
+    except httpx.TimeoutException:
+        raise ApiError(f"the affnas server at {url} did not answer within {timeout_s:g} s "
+                       "(is --url/AFFNAS_URL right?)") from None
+    except httpx.TransportError as exc:
+        reason = str(exc) or type(exc).__name__
+        raise ApiError(f"cannot reach the affnas server at {url}: {reason} "
+                       "(is it running, and is --url/AFFNAS_URL right?)") from None
+
+
+def openapi_document(url: str, *, timeout_s: float = DEFAULT_TIMEOUT_S,
+                     transport: httpx.BaseTransport | None = None) -> dict[str, Any]:
+    """``GET /openapi.json`` of the server at ``url`` (no key needed): the API's own description of every request.
+
+    ``affnas submit`` builds its options from it, so they are the fields, defaults and
+    choices of the server it talks to, whatever its version.
+    """
+    base = normalise_url(url)
+    with httpx.Client(base_url=base, timeout=timeout_s, transport=transport,
+                      headers={"Accept": "application/json", "User-Agent": "affnas-cli"}) as http:
+        response = _send(http, base, timeout_s, "GET", OPENAPI_PATH)
+    raise_for_answer(response)
+    document = _json_or_none(response)
+    if not isinstance(document, dict):
+        raise ServerError(f"{response.request.url} did not answer an OpenAPI document (is this an affnas server?)")
+    return document
+
+
 class Client:
     """The API at ``url`` (the server's root, e.g. ``http://127.0.0.1:8000``), as the team whose ``key`` it is.
 
@@ -264,15 +297,7 @@ class Client:
     # -- plumbing -----------------------------------------------------------------------------
     def _request(self, method: str, path: str, *, search_id: int | None = None, json: Any = None,
                  headers: dict[str, str] | None = None) -> httpx.Response:
-        try:
-            response = self._http.request(method, path, json=json, headers=headers)
-        except httpx.TimeoutException:
-            raise ApiError(f"the affnas server at {self.url} did not answer within {self.timeout_s:g} s "
-                           "(is --url/AFFNAS_URL right?)") from None
-        except httpx.TransportError as exc:
-            reason = str(exc) or type(exc).__name__
-            raise ApiError(f"cannot reach the affnas server at {self.url}: {reason} "
-                           "(is it running, and is --url/AFFNAS_URL right?)") from None
+        response = _send(self._http, self.url, self.timeout_s, method, path, json=json, headers=headers)
         raise_for_answer(response, search_id)
         return response
 

@@ -21,42 +21,67 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
-from affnas.client import DEFAULT_URL, Client, Run, Search
+from affnas.client import (
+    API_PREFIX,
+    DEFAULT_URL,
+    OPENAPI_PATH,
+    ApiError,
+    Client,
+    Run,
+    Search,
+    ServerError,
+    openapi_document,
+)
 from affnas.errors import CommandError
 from affnas.results_table import CLASSES, CSV_FIELDS, RESULT_FIELDS, as_csv, as_table, result_rows
+from core.request_fields import FieldKind, RequestField, SchemaError, request_fields
 from core.states import BARRIER_DONE, CandidateStatus, SearchStatus
-from search_space.concepts import FIDELITIES, REACHES, STRATEGIES, parameters
-from search_space.registry import Registry, spoken
+from search_space.registry import spoken
 
-__all__ = ["CLASSES", "CSV_FIELDS", "RESULT_FIELDS", "add_parser", "bar", "multipliers", "submit_body"]
+__all__ = ["CLASSES", "CSV_FIELDS", "RESULT_FIELDS", "add_parser", "bar", "multipliers", "submit_body",
+           "submit_parser"]
 
 FORMATS = ("table", "csv", "json")
 DEFAULT_INTERVAL_S = 2.0
 BAR_WIDTH = 24
 
-SUBMIT_FLAGS: dict[str, str] = {
-    "dataset": "--dataset", "flops_multipliers": "--multipliers", "generations": "--generations",
-    "children": "--children", "epochs": "--epochs", "seed": "--seed", "base_flops": "--base-flops",
-    "device": "--device", "strategy": "--strategy", "mutation": "--mutation", "fidelity": "--fidelity",
-    "inherit": "--inherit", **{owned.parameter.name: "--" + owned.parameter.name.replace("_", "-")
-                               for owned in parameters()},
-}
-"""Request field → the option of ``affnas submit`` that sets it (the body's names are the API's)."""
+SUBMIT_ROUTE = ("post", API_PREFIX + "/searches")
+"""The request ``affnas submit`` sends; its options are the fields of this route's body in the server's document."""
+FLAG_SPELLINGS: dict[str, tuple[str, ...]] = {"flops_multipliers": ("--multipliers", "--flops-multipliers")}
+"""Request fields whose option is not ``--`` and the name with dashes (``--multipliers``, as it always was)."""
+SERVER_FLAGS = frozenset({"-h", "--help", "--url", "--key"})
+SUBMIT_DESCRIPTION = (
+    "Submit a search (POST /searches). The options are the fields of the request as the server at --url "
+    "describes them in its OpenAPI document (GET /openapi.json), with its defaults, bounds and choices; "
+    "options left out take the server's defaults, and a value the server refuses is named with its own message "
+    "(exit status 2).")
 
 
 # -- argument types ------------------------------------------------------------------------
-def multipliers(text: str) -> list[float]:
-    """``0.25,1`` → ``[0.25, 1.0]`` (their range is the server's to check)."""
+def _number(text: str, integer: bool = False) -> float:
+    try:
+        value = int(text) if integer else float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text.strip()!r} is not {'an integer' if integer else 'a number'}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text.strip()!r} is not a finite number")
+    return value
+
+
+def numbers(text: str, integer: bool = False) -> list[float]:
+    """``0.25,1`` → ``[0.25, 1.0]`` (integers if ``integer``; their range is the server's to check)."""
     values = []
     for part in text.split(","):
         try:
-            value = float(part)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{part.strip()!r} is not a number (give e.g. 0.25,1,2)") from None
-        if not math.isfinite(value):
-            raise argparse.ArgumentTypeError(f"{part.strip()!r} is not a finite number")
-        values.append(value)
+            values.append(_number(part, integer))
+        except argparse.ArgumentTypeError as exc:
+            raise argparse.ArgumentTypeError(f"{exc} (give e.g. {'1,2,4' if integer else '0.25,1,2'})") from None
     return values
+
+
+def multipliers(text: str) -> list[float]:
+    """``0.25,1`` → ``[0.25, 1.0]``: the Flops multipliers of ``--multipliers``."""
+    return numbers(text)
 
 
 def search_id(text: str) -> int:
@@ -80,33 +105,24 @@ def interval(text: str) -> float:
 
 
 # -- parsers -------------------------------------------------------------------------------
-def add_parser(sub: Any) -> None:
+def server_options() -> argparse.ArgumentParser:
+    """The options every client command takes: ``--url`` and ``--key``."""
     server = argparse.ArgumentParser(add_help=False)
     group = server.add_argument_group("server")
     group.add_argument("--url", default=None, help=f"the affnas server (default: $AFFNAS_URL, else {DEFAULT_URL})")
     group.add_argument("--key", default=None, help="the team's API key (default: $AFFNAS_KEY)")
+    return server
 
-    submit = sub.add_parser("submit", parents=[server], help="submit a search; prints its id alone",
-                            description="Submit a search (POST /searches). Options left out take the server's "
-                            "defaults; the server says which fields it needs.")
-    submit.add_argument("--dataset", required=True, metavar="NAME", help="a dataset of GET /datasets")
-    submit.add_argument("--multipliers", type=multipliers, metavar="M[,M...]",
-                        help="Flops threshold multipliers, one run each, e.g. 0.25,1 (server default: the paper's)")
-    submit.add_argument("--generations", type=int, metavar="G", help="generations per run")
-    submit.add_argument("--children", type=int, metavar="C", help="children (λ) per generation")
-    submit.add_argument("--epochs", type=int, metavar="E", help="training epochs per child")
-    submit.add_argument("--seed", type=int, metavar="S", help="seed of mutation and training")
-    submit.add_argument("--base-flops", type=int, metavar="F", help="Flops of multiplier 1")
-    submit.add_argument("--device", metavar="NAME", help="device profile of the Flops → latency model")
-    for flag, registry, metavar in (("--strategy", STRATEGIES, "NAME"), ("--mutation", REACHES, "REACH"),
-                                    ("--fidelity", FIDELITIES, "NAME")):
-        submit.add_argument(flag, choices=registry.names(), metavar=metavar, help=_choices_text(registry))
-    for owned in parameters():
-        submit.add_argument(SUBMIT_FLAGS[owned.parameter.name], type=int, metavar=owned.parameter.name.upper(),
-                            help=owned.parameter.description)
-    submit.add_argument("--inherit", action="store_const", const=True,
-                        help="children start from their parent's trained weights")
-    submit.set_defaults(handler=run_submit)
+
+def add_parser(sub: Any) -> None:
+    server = server_options()
+    # The search's options are read from the server's document when the command runs (submit_parser): this
+    # parser takes the server's, and hands the rest over (``takes_extra``).
+    submit = sub.add_parser("submit", parents=[server], add_help=False, allow_abbrev=False,
+                            help="submit a search; prints its id alone", description=SUBMIT_DESCRIPTION)
+    submit.add_argument("-h", "--help", action="store_true",
+                        help="show the search's options, as the server describes them, and exit")
+    submit.set_defaults(handler=run_submit, takes_extra=True)
 
     status = sub.add_parser("status", parents=[server], help="a search's progress, per run",
                             description="A search's status and, per run, its generation, children by status, "
@@ -135,44 +151,146 @@ def add_parser(sub: Any) -> None:
     report.set_defaults(handler=run_report)
 
 
-def _choices_text(registry: Registry[Any]) -> str:
-    """``evolution (default), random or aging``: the registered names, the default marked."""
-    return spoken([f"{name} (default)" if name == registry.default else name for name in registry.names()])
+def server_url(args: argparse.Namespace) -> str:
+    return str(args.url or os.environ.get("AFFNAS_URL") or DEFAULT_URL)
 
 
 def client_of(args: argparse.Namespace) -> Client:
     """The client of ``--url``/``--key``, else of ``AFFNAS_URL``/``AFFNAS_KEY``."""
-    url = args.url or os.environ.get("AFFNAS_URL") or DEFAULT_URL
-    return Client(url, args.key if args.key is not None else os.environ.get("AFFNAS_KEY"))
+    return Client(server_url(args), args.key if args.key is not None else os.environ.get("AFFNAS_KEY"))
 
 
 # -- submit --------------------------------------------------------------------------------
-def submit_body(args: argparse.Namespace) -> dict[str, Any]:
+def flags_of(field: RequestField) -> tuple[str, ...]:
+    """``--children``, ``--base-flops``, ``--multipliers``/``--flops-multipliers``: the options that set ``field``."""
+    flags = FLAG_SPELLINGS.get(field.name, ("--" + field.name.replace("_", "-"),))
+    return tuple(f"--field-{flag[2:]}" if flag in SERVER_FLAGS else flag for flag in flags)
+
+
+def _dest(field: RequestField) -> str:
+    return "field:" + field.name  # apart from the server's options, whatever the field is called
+
+
+def _text(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, list):
+        return ",".join(_text(v) for v in value)
+    if isinstance(value, float):
+        return f"{value:g}"
+    return json.dumps(value) if isinstance(value, dict) else str(value)
+
+
+def _one_of(field: RequestField) -> Callable[[str], Any]:
+    """The choice whose text is ``text`` (a choice may be a number); else the text, for the server to refuse."""
+    def choice(text: str) -> Any:
+        return next((c for c in field.choices if _text(c) == text.strip()), text.strip())
+    return choice
+
+
+def _json(text: str) -> Any:
+    try:
+        return json.loads(text)
+    except (json.JSONDecodeError, RecursionError) as exc:
+        raise argparse.ArgumentTypeError(f"not JSON ({getattr(exc, 'msg', exc)})") from None
+
+
+def _value_type(field: RequestField) -> Callable[[str], Any]:
+    """How the option's text becomes the field's JSON value (its bounds and choices are the server's to check)."""
+    kind = field.kind
+    if kind is FieldKind.CHOICE:
+        return _one_of(field)
+    if kind is FieldKind.CHOICES:
+        one = _one_of(field)
+        return lambda text: [one(part) for part in text.split(",") if part.strip()]
+    if kind in (FieldKind.INTEGER, FieldKind.NUMBER):
+        return lambda text: _number(text, kind is FieldKind.INTEGER)
+    if kind is FieldKind.NUMBERS:
+        return lambda text: numbers(text, field.item_kind is FieldKind.INTEGER)
+    if kind is FieldKind.JSON:
+        return _json
+    return str
+
+
+def _metavar(field: RequestField) -> str:
+    choices = "{" + ",".join(_text(c) for c in field.choices) + "}"
+    return {FieldKind.CHOICE: choices if field.choices else "NAME", FieldKind.CHOICES: f"{choices}[,...]",
+            FieldKind.INTEGER: "N", FieldKind.NUMBER: "X", FieldKind.NUMBERS: "X[,X...]" if field.item_kind
+            is FieldKind.NUMBER else "N[,N...]", FieldKind.JSON: "JSON"}.get(field.kind, "TEXT")
+
+
+def _help(field: RequestField, fields: Sequence[RequestField]) -> str:
+    """The field's description, and what the document says of it: required, bounds, default, owners."""
+    notes = ["required"] if field.required else []
+    if field.bounds:
+        notes.append(("each " if field.kind is FieldKind.NUMBERS else "") + field.bounds)
+    if field.has_default and field.default is not None:
+        notes.append(f"default: {_text(field.default)}")
+    by_name = {f.name: f for f in fields}
+    for name, values in field.parameter_of.items():
+        flag = flags_of(by_name[name])[0] if name in by_name else name
+        notes.append("with " + spoken([f"{flag} {_text(v)}" for v in values]))
+    text = field.description + (f" [{'; '.join(notes)}]" if notes else "")
+    return text.replace("%", "%%")
+
+
+def submit_parser(fields: Sequence[RequestField]) -> argparse.ArgumentParser:
+    """``affnas submit``'s whole parser: the server's options and one option per request field of ``fields``."""
+    parser = argparse.ArgumentParser(prog="affnas submit", parents=[server_options()], allow_abbrev=False,
+                                     description=SUBMIT_DESCRIPTION)
+    group = parser.add_argument_group("the search (the fields of POST /searches, as the server describes them)")
+    for field in fields:
+        options: dict[str, Any] = {"dest": _dest(field), "default": None, "help": _help(field, fields)}
+        if field.kind is FieldKind.BOOLEAN:
+            group.add_argument(*flags_of(field), action=argparse.BooleanOptionalAction, **options)
+        else:
+            group.add_argument(*flags_of(field), type=_value_type(field), metavar=_metavar(field), **options)
+    return parser
+
+
+def submit_body(fields: Sequence[RequestField], options: argparse.Namespace) -> dict[str, Any]:
     """The request body: the options given, under the API's names (the rest is the server's to default)."""
-    values = {"dataset": args.dataset, "flops_multipliers": args.multipliers, "generations": args.generations,
-              "children": args.children, "epochs": args.epochs, "seed": args.seed, "base_flops": args.base_flops,
-              "device": args.device, "strategy": args.strategy, "mutation": args.mutation,
-              "fidelity": args.fidelity, "inherit": args.inherit,
-              **{owned.parameter.name: getattr(args, owned.parameter.name) for owned in parameters()}}
+    values = {field.name: getattr(options, _dest(field)) for field in fields}
     return {name: value for name, value in values.items() if value is not None}
 
 
+def search_fields(url: str) -> list[RequestField]:
+    """The fields of ``POST /searches`` as the server at ``url`` describes them."""
+    document = openapi_document(url)
+    try:
+        return request_fields(document, *SUBMIT_ROUTE)
+    except SchemaError as exc:
+        raise ServerError(f"{url.rstrip('/')}{OPENAPI_PATH}: {exc} (is this an affnas server of this version?)"
+                          ) from None
+
+
 def run_submit(args: argparse.Namespace) -> int:
-    with client_of(args) as client:
+    if args.help:
         try:
-            search = client.submit(submit_body(args))
+            fields = search_fields(server_url(args))
+        except ApiError as exc:
+            submit_parser([]).print_help()
+            raise type(exc)(f"cannot list the search's options, which the server describes: {exc}") from None
+        submit_parser(fields).print_help()
+        return 0
+    with client_of(args) as client:  # a bad --url or a missing key is named before anything is sent
+        fields = search_fields(client.url)
+        options = submit_parser(fields).parse_args(args.extra)  # a malformed value exits 2, naming its option
+        try:
+            search = client.submit(submit_body(fields, options))
         except CommandError as exc:
-            raise type(exc)(_with_flags(str(exc))) from None
+            raise type(exc)(_with_flags(str(exc), fields)) from None
     print(search["id"])
     return 0
 
 
-def _with_flags(message: str) -> str:
+def _with_flags(message: str, fields: Sequence[RequestField]) -> str:
     """A refused field's line, with the option that sets it: ``epochs: Field required (--epochs)``."""
+    flags = {field.name: flags_of(field)[0] for field in fields}
     lines = []
     for line in message.split("\n"):
         name = line.strip().split(":", 1)[0].split(".", 1)[0]
-        lines.append(f"{line} ({SUBMIT_FLAGS[name]})" if line.startswith("  ") and name in SUBMIT_FLAGS else line)
+        lines.append(f"{line} ({flags[name]})" if line.startswith("  ") and name in flags else line)
     return "\n".join(lines)
 
 

@@ -135,11 +135,72 @@ def test_an_unknown_dataset_is_named(capsys, base, team_key):
     assert "dataset: " in err and "unknown dataset 'nope'" in err
 
 
+def test_submit_without_a_required_field_names_it_with_its_option(capsys, base, team_key):
+    status, out, err = run(capsys, "submit", "--url", base, "--key", team_key, "--multipliers", "1")
+    assert (status, out) == (2, "")
+    for name in ("dataset", "generations", "children", "epochs"):  # all at once, in the API's words
+        assert f"{name}: Field required (--{name})" in err
+
+
+def test_submit_takes_an_option_of_every_kind_the_request_has(capsys, base, team_key):
+    status, out, err = run(capsys, "submit", "--url", base, "--key", team_key, "--dataset", "synthetic",
+                           "--flops-multipliers", "0.5", "--generations", "2", "--children", "4", "--epochs", "4",
+                           "--strategy", "aging", "--population", "8", "--sample-size", "2", "--mutation", "resample",
+                           "--penalty", "val_loss", "--batch-size", "32", "--lr", "0.01", "--patience", "2",
+                           "--final-epochs", "7", "--measure-on-board", "--no-inherit",
+                           "--search-space", '{"input_size": {"low": 40, "high": 48}}')
+    assert (status, err) == (0, "")
+    search = api_get(base, team_key, f"/searches/{int(out)}")
+    assert {k: search[k] for k in ("flops_multipliers", "strategy", "population", "sample_size", "mutation", "penalty",
+                                   "batch_size", "lr", "patience", "measure_on_board", "inherit")} == {
+        "flops_multipliers": [0.5], "strategy": "aging", "population": 8, "sample_size": 2, "mutation": "resample",
+        "penalty": "val_loss", "batch_size": 32, "lr": 0.01, "patience": 2, "measure_on_board": True,
+        "inherit": False}
+    assert search["recipe"]["final_epochs"] == 7
+    assert (search["search_space"]["input_size"]["low"], search["search_space"]["input_size"]["high"]) == (40, 48)
+
+
+def test_submit_help_lists_every_field_of_the_servers_document(capsys, base):
+    status, out, err = run(capsys, "submit", "--url", base, "--help")  # no key needed
+    assert (status, err) == (0, "")
+    request = httpx.get(f"{base}/openapi.json", timeout=10).json()["components"]["schemas"]["SearchRequest"]
+    flags = {"flops_multipliers": "--multipliers"}
+    for name in request["properties"]:
+        flag = flags.get(name, "--" + name.replace("_", "-"))
+        assert re.search(rf"^  {flag}[ ,\n]", out, re.MULTILINE), name
+    flat = " ".join(out.split())  # as argparse wrapped it, unwrapped
+    assert "Children (λ) per generation [required; 1–256]" in flat
+    assert f"[default: {DEFAULT_DEVICE}]" in flat
+    assert "[2–10,000; with --strategy aging]" in flat  # --population
+    assert "--inherit, --no-inherit" in flat
+
+
+def test_submit_help_without_a_server_says_where_the_options_come_from(capsys):
+    url = f"http://127.0.0.1:{free_port()}"
+    status, out, err = run(capsys, "submit", "--url", url, "--help")
+    assert status == 2
+    assert "--url" in out and "GET /openapi.json" in " ".join(out.split())
+    assert "cannot list the search's options" in err and url in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["--multipliers", "abc"], "argument --multipliers/--flops-multipliers: 'abc' is not a number"),
+    (["--multipliers", "1,nan"], "argument --multipliers/--flops-multipliers: 'nan' is not a finite number"),
+    (["--epochs", "three"], "argument --epochs: 'three' is not an integer"),
+    (["--lr", "fast"], "argument --lr: 'fast' is not a number"),
+    (["--search-space", "{"], "argument --search-space: not JSON"),
+    (["--no-such-option", "1"], "unrecognized arguments: --no-such-option 1"),
+    (["--strat", "random"], "unrecognized arguments: --strat random"),  # no abbreviations: a new field adds none
+])
+def test_a_malformed_option_of_submit_exits_2_naming_it_and_sends_nothing(capsys, base, team_key, orchestrator, argv,
+                                                                          message):
+    status, out, err = run(capsys, "submit", "--url", base, "--key", team_key, "--dataset", "synthetic", *argv)
+    assert (status, out) == (2, "")
+    assert message in err and "Traceback" not in err
+    assert orchestrator.started == []
+
+
 @pytest.mark.parametrize(("argv", "named"), [
-    (["submit", "--dataset", "synthetic", "--multipliers", "abc"], "--multipliers"),
-    (["submit", "--dataset", "synthetic", "--multipliers", "1,nan"], "--multipliers"),
-    (["submit", "--dataset", "synthetic", "--epochs", "three"], "--epochs"),
-    (["submit", "--multipliers", "1"], "--dataset"),
     (["results", "1", "--format", "xml"], "--format"),
     (["status", "abc"], "ID"),
     (["status", "0"], "ID"),
@@ -151,6 +212,12 @@ def test_bad_arguments_exit_2_naming_the_argument(capsys, argv, named):
     assert (status, out) == (2, "")
     assert f"argument {named}" in err or f"arguments are required: {named}" in err
     assert "Traceback" not in err
+
+
+def test_an_argument_no_command_takes_exits_2(capsys):
+    status, out, err = run(capsys, "status", "1", "--key", "k", "--bogus")
+    assert (status, out) == (2, "")
+    assert "unrecognized arguments: --bogus" in err
 
 
 # -- status --------------------------------------------------------------------------------
