@@ -147,15 +147,17 @@ def test_submit_takes_an_option_of_every_kind_the_request_has(capsys, base, team
                            "--flops-multipliers", "0.5", "--generations", "2", "--children", "4", "--epochs", "4",
                            "--strategy", "aging", "--population", "8", "--sample-size", "2", "--mutation", "resample",
                            "--penalty", "val_loss", "--batch-size", "32", "--lr", "0.01", "--patience", "2",
-                           "--final-epochs", "7", "--measure-on-board", "--no-inherit",
+                           "--final-epochs", "7", "--measure-on-board", "--no-inherit", "--precision", "fp32",
+                           "--constraints", "latency,flash",
                            "--search-space", '{"input_size": {"low": 40, "high": 48}}')
     assert (status, err) == (0, "")
     search = api_get(base, team_key, f"/searches/{int(out)}")
     assert {k: search[k] for k in ("flops_multipliers", "strategy", "population", "sample_size", "mutation", "penalty",
-                                   "batch_size", "lr", "patience", "measure_on_board", "inherit")} == {
+                                   "batch_size", "lr", "patience", "measure_on_board", "inherit", "precision",
+                                   "constraints")} == {
         "flops_multipliers": [0.5], "strategy": "aging", "population": 8, "sample_size": 2, "mutation": "resample",
         "penalty": "val_loss", "batch_size": 32, "lr": 0.01, "patience": 2, "measure_on_board": True,
-        "inherit": False}
+        "inherit": False, "precision": "fp32", "constraints": ["latency", "flash"]}
     assert search["recipe"]["final_epochs"] == 7
     assert (search["search_space"]["input_size"]["low"], search["search_space"]["input_size"]["high"]) == (40, 48)
 

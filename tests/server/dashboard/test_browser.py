@@ -224,17 +224,21 @@ def test_the_form_offers_every_field_and_submits_the_options_chosen(new_tab, liv
     tab.page.select_option("#field-mutation", label="resample")
     tab.page.check("#field-inherit")
     tab.page.check("#field-measure_on_board")
+    tab.page.select_option("#field-precision", label="fp32")
+    for name in ("sram", "flash"):  # of the default, all three, latency alone is left: the paper's search
+        tab.page.uncheck(f"#field-constraints input[value={name}]")
     tab.screenshot("searches-form-options")
     tab.page.click("#submit-search")
     tab.page.wait_for_url(re.compile(r"/searches/\d+$"))
     tab.wait_rendered()
     search = live.get(f"/searches/{int(tab.page.url.rsplit('/', 1)[1])}")
     chosen = ("strategy", "population", "sample_size", "fidelity", "eta", "mutation", "inherit", "measure_on_board",
-              "batch_size", "lr", "penalty", "flops_multipliers", "children", "epochs")
+              "batch_size", "lr", "penalty", "flops_multipliers", "children", "epochs", "precision", "constraints")
     assert {name: search[name] for name in chosen} == {
         "strategy": "aging", "population": 8, "sample_size": 2, "fidelity": "halving", "eta": 2,
         "mutation": "resample", "inherit": True, "measure_on_board": True, "batch_size": 32, "lr": 0.01,
-        "penalty": "val_loss", "flops_multipliers": [0.5], "children": 4, "epochs": 4}
+        "penalty": "val_loss", "flops_multipliers": [0.5], "children": 4, "epochs": 4, "precision": "fp32",
+        "constraints": ["latency"]}
     assert search["recipe"]["final_epochs"] == 7
     assert (search["search_space"]["input_size"]["low"], search["search_space"]["input_size"]["high"]) == (40, 48)
     tab.assert_clean()
