@@ -1,6 +1,6 @@
 """TFLite export and TensorFlow Lite Micro measurement of random genomes, against the cost counters.
 
-    .venv/bin/python benchmarks/bench_tflm.py [--genomes 300] [--seed 0] [--out raw.jsonl]
+    .venv/bin/python benchmarks/bench_tflm.py [--genomes 300] [--seed 0] [--out raw.jsonl] [--results [PATH]]
 
 For each of ``--genomes`` genomes drawn by ``search_space.space.random_genome`` from the
 default space (each field uniform in its range, two stride-2 blocks forced): a random-weight
@@ -14,10 +14,15 @@ the arena TFLM allocated (``print_allocations``: total = head + tail).
 It reports, as ratios measured / predicted (median, worst = furthest from 1, share within 1%):
 the contract's ``peak_ram_bytes`` and ``search_space.arena.predicted_arena_bytes`` (and its head
 and tail) against the arena, ``flash_bytes`` against the fp32 ``.tflite`` size and ``params``
-(= flash_bytes / 4) against the int8 size; fp32 TFLite vs PyTorch (evaluated in float64) max abs diff; int8 vs fp32
-argmax agreement per pixel; host seconds per export and per invoke; every genome that failed,
-with its error. ``--fit`` also prints the least-squares fit of the persistent op data that
-``search_space.arena.TAIL_FIT`` holds. It prints what it measured and how, then one JSON line.
+(= flash_bytes / 4) against the int8 size, and ``search_space.tflite_size.predicted_tflite_bytes``
+against both files (and its mean and worst absolute relative error, ``tflite_size``); fp32 TFLite vs
+PyTorch (evaluated in float64) max abs diff; int8 vs fp32 argmax agreement per pixel; host seconds
+per export and per invoke; every genome that failed, with its error. ``--fit`` also prints the
+least-squares fits of the persistent op data that ``search_space.arena.TAIL_FIT`` holds and of the
+flatbuffer overhead that ``search_space.tflite_size.OVERHEAD_FIT`` holds. It prints what it measured
+and how, then one JSON line; ``--results`` also writes the summary and every genome's figures to
+``benchmarks/results/tflm-<UTC>.json`` (or PATH), from which ``python -m benchmarks.tables``
+makes BENCHMARKS.md's file-size table.
 """
 
 from __future__ import annotations
@@ -28,9 +33,11 @@ import os
 import platform
 import random
 import statistics
+import subprocess
 import sys
 import time
 import traceback
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -44,6 +51,7 @@ from search_space.arena import (
     CHANNEL_OP_DATA_BYTES,
     EVAL_TENSOR_BYTES,
     NODE_BYTES,
+    ArenaPrecision,
     predicted_arena_bytes,
     predicted_arena_head_bytes,
     predicted_arena_tail_bytes,
@@ -53,6 +61,7 @@ from search_space.cost import genome_cost
 from search_space.genome import Genome
 from search_space.resolve import resolve
 from search_space.space import DEFAULT_SPACE, random_genome
+from search_space.tflite_size import counted_tflite_bytes, overhead_features, predicted_tflite_bytes, tflite_graph
 from testkit.networks import randomized_model
 from worker.tflite import export_tflite, run_tflm
 from worker.tflite.convert import reference_logits
@@ -69,6 +78,28 @@ def ratio_summary(ratios: list[float]) -> dict[str, Any]:
         "max": max(ratios),
         "worst": worst,
         "within_1pct": sum(abs(r - 1) <= 0.01 for r in ratios) / len(ratios),
+    }
+
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
+PRECISIONS: tuple[ArenaPrecision, ...] = ("fp32", "int8")
+SIZE_GOAL = 0.02
+"""The file-size predictor's goal: within 2 % of the real file."""
+
+
+def error_summary(pairs: list[tuple[str, int, int]]) -> dict[str, Any]:
+    """(genome, measured, predicted) → mean and worst absolute relative error of the prediction, and where."""
+    if not pairs:
+        return {"n": 0}
+    errors = [(abs(p - m) / m, g, m, p) for g, m, p in pairs]
+    worst = max(errors)
+    return {
+        "n": len(errors),
+        "mean_abs_rel_error": statistics.mean(e for e, *_ in errors),
+        "worst_abs_rel_error": worst[0],
+        "worst": {"genome": worst[1], "measured": worst[2], "predicted": worst[3]},
+        "within_goal": sum(e <= SIZE_GOAL for e, *_ in errors) / len(errors),
     }
 
 
@@ -126,13 +157,68 @@ def predictions(genome: Genome) -> dict[str, Any]:
     net = resolve(genome)
     out: dict[str, Any] = {"peak_ram_bytes": cost.peak_ram_bytes, "flash_bytes": cost.flash_bytes,
                            "params": cost.params, "flops": cost.flops}
-    for p in ("fp32", "int8"):
+    for p in PRECISIONS:
         out[p] = {
             "arena": predicted_arena_bytes(net, p),
             "head": predicted_arena_head_bytes(net, p),
             "tail": predicted_arena_tail_bytes(net, p),
+            "tflite_bytes": predicted_tflite_bytes(net, p),
         }
     return out
+
+
+def size_features(genome: Genome) -> dict[str, Any]:
+    """What search_space.tflite_size counts exactly per precision, and the features its overhead fit multiplies."""
+    graph = tflite_graph(resolve(genome))
+    return {"counted": {p: counted_tflite_bytes(graph, p) for p in PRECISIONS},
+            "overhead": list(overhead_features(graph))}
+
+
+def fit_overhead(records: list[dict[str, Any]]) -> dict[str, Any]:
+    """Least squares of search_space.tflite_size.OVERHEAD_FIT: the file less what the predictor counts exactly."""
+    out: dict[str, Any] = {}
+    for p in PRECISIONS:
+        rows = np.array([r["size_features"]["overhead"] for r in records], dtype=float)
+        target = np.array([r["measured"][p]["tflite_bytes"] - r["size_features"]["counted"][p] for r in records],
+                          dtype=float)
+        coef, *_ = np.linalg.lstsq(rows, target, rcond=None)
+        resid = target - rows @ coef
+        sizes = np.array([r["measured"][p]["tflite_bytes"] for r in records], dtype=float)
+        out[p] = {"a": float(coef[0]), "per_op": float(coef[1]), "per_data_tensor": float(coef[2]),
+                  "per_op_kind": float(coef[3]), "max_abs_residual_bytes": float(np.max(np.abs(resid))),
+                  "max_abs_residual_share": float(np.max(np.abs(resid) / sizes))}
+    return out
+
+
+def _git(*args: str) -> str:
+    return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True, check=False).stdout.strip()
+
+
+def results_record(args: argparse.Namespace, summary: dict[str, Any], records: list[dict[str, Any]],
+                   loads: list[float] | None) -> dict[str, Any]:
+    """The raw results of this run: command, machine, commit, the summary and every genome's figures."""
+    figures = ("tflite_bytes", "arena", "head", "tail")
+    genomes = []
+    for r in records:
+        m, p = r["measured"], r["predicted"]
+        genome: dict[str, Any] = {"i": r["i"], "genome": r["genome"], "flops": p["flops"], "params": p["params"],
+                                  "flash_bytes": p["flash_bytes"], "peak_ram_bytes": p["peak_ram_bytes"]}
+        for prec in PRECISIONS:
+            genome[prec] = {"measured": {k: m[prec][k] for k in figures},
+                            "predicted": {k: p[prec][k] for k in figures}}
+        genomes.append(genome)
+    return {
+        "benchmark": "tflm",
+        "command": ["python", "benchmarks/bench_tflm.py", *sys.argv[1:]],
+        "started_utc": datetime.now(UTC).isoformat(timespec="seconds"),
+        "commit": _git("rev-parse", "HEAD"), "dirty": bool(_git("status", "--porcelain", "--untracked-files=no")),
+        "machine": {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version(),
+                    "load_average_at_start": loads},
+        "settings": {"genomes": args.genomes, "seed": args.seed, "check": args.check,
+                     "representative": args.representative, "reused": str(args.reuse) if args.reuse else None},
+        "summary": summary,
+        "genomes": genomes,
+    }
 
 
 def fit_tail(records: list[dict[str, Any]]) -> dict[str, Any]:
@@ -162,14 +248,27 @@ def main() -> int:
     parser.add_argument("--fit", action="store_true", help="print the least-squares fit of the persistent tail")
     parser.add_argument("--from", dest="reuse", type=Path,
                         help="measure nothing: summarise the records of an earlier --out file with today's predictor")
+    parser.add_argument("--genome", action="append", default=[], metavar="CANONICAL",
+                        help="measure this genome (repeatable) instead of --genomes random ones")
+    parser.add_argument("--results", nargs="?", type=Path, const=True, default=None, metavar="PATH",
+                        help="also write the raw results as JSON (default path: benchmarks/results/tflm-<UTC>.json)")
     args = parser.parse_args()
     torch.set_num_threads(1)
 
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+    loads = list(os.getloadavg()) if hasattr(os, "getloadavg") else None
+    load = loads[0] if loads else None
     print("TFLite export + TFLM host-interpreter arena, random genomes of the default space")
     print(f"  machine: {platform.platform()}, {os.cpu_count()} CPUs, python {platform.python_version()}, "
           f"1-minute load at start {load}")
-    print(f"  {args.genomes} genomes from random_genome(random.Random({args.seed})); random weights, BN stats of "
+    try:
+        chosen = [Genome.from_canonical(c) for c in args.genome]
+    except ValueError as exc:
+        print(f"--genome: {exc}", file=sys.stderr)
+        return 2
+    if chosen:
+        args.genomes = len(chosen)
+    drawn = "the --genome genomes" if chosen else f"random_genome(random.Random({args.seed}))"
+    print(f"  {args.genomes} genomes from {drawn}; random weights, BN stats of "
           f"random inputs; {args.check} check images, {args.representative} calibration images per genome")
     print("  arena = TFLM RecordingMicroAllocator's 'Arena allocation total' after the first invoke (head + tail); "
           "ratios are measured / predicted")
@@ -184,11 +283,12 @@ def main() -> int:
             old = json.loads(line)
             genome = Genome.from_canonical(old["genome"])
             old["predicted"], old["features"] = predictions(genome), tail_features(genome)
+            old["size_features"] = size_features(genome)
             (records if "measured" in old else failures).append(old)
     for i in range(0 if args.reuse else args.genomes):
-        genome = random_genome(rng, DEFAULT_SPACE)
+        genome = chosen[i] if chosen else random_genome(rng, DEFAULT_SPACE)
         record: dict[str, Any] = {"i": i, "genome": genome.canonical(), "predicted": predictions(genome),
-                                  "features": tail_features(genome)}
+                                  "features": tail_features(genome), "size_features": size_features(genome)}
         try:
             record["measured"] = measure(genome, args.seed * 100_003 + i, args.check, args.representative)
         except Exception as exc:  # every failure is reported, none hidden
@@ -202,6 +302,8 @@ def main() -> int:
             print(f"  [{i + 1}/{args.genomes}] {p['flops'] / 1e6:7.1f} MFlops  fp32 arena {m['fp32']['arena']:>9,} "
                   f"(pred {p['fp32']['arena'] / m['fp32']['arena']:.3f}x, peak_ram {p['peak_ram_bytes']:>9,})  "
                   f"int8 arena {m['int8']['arena']:>8,} (pred {p['int8']['arena'] / m['int8']['arena']:.3f}x)  "
+                  f".tflite pred {p['fp32']['tflite_bytes'] / m['fp32']['tflite_bytes']:.4f}x fp32, "
+                  f"{p['int8']['tflite_bytes'] / m['int8']['tflite_bytes']:.4f}x int8  "
                   f"export {m['export_s']:5.1f} s", flush=True)
         if out:
             out.write(json.dumps(record) + "\n")
@@ -226,6 +328,12 @@ def main() -> int:
     summary["fp32_tflite_vs_flash_bytes"] = ratio_summary(
         ratios(lambda m, p: m["fp32"]["tflite_bytes"] / p["flash_bytes"]))
     summary["int8_tflite_vs_params"] = ratio_summary(ratios(lambda m, p: m["int8"]["tflite_bytes"] / p["params"]))
+    for prec in PRECISIONS:
+        summary[f"{prec}_tflite_vs_predicted_tflite_bytes"] = ratio_summary(
+            ratios(lambda m, p, prec=prec: m[prec]["tflite_bytes"] / p[prec]["tflite_bytes"]))
+    summary["tflite_size"] = {prec: error_summary(
+        [(r["genome"], r["measured"][prec]["tflite_bytes"], r["predicted"][prec]["tflite_bytes"]) for r in records])
+        for prec in PRECISIONS}
     summary["int8_tflite_minus_params_bytes_median"] = (
         statistics.median(r["measured"]["int8"]["tflite_bytes"] - r["predicted"]["params"] for r in records)
         if records else None)
@@ -270,12 +378,26 @@ def main() -> int:
         print(f"  seconds: export (fp32 + int8 + LiteRT check) median {s['export_median']:.1f}, "
               f"max {s['export_max']:.1f}; TFLM fp32 + int8 runs median {s['tflm_two_runs_median']:.2f}; "
               f"invoke fp32 {s['fp32_invoke_median']:.4f}, int8 {s['int8_invoke_median']:.4f}")
+        for prec in PRECISIONS:
+            e = summary["tflite_size"][prec]
+            print(f"  {prec} .tflite size vs predicted_tflite_bytes: mean |error| {e['mean_abs_rel_error']:.3%}, "
+                  f"worst {e['worst_abs_rel_error']:.3%} ({e['worst']['measured']:,} bytes measured, "
+                  f"{e['worst']['predicted']:,} predicted, {e['worst']['genome']}); within {SIZE_GOAL:.0%}: "
+                  f"{e['within_goal']:.1%}")
     for f in failures:
         print(f"  FAILED {f['genome']}: {f['error'][:500]}")
     if args.fit and records:
         summary["tail_fit"] = fit_tail(records)
         print("  tail fit (rest = a + b x blocks + c x HARD_SWISH + d x residual ADDs): "
               + json.dumps(summary["tail_fit"]))
+        summary["overhead_fit"] = fit_overhead(records)
+        print("  .tflite overhead fit (file - counted = a + b x ops + c x data tensors + d x op kinds): "
+              + json.dumps(summary["overhead_fit"]))
+    if args.results:
+        path = RESULTS / f"tflm-{datetime.now(UTC):%Y%m%d-%H%M}.json" if args.results is True else args.results
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(results_record(args, summary, records, loads), indent=1) + "\n", encoding="utf-8")
+        print(f"  raw results: {path}")
     print(json.dumps({"benchmark": "tflm", "args": {k: str(v) for k, v in vars(args).items()}, "summary": summary}))
     return 0
 
