@@ -9,7 +9,9 @@ Each table sits between ``<!-- table:NAME:begin -->`` and ``<!-- table:NAME:end 
 between the two markers is replaced, nothing else is touched. The strategies and halving tables
 come from the newest ``strategies-*.json`` (``benchmarks.bench_strategies``), the demo's tables
 from the newest ``demo-*.json`` (``benchmarks/bench_demo.py``), its time table from every
-``demo-*.json``. Figures over seeds are mean ± sample sd; the seeds column says how many there are.
+``demo-*.json``, the board's file-size table from the newest ``tflm-*.json``
+(``benchmarks/bench_tflm.py --results``). Figures over seeds are mean ± sample sd; the seeds
+column says how many there are.
 """
 
 from __future__ import annotations
@@ -171,6 +173,59 @@ def demo_times(records: list[tuple[str, dict[str, Any]]]) -> list[str]:
     return lines
 
 
+TFLITE_SIZE_GOAL = 0.02
+"""Issue 22's goal for the file-size predictor: within 2 % of the real file."""
+
+
+def tflite_size_rows(record: dict[str, Any]) -> list[str]:
+    """The file-size table of a ``bench_tflm`` record: each predictor's ratio measured / predicted over its genomes."""
+    genomes = record["genomes"]
+    rows: list[tuple[str, Callable[[dict[str, Any]], tuple[int, int]]]] = [
+        ("**fp32 `.tflite` / `predicted_tflite_bytes(…, \"fp32\")`**",
+         lambda g: (g["fp32"]["measured"]["tflite_bytes"], g["fp32"]["predicted"]["tflite_bytes"])),
+        ("**int8 `.tflite` / `predicted_tflite_bytes(…, \"int8\")`**",
+         lambda g: (g["int8"]["measured"]["tflite_bytes"], g["int8"]["predicted"]["tflite_bytes"])),
+        ("fp32 `.tflite` / contract `flash_bytes` (4 × params)",
+         lambda g: (g["fp32"]["measured"]["tflite_bytes"], g["flash_bytes"])),
+        ("int8 `.tflite` / `params`", lambda g: (g["int8"]["measured"]["tflite_bytes"], g["params"])),
+    ]
+    lines = ["| measured / predicted | genomes | median | min | max | mean abs. error | worst abs. error "
+             f"| within {TFLITE_SIZE_GOAL:.0%} |", "|---|---|---|---|---|---|---|---|"]
+    worst_lines = []
+    for label, pick in rows:
+        pairs = [pick(g) for g in genomes]
+        ratios = [m / p for m, p in pairs]
+        errors = [abs(p - m) / m for m, p in pairs]
+        within = sum(e <= TFLITE_SIZE_GOAL for e in errors) / len(errors)
+        lines.append(f"| {label} | {len(pairs)} | {statistics.median(ratios):.4f} | {min(ratios):.4f} "
+                     f"| {max(ratios):.4f} | {statistics.mean(errors):.2%} | {max(errors):.2%} | {within:.0%} |")
+    for precision in ("fp32", "int8"):
+        def error(g: dict[str, Any], precision: str = precision) -> float:
+            figures = g[precision]
+            return float(abs(figures["predicted"]["tflite_bytes"] - figures["measured"]["tflite_bytes"])
+                         / figures["measured"]["tflite_bytes"])
+
+        worst = max(genomes, key=error)
+        m, p = worst[precision]["measured"]["tflite_bytes"], worst[precision]["predicted"]["tflite_bytes"]
+        worst_lines.append(f"{precision} `{worst['genome']}` ({m:,} bytes measured, {p:,} predicted)")
+    sizes = {prec: [g[prec]["measured"]["tflite_bytes"] for g in genomes] for prec in ("fp32", "int8")}
+    return [*lines, "", "Worst predictions: " + "; ".join(worst_lines) + ". Files measured: fp32 "
+            f"{_kib(min(sizes['fp32']))} to {_kib(max(sizes['fp32']))}, int8 {_kib(min(sizes['int8']))} "
+            f"to {_kib(max(sizes['int8']))}."]
+
+
+def tflite_size_source(record: dict[str, Any], name: str) -> str:
+    """The line under the file-size table: which file, command, commit, machine, and what failed."""
+    machine = record["machine"]
+    load = ", ".join(f"{v:.1f}" for v in machine.get("load_average_at_start") or [])
+    failed = len(record["summary"].get("failures", []))
+    wall = record["summary"].get("seconds", {}).get("wall_total")
+    return (f"From `benchmarks/results/{name}` (`{' '.join(record['command'][1:])}`): commit "
+            f"`{record['commit'][:7]}`, {machine['cpus']} CPUs ({machine['platform']}, Python {machine['python']}), "
+            f"load average {load} at the start; {len(record['genomes'])} genomes converted and measured, "
+            f"{failed} failed" + (f", {wall:,.0f} s." if wall is not None else "."))
+
+
 def _load(results: Path, prefix: str) -> list[tuple[str, dict[str, Any]]]:
     return [(p.name, json.loads(p.read_text(encoding="utf-8"))) for p in sorted(results.glob(f"{prefix}-*.json"))]
 
@@ -178,7 +233,7 @@ def _load(results: Path, prefix: str) -> list[tuple[str, dict[str, Any]]]:
 def tables(results: Path) -> dict[str, str]:
     """Every table the results give, by marker name (a kind with no results file gives none)."""
     out: dict[str, str] = {}
-    strategies, demos = _load(results, "strategies"), _load(results, "demo")
+    strategies, demos, tflm = _load(results, "strategies"), _load(results, "demo"), _load(results, "tflm")
     if strategies:
         name, record = strategies[-1]
         for table, configs in (("strategies", FIRST_TABLE), ("halving", HALVING_TABLE)):
@@ -189,6 +244,9 @@ def tables(results: Path) -> dict[str, str]:
         out["demo-runs"] = "\n".join([*demo_runs(record), "", source])
         out["demo-tflite"] = "\n".join([*demo_tflite(record), "", source])
         out["demo-times"] = "\n".join(demo_times(demos))
+    if tflm:
+        name, record = tflm[-1]
+        out["tflite-size"] = "\n".join([*tflite_size_rows(record), "", tflite_size_source(record, name)])
     return out
 
 
