@@ -18,11 +18,12 @@ import numpy as np
 import pytest
 import torch
 
-from search_space.arena import predicted_arena_head_bytes, predicted_arena_tail_bytes
+from search_space.arena import ArenaPrecision, predicted_arena_head_bytes, predicted_arena_tail_bytes
 from search_space.build import build_model
 from search_space.genome import Block, Genome
 from search_space.resolve import resolve
 from search_space.space import DEFAULT_SPACE, minimal_parent
+from search_space.tflite_size import predicted_tflite_bytes
 from testkit.networks import randomized_model
 from worker.tflite import MAX_ABS_DIFF, TFLiteModels, TFLiteUnavailable, export_tflite, measure_file, run_tflm
 from worker.tflite.convert import reference_logits
@@ -31,6 +32,8 @@ from worker.tflite.tflm import AllocationReportError, captured_fd2, parse_alloca
 EXTRA_MODULES = ("tensorflow", "keras", "ai_edge_litert", "tflite_micro")
 """The ``tflite`` extra. ``scripts/setup`` installs it: without it these tests fail (they do not skip)."""
 
+TFLITE_SIZE_TOLERANCE = 0.02
+"""search_space.tflite_size predicts each file within this share of its size (issue 22's goal)."""
 INT8_ARGMAX_AGREEMENT = 0.7
 """Share of pixels whose int8 class equals the fp32 class, at least. Random-weight networks have
 close logits (the benchmark's median is about 0.94, its worst 0.83); a broken quantisation or a
@@ -95,6 +98,11 @@ def check_exported(e: Exported) -> None:
     for run, precision in ((fp32, "fp32"), (int8, "int8")):
         tail = predicted_arena_tail_bytes(net, precision)  # type: ignore[arg-type]
         assert abs(run.arena_tail_bytes - tail) <= 0.05 * run.arena_tail_bytes
+    # and search_space.tflite_size predicts both files' sizes
+    files: list[tuple[bytes, ArenaPrecision]] = [(e.models.fp32, "fp32"), (e.models.int8, "int8")]
+    for data, precision in files:
+        predicted = predicted_tflite_bytes(net, precision)
+        assert abs(predicted - len(data)) <= TFLITE_SIZE_TOLERANCE * len(data), (precision, predicted, len(data))
 
 
 # -- fast: one genome ----------------------------------------------------------------------------
@@ -207,6 +215,9 @@ SPAN = {
         _block(16, 3, 2, "relu6", 16), _block(32, 4, 2, "hard_swish", 24), _block(32, 3, 2, "relu6", 24),
         _block(40, 3, 2, "hard_swish", 32), _block(48, 3, 2, "relu6", 32), _block(48, 3, 2, "hard_swish", 32),
     )),
+    # residual ADDs at 1x1 of two widths: the converter turns each into a RESHAPE and an ADD with its own constant
+    "residuals_at_1x1": Genome.from_canonical(
+        "i32_h8" + "/e16_k3_s2_r6_f16" * 5 + "/e32_k3_s1_r6_f16/e32_k5_s1_hs_f24/e40_k2_s1_r6_f24"),
     "large": Genome(input_size=64, head_filters=32, blocks=tuple(
         _block(256 - 8 * i, 12 - i % 11, 2 if i in (1, 3) else 1, ("relu6", "hard_swish")[i % 2], 64)
         for i in range(20)
