@@ -97,10 +97,7 @@ class TFLiteTensor:
 
     @property
     def elements(self) -> int:
-        n = 1
-        for d in self.shape:
-            n *= d
-        return n
+        return math.prod(self.shape)
 
     def data_bytes(self, precision: ArenaPrecision) -> int:
         """Bytes of the buffer holding its values (0 for an activation, which TFLM plans in the arena)."""
