@@ -194,9 +194,21 @@ def _git(*args: str) -> str:
     return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True, check=False).stdout.strip()
 
 
-def results_record(args: argparse.Namespace, summary: dict[str, Any], records: list[dict[str, Any]],
-                   loads: list[float] | None) -> dict[str, Any]:
-    """The raw results of this run: command, machine, commit, the summary and every genome's figures."""
+def provenance() -> dict[str, Any]:
+    """The command line, the start, the commit and the machine of this run, taken when it starts."""
+    return {
+        "benchmark": "tflm",
+        "command": ["python", "benchmarks/bench_tflm.py", *sys.argv[1:]],
+        "started_utc": datetime.now(UTC).isoformat(timespec="seconds"),
+        "commit": _git("rev-parse", "HEAD"), "dirty": bool(_git("status", "--porcelain", "--untracked-files=no")),
+        "machine": {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version(),
+                    "load_average_at_start": list(os.getloadavg()) if hasattr(os, "getloadavg") else None},
+    }
+
+
+def results_record(start: dict[str, Any], args: argparse.Namespace, summary: dict[str, Any],
+                   records: list[dict[str, Any]]) -> dict[str, Any]:
+    """The raw results of this run: its :func:`provenance`, the summary and every genome's figures."""
     figures = ("tflite_bytes", "arena", "head", "tail")
     genomes = []
     for r in records:
@@ -208,12 +220,7 @@ def results_record(args: argparse.Namespace, summary: dict[str, Any], records: l
                             "predicted": {k: p[prec][k] for k in figures}}
         genomes.append(genome)
     return {
-        "benchmark": "tflm",
-        "command": ["python", "benchmarks/bench_tflm.py", *sys.argv[1:]],
-        "started_utc": datetime.now(UTC).isoformat(timespec="seconds"),
-        "commit": _git("rev-parse", "HEAD"), "dirty": bool(_git("status", "--porcelain", "--untracked-files=no")),
-        "machine": {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version(),
-                    "load_average_at_start": loads},
+        **start,
         "settings": {"genomes": args.genomes, "seed": args.seed, "check": args.check,
                      "representative": args.representative, "reused": str(args.reuse) if args.reuse else None},
         "summary": summary,
@@ -255,7 +262,8 @@ def main() -> int:
     args = parser.parse_args()
     torch.set_num_threads(1)
 
-    loads = list(os.getloadavg()) if hasattr(os, "getloadavg") else None
+    start = provenance()
+    loads = start["machine"]["load_average_at_start"]
     load = loads[0] if loads else None
     print("TFLite export + TFLM host-interpreter arena, random genomes of the default space")
     print(f"  machine: {platform.platform()}, {os.cpu_count()} CPUs, python {platform.python_version()}, "
@@ -396,7 +404,7 @@ def main() -> int:
     if args.results:
         path = RESULTS / f"tflm-{datetime.now(UTC):%Y%m%d-%H%M}.json" if args.results is True else args.results
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(results_record(args, summary, records, loads), indent=1) + "\n", encoding="utf-8")
+        path.write_text(json.dumps(results_record(start, args, summary, records), indent=1) + "\n", encoding="utf-8")
         print(f"  raw results: {path}")
     print(json.dumps({"benchmark": "tflm", "args": {k: str(v) for k, v in vars(args).items()}, "summary": summary}))
     return 0
