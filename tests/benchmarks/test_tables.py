@@ -58,6 +58,39 @@ def _demo() -> dict[str, Any]:
                       "tflite": tflite}]}
 
 
+def _genome_figures(genome: str, fp32: tuple[int, int], int8: tuple[int, int], params: int) -> dict[str, Any]:
+    """One genome of a bench_tflm record: (measured, predicted) file bytes per precision."""
+    def figures(measured: int, predicted: int) -> dict[str, Any]:
+        return {"measured": {"tflite_bytes": measured, "arena": 1, "head": 1, "tail": 0},
+                "predicted": {"tflite_bytes": predicted, "arena": 1, "head": 1, "tail": 0}}
+    return {"genome": genome, "params": params, "flash_bytes": 4 * params, "fp32": figures(*fp32),
+            "int8": figures(*int8)}
+
+
+def _tflm() -> dict[str, Any]:
+    return {"benchmark": "tflm", "command": ["python", "benchmarks/bench_tflm.py", "--genomes", "2", "--results"],
+            "commit": "abcdef0123456789", "machine": {"cpus": 2, "platform": "Linux", "python": "3.11",
+                                                      "load_average_at_start": [1.0, 2.0, 3.0]},
+            "summary": {"failures": [{"genome": "i32_h4/x", "error": "RuntimeError"}], "seconds": {"wall_total": 99.0}},
+            "genomes": [_genome_figures("i32_h4/a", (10_000, 10_100), (5_000, 5_000), 2_400),
+                        _genome_figures("i32_h4/b", (20_000, 19_800), (8_000, 8_240), 4_900)]}
+
+
+def test_the_tflite_size_table_is_each_predictor_against_the_files(tmp_path):
+    results = tmp_path / "results"
+    results.mkdir()
+    (results / "tflm-20260101-0000.json").write_text(json.dumps(_tflm()))
+    text = tables.tables(results)["tflite-size"]
+    # fp32: 10,000 / 10,100 and 20,000 / 19,800 (median 1.0001); errors 1 % and 1 %
+    assert "| **fp32 `.tflite` / `predicted_tflite_bytes(…, \"fp32\")`** | 2 | 1.0001 | 0.9901 | 1.0101 | 1.00% " \
+           "| 1.00% | 100% |" in text
+    # int8: exact, then 8,240 predicted for 8,000 (3 %): half within the 2 % goal
+    assert "| **int8 `.tflite` / `predicted_tflite_bytes(…, \"int8\")`** | 2 | 0.9854 | 0.9709 | 1.0000 | 1.50% " \
+           "| 3.00% | 50% |" in text
+    assert "int8 `i32_h4/b` (8,000 bytes measured, 8,240 predicted)" in text
+    assert "2 genomes converted and measured, 1 failed" in text and "`abcdef0`" in text
+
+
 def _results(tmp_path: Path) -> Path:
     results = tmp_path / "results"
     results.mkdir()
@@ -110,5 +143,5 @@ def test_a_marked_table_without_results_fails(tmp_path):
 
 def test_the_committed_benchmarks_md_is_what_the_committed_results_give():
     marked = {m["name"] for m in tables.MARKER.finditer(tables.DEFAULT_DOC.read_text(encoding="utf-8"))}
-    assert marked == {"strategies", "halving", "demo-runs", "demo-tflite", "demo-times"}
+    assert marked == {"strategies", "halving", "demo-runs", "demo-tflite", "demo-times", "tflite-size"}
     assert tables.main(["--check"]) == 0
