@@ -75,13 +75,15 @@ quantization table), and per tensor with data is its table, buffer entry, the da
 prefix and 16-byte alignment (in int8 its quantization table). Per op kind is its operator code;
 ``a`` the model and subgraph tables, the graph input and the ``min_runtime_version`` and
 ``CONVERSION_METADATA`` buffers. Least squares of the file less :func:`counted_tflite_bytes`
-over 45 files per precision measured by ``benchmarks/bench_tflm.py``: the first 36 genomes of
-``--genomes 60 --seed 3 --out fit3.jsonl`` and the 9 genomes of tests/search_space/
+over 45 files per precision measured by ``benchmarks/bench_tflm.py``: the 36 genomes of
+``--genomes 60 --seed 3 --out fit3.jsonl`` converted before that run was stopped (to save
+conversion time on a shared machine) and the 9 genomes of tests/search_space/
 test_tflite_size.py's ``MEASURED`` (``--genome ... --out special.jsonl``, residual ADDs at 1x1
 and a network without HARD_SWISH among them), refitted with ``--from both.jsonl --fit``; worst
 residual 61 bytes in fp32 and 60 in int8 (0.08% and 0.18% of that genome's file). What is left
 is mostly the alignment padding of int8's odd-sized weights, which depends on where the builder
-places each buffer.
+places each buffer. Out of sample (seed 4, BENCHMARKS.md "board") the worst errors are smaller
+than the 2 % goal by more than an order of magnitude.
 """
 
 
