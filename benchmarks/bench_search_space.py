@@ -33,6 +33,7 @@ from search_space.cost import genome_cost, genome_flops
 from search_space.devices import PAPER_MULTIPLIERS, flops_threshold
 from search_space.mutation import ChildGenerationError, spawn_children
 from search_space.space import DEFAULT_SPACE, minimal_parent, random_genome
+from testkit.limits import flops_only
 
 COUNT_GOAL_PER_S = 10_000
 
@@ -96,7 +97,7 @@ def bench_spawning(generations: int, n_children: int, seed: int) -> list[dict[st
         start, cpu_start = time.perf_counter(), time.process_time()
         for _ in range(generations):
             try:
-                off = spawn_children(parent, DEFAULT_SPACE, n_children, threshold, rng)
+                off = spawn_children(parent, DEFAULT_SPACE, n_children, flops_only(threshold), rng)
             except ChildGenerationError as exc:
                 failures += 1
                 children += len(exc.children)

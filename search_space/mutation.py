@@ -11,8 +11,9 @@ action, chosen uniformly among the actions that are possible from the parent:
 - ``head_filters``: the head width moves by one step (±2).
 
 The child is always a valid genome inside the space and differs from the parent.
-:func:`spawn_children` draws N_c children under a Flops threshold and keeps every
-over-threshold genome it rejected, with its Flops and the reason.
+:func:`spawn_children` draws N_c children within a run's :class:`~search_space.constraints.Limits`
+(its Flops threshold and, under the ``sram`` and ``flash`` constraints, the device's memories)
+and keeps every genome it rejected, with its Flops, the constraint it broke and the reason.
 
 The *reach* of a move (``mutation``, one of :data:`search_space.reaches.REACHES`) says how far a numeric
 value may go:
@@ -32,7 +33,7 @@ of its actions, then one of that action's outcomes, each uniformly): only the ou
 lists differ, so ``"step"`` gives exactly the genomes it gave before ``mutation`` existed.
 
 :func:`collect_children` is the rejection loop shared by every strategy: it takes a
-"propose one genome" callable and handles the threshold, the rejected records, the
+"propose one genome" callable and handles the constraints, the rejected records, the
 deduplication and the bounded attempts (:mod:`search_space.strategies` uses it too).
 """
 
@@ -45,12 +46,11 @@ from collections.abc import Set as AbstractSet
 from dataclasses import dataclass
 from typing import Any
 
+from search_space.constraints import LATENCY, Limits
 from search_space.cost import genome_flops
 from search_space.genome import MIN_STRIDE2_BLOCKS, Block, Genome, Stride, genome_hash
 from search_space.reaches import REACHES, STEP
 from search_space.space import SearchSpace, space_violations
-
-REJECTED_OVER_THRESHOLD = "flops_over_threshold"
 
 MutationReach = str
 """The name of a mutation reach registered in :data:`search_space.reaches.REACHES`."""
@@ -198,19 +198,25 @@ class _Mutator:
         return rng.choice(rng.choice(self.by_kind[kind]))()
 
 
-def distinct_children(
-    parent: Genome, space: SearchSpace, flops_threshold: int | None = None, mutation: MutationReach = STEP
-) -> int:
-    """How many distinct genomes one mutation of ``parent`` can make (at most ``flops_threshold`` Flops).
-
-    :func:`spawn_children` can find at most this many children of ``parent`` for a generation
-    (with the same ``mutation`` reach).
-    """
+def mutation_children(parent: Genome, space: SearchSpace, mutation: MutationReach = STEP) -> frozenset[Genome]:
+    """Every distinct genome one mutation of ``parent`` with ``mutation``'s reach can make (the parent excluded)."""
     children = {outcome().child for _, outcomes in _actions(parent, space, mutation) for outcome in outcomes}
     children.discard(parent)
-    if flops_threshold is not None:
-        children = {child for child in children if genome_flops(child) <= flops_threshold}
-    return len(children)
+    return frozenset(children)
+
+
+def distinct_children(
+    parent: Genome, space: SearchSpace, limits: Limits | None = None, mutation: MutationReach = STEP
+) -> int:
+    """How many distinct genomes one mutation of ``parent`` can make (within every constraint of ``limits``).
+
+    :func:`spawn_children` can find at most this many children of ``parent`` for a generation
+    (with the same ``mutation`` reach and limits).
+    """
+    children = mutation_children(parent, space, mutation)
+    if limits is None:
+        return len(children)
+    return sum(1 for child in children if limits.violation(child) is None)
 
 
 @dataclass(frozen=True, slots=True)
@@ -228,6 +234,10 @@ class Rejected:
     flops: int
     action: str
     reason: str
+    """What it is recorded with: the constraint and both figures (:attr:`search_space.constraints.Violation.reason`,
+    ``flops_over_threshold: 14000000 > 13400000 flops``, ``sram: 1,108,480 > 327,680 bytes (fp32 arena)``)."""
+    constraint: str
+    """The constraint it broke (a name of :data:`search_space.constraints.CONSTRAINTS`)."""
     parent_id: int | None = None
     """As :attr:`Child.parent_id`."""
 
@@ -240,7 +250,7 @@ class Offspring:
 
 
 class ChildGenerationError(RuntimeError):
-    """Too many attempts without finding N_c distinct children under the threshold.
+    """Too many attempts without finding N_c distinct children within the run's limits.
 
     ``children`` and ``rejected`` hold what was found before giving up, so that a caller
     can still record the rejected genomes.
@@ -271,15 +281,16 @@ class Proposal:
 def collect_children(
     propose: Callable[[], Proposal],
     n_children: int,
-    flops_threshold: int,
+    limits: Limits,
     max_attempts: int,
     tries: str,
     seen: AbstractSet[str] = frozenset(),
 ) -> Offspring:
-    """Call ``propose`` until it has given ``n_children`` distinct genomes of at most ``flops_threshold`` Flops.
+    """Call ``propose`` until it has given ``n_children`` distinct genomes within every constraint of ``limits``.
 
-    Every call is one attempt. An over-threshold genome is recorded in ``rejected`` the
-    first time and redrawn; a genome already proposed in this call (accepted or rejected)
+    Every call is one attempt. A genome that breaks a constraint (the first, in order:
+    :meth:`Limits.violation`) is recorded in ``rejected`` the first time, with the constraint
+    and the reason, and redrawn; a genome already proposed in this call (accepted or rejected)
     or in ``seen`` (its :meth:`Genome.canonical` string or its :meth:`Genome.hash`: either
     matches) is redrawn without being recorded. After
     ``max_attempts`` attempts without enough children, :class:`ChildGenerationError`
@@ -295,8 +306,8 @@ def collect_children(
     while len(children) < n_children:
         if attempts >= max_attempts:
             raise ChildGenerationError(
-                f"found {len(children)} of {n_children} children under {flops_threshold} flops after "
-                f"{attempts} {tries} ({len(rejected)} distinct genomes over the threshold)",
+                f"found {len(children)} of {n_children} children {limits.wanted()} after "
+                f"{attempts} {tries} ({_rejected_text(rejected, limits)})",
                 children=tuple(children),
                 rejected=tuple(rejected),
                 attempts=attempts,
@@ -310,27 +321,36 @@ def collect_children(
         if seen and (key in seen or genome_hash(key) in seen):
             continue
         flops = genome_flops(proposal.genome)
-        if flops > flops_threshold:
-            rejected.append(
-                Rejected(proposal.genome, flops, proposal.action, REJECTED_OVER_THRESHOLD, proposal.parent_id)
-            )
+        broken = limits.violation(proposal.genome, flops)
+        if broken is not None:
+            rejected.append(Rejected(proposal.genome, flops, proposal.action, broken.reason, broken.constraint,
+                                     proposal.parent_id))
             continue
         children.append(Child(proposal.genome, flops, proposal.action, proposal.parent_id))
     return Offspring(children=tuple(children), rejected=tuple(rejected), attempts=attempts)
+
+
+def _rejected_text(rejected: Sequence[Rejected], limits: Limits) -> str:
+    """``5 distinct genomes over the threshold`` (latency alone), else ``5 distinct genomes rejected: 3 latency,
+    2 sram``."""
+    if limits.constraints == (LATENCY,) or all(r.constraint == LATENCY for r in rejected):
+        return f"{len(rejected)} distinct genomes over the threshold"
+    counts = [(name, sum(r.constraint == name for r in rejected)) for name in limits.constraints]
+    return f"{len(rejected)} distinct genomes rejected: " + ", ".join(f"{n} {name}" for name, n in counts if n)
 
 
 def spawn_children(
     parent: Genome,
     space: SearchSpace,
     n_children: int,
-    flops_threshold: int,
+    limits: Limits,
     rng: random.Random,
     max_attempts: int | None = None,
     mutation: MutationReach = STEP,
 ) -> Offspring:
-    """Eq. 2 with the Flops constraint: N_c distinct children of ``parent`` under the threshold.
+    """Eq. 2 with the run's constraints: N_c distinct children of ``parent`` within ``limits``.
 
-    Over-threshold children are recorded in ``rejected`` (each distinct genome once) and
+    Children that break a constraint are recorded in ``rejected`` (each distinct genome once) and
     resampled. A child equal to one already accepted or rejected in this generation is
     redrawn without being recorded again. After
     ``max_attempts`` draws (default ``50 * n_children``) without enough children,
@@ -346,4 +366,4 @@ def spawn_children(
         m = mutator.draw(rng)
         return Proposal(m.child, m.action)
 
-    return collect_children(propose, n_children, flops_threshold, limit, f"mutations of {parent.canonical()}")
+    return collect_children(propose, n_children, limits, limit, f"mutations of {parent.canonical()}")

@@ -5,8 +5,10 @@
   while the submitting request waits) at most ``AFFNAS_MAX_GENERATION_CHILDREN``.
 - **Feasibility**: every run can spawn its first generation, as its strategy judges it
   (``evolution``: the start genome has at least ``children`` distinct mutations under the
-  run's Flops threshold). Otherwise the search would fail the moment it started; it is
-  refused with the reason instead.
+  run's Flops threshold and within the search's memory constraints on the device; ``random``
+  and ``aging``: the smallest network of the space meets them). Otherwise the search would
+  fail the moment it started; it is refused with the reason instead, naming
+  ``flops_multipliers`` for a threshold and ``constraints`` for a memory.
 
 Each problem comes back as ``(loc, message)`` for a 422 naming the field.
 
@@ -19,7 +21,8 @@ from __future__ import annotations
 from core.datasets.catalog import DatasetSpec
 from core.datasets.snapshot import cached_snapshot
 from core.settings import Settings
-from search_space.devices import flops_threshold
+from search_space.constraints import Limits
+from search_space.devices import DeviceProfile, flops_threshold
 from search_space.space import minimal_parent
 from search_space.strategies import STRATEGIES, Admitting
 from server.schemas.searches import SearchRequest
@@ -43,21 +46,24 @@ def size_problems(request: SearchRequest, settings: Settings) -> list[Problem]:
     return problems
 
 
-def feasibility_problems(request: SearchRequest, base_flops: int) -> list[Problem]:
-    """Whether every run's first generation can be proposed, as the request's strategy judges it
+def feasibility_problems(request: SearchRequest, base_flops: int, device: DeviceProfile) -> list[Problem]:
+    """Whether every run's first generation can be proposed on ``device``, as the request's strategy judges it
     (:meth:`search_space.strategies.Strategy.admission`: evolution needs enough distinct mutations of the start
-    genome under each threshold; random and aging, whose first generation samples the space, the smallest
-    network of the space under it)."""
+    genome under each threshold and within the memory constraints; random and aging, whose first generation
+    samples the space, the smallest network of the space within them)."""
     space = request.resolved_space()
-    thresholds = [(m, flops_threshold(m, base_flops)) for m in request.flops_multipliers]
+    runs = [(m, Limits.on(device, flops_threshold(m, base_flops), request.precision, request.constraints))
+            for m in request.flops_multipliers]
     admitting = Admitting(space=space, start=minimal_parent(space), children=request.children,
-                          mutation=request.mutation, thresholds=thresholds)
+                          mutation=request.mutation, runs=runs)
     return [(("body", *loc), message) for loc, message in STRATEGIES.get(request.strategy).admission(admitting)]
 
 
-def admission_problems(request: SearchRequest, settings: Settings, base_flops: int) -> list[Problem]:
-    """Every reason ``request`` cannot be recorded with base threshold ``base_flops``; empty when it can."""
-    return size_problems(request, settings) or feasibility_problems(request, base_flops)
+def admission_problems(request: SearchRequest, settings: Settings, base_flops: int,
+                       device: DeviceProfile) -> list[Problem]:
+    """Every reason ``request`` cannot be recorded on ``device`` with base threshold ``base_flops``; empty when it
+    can."""
+    return size_problems(request, settings) or feasibility_problems(request, base_flops, device)
 
 
 def dataset_snapshot_of(dataset: DatasetSpec, settings: Settings) -> str | None:

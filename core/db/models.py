@@ -274,6 +274,8 @@ class Candidate(Base):
     flash_bytes: Mapped[int] = mapped_column(BigInteger)
     peak_ram_bytes: Mapped[int] = mapped_column(BigInteger)
     fits_device: Mapped[bool] = mapped_column()
+    """Whether it runs on its device: since migration 0011 the predicted arena in SRAM and the predicted file in
+    flash, at its search's precision; before, the float32 ``peak_ram_bytes`` and ``flash_bytes``."""
     predicted_arena_bytes: Mapped[int | None] = mapped_column(BigInteger, default=None)
     """The TensorFlow Lite Micro arena predicted at its search's precision (NULL: recorded before migration 0011)."""
     predicted_tflite_bytes: Mapped[int | None] = mapped_column(BigInteger, default=None)

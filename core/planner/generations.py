@@ -1,7 +1,10 @@
 """Generations: spawn N_c children, close the generation once they are done, select A_b, go on.
 
-The search itself (the paper, eq. 1–3) is pure: :func:`search_space.spawn_children`
-proposes a generation, :func:`select_best` picks A_b; this module only records them.
+The search itself (the paper, eq. 1–3) is pure: the search's strategy proposes a generation
+within the run's :class:`~search_space.constraints.Limits` (:func:`run_limits`),
+:func:`select_best` picks A_b; this module only records them, every child with its
+predicted arena and ``.tflite`` size at the search's precision, every rejected one with the
+constraint it broke and both figures.
 :func:`advance` is the one tail every path takes after a generation closed (or before the
 first): spawn the next generation, close it at once while it needs no training (every
 child cached), and after the last generation queue the run's final training.
@@ -28,6 +31,7 @@ from core.planner.runs import fail_run
 from core.recipe import Recipe
 from core.states import ACTIVE, BARRIER_DONE, RANKED, CandidateStatus, FinalStatus, GenerationStatus
 from core.transitions import transition, updated
+from search_space.constraints import Limits
 from search_space.cost import genome_cost
 from search_space.devices import DeviceProfile
 from search_space.genome import Genome
@@ -60,6 +64,12 @@ def select_best(candidates: Sequence[Candidate]) -> Candidate | None:
     if not ranked:
         return None
     return min(ranked, key=lambda c: (c.penalty, c.slot if c.slot is not None else _NO_SLOT, c.id))
+
+
+def run_limits(search: Search, run: Run, device: DeviceProfile) -> Limits:
+    """What the children of ``run`` are judged by: its threshold, ``device``'s memories, the search's precision and
+    constraints."""
+    return Limits.on(device, run.flops_threshold, search.precision, search.constraints)
 
 
 @dataclass(frozen=True, slots=True)
@@ -122,26 +132,27 @@ def _spawn_generation(
 ) -> tuple[Generation, list[Job]] | None:
     space = SearchSpace.from_overrides(search.search_space)
     device = session.get_one(DeviceProfileRow, search.device_id).profile()
+    limits = run_limits(search, run, device)
     rng = run_rng(search.seed, run.multiplier, index)
     now = utcnow()
     one_parent = STRATEGIES.get(search.strategy).one_parent  # one parent for the whole generation (evolution)
     mutated_from = parent_id if one_parent else None
     try:
-        offspring = _propose(session, search, run, parent, space, rng)
+        offspring = _propose(session, search, run, parent, space, limits, rng)
     except ChildGenerationError as exc:
         # Record what was tried, in a generation that closes at once, then say why the run stops.
         generation = Generation(run_id=run.id, index=index, parent_candidate_id=mutated_from,
                                 status=GenerationStatus.CLOSED, attempts=exc.attempts, created_at=now, closed_at=now)
         session.add(generation)
         session.flush()
-        _add_rejected(session, search, run, generation, exc.rejected, device, now, mutated_from)
+        _add_rejected(session, search, run, generation, exc.rejected, device, limits, now, mutated_from)
         fail_run(session, search, run, f"generation {index}: {exc}")
         return None
     generation = Generation(run_id=run.id, index=index, parent_candidate_id=mutated_from,
                             status=GenerationStatus.OPEN, attempts=offspring.attempts, created_at=now)
     session.add(generation)
     session.flush()
-    _add_rejected(session, search, run, generation, offspring.rejected, device, now, mutated_from)
+    _add_rejected(session, search, run, generation, offspring.rejected, device, limits, now, mutated_from)
     child_training = Recipe.model_validate(search.recipe).child_training()
     dataset = session.get_one(Dataset, search.dataset_id).spec().to_dict()
     parents = [child.parent_id if child.parent_id is not None else mutated_from for child in offspring.children]
@@ -151,7 +162,7 @@ def _spawn_generation(
     rung_columns = first_rung(search)
     for slot, (child, key, parent_of) in enumerate(zip(offspring.children, keys, parents, strict=True)):
         source = sources.get(key)
-        row = _candidate_row(search, run, generation, slot, child.genome, child.action, device, now,
+        row = _candidate_row(search, run, generation, slot, child.genome, child.action, device, limits, now,
                              status=CandidateStatus.QUEUED if source is None else CandidateStatus.CACHED,
                              cache_key=key, parent_candidate_id=parent_of, **rung_columns)
         if source is not None:
@@ -205,13 +216,13 @@ def _trained_with(session: Session, keys: list[str]) -> dict[str, Candidate]:
 
 def _add_rejected(
     session: Session, search: Search, run: Run, generation: Generation, rejected: Sequence[Rejected],
-    device: DeviceProfile, now: datetime, parent_id: int | None = None,
+    device: DeviceProfile, limits: Limits, now: datetime, parent_id: int | None = None,
 ) -> None:
-    """Over-threshold children: recorded with their Flops and the reason, never trained."""
+    """Children that broke a constraint: recorded with the constraint and both figures, never trained."""
     for r in rejected:
         session.add(_candidate_row(
-            search, run, generation, None, r.genome, r.action, device, now, status=CandidateStatus.REJECTED,
-            rejection_reason=f"{r.reason}: {r.flops} > {run.flops_threshold} flops",
+            search, run, generation, None, r.genome, r.action, device, limits, now, status=CandidateStatus.REJECTED,
+            rejection_reason=r.reason,
             parent_candidate_id=r.parent_id if r.parent_id is not None else parent_id,
         ))
 
@@ -236,26 +247,30 @@ class _History:
         return frozenset(self.session.scalars(select(Candidate.canonical).where(Candidate.run_id == self.run_id)))
 
 
-def _propose(session: Session, search: Search, run: Run, parent: Genome, space: SearchSpace,
+def _propose(session: Session, search: Search, run: Run, parent: Genome, space: SearchSpace, limits: Limits,
              rng: random.Random) -> Offspring:
     """The next generation's children as the search's strategy proposes them (:mod:`search_space.strategies`)."""
     strategy = STRATEGIES.get(search.strategy)
     params = resolve_parameters(strategy.parameters, search.strategy_params or {}, search.children)
-    return strategy.propose(Proposing(space=space, children=search.children, flops_threshold=run.flops_threshold,
-                                      rng=rng, mutation=search.mutation_reach, params=params, parent=parent,
+    return strategy.propose(Proposing(space=space, children=search.children, limits=limits, rng=rng,
+                                      mutation=search.mutation_reach, params=params, parent=parent,
                                       history=_History(session, run.id)))
 
 
 def _candidate_row(
     search: Search, run: Run, generation: Generation, slot: int | None, genome: Genome, mutation: str,
-    device: DeviceProfile, now: datetime, **fields: Any,
+    device: DeviceProfile, limits: Limits, now: datetime, **fields: Any,
 ) -> Candidate:
+    """A candidate row: its genome, its costs, and its predicted arena and file at the search's precision."""
     cost = genome_cost(genome)
+    figures = limits.figures(genome, cost.flops)
     return Candidate(
         search_id=search.id, run_id=run.id, generation_id=generation.id, generation=generation.index, slot=slot,
         genome=genome.to_dict(), canonical=genome.canonical(), hash=genome.hash(), mutation=mutation,
         flops=cost.flops, params=cost.params, predicted_latency_s=device.predicted_latency_s(cost.flops),
-        flash_bytes=cost.flash_bytes, peak_ram_bytes=cost.peak_ram_bytes, fits_device=device.fits(cost),
+        flash_bytes=cost.flash_bytes, peak_ram_bytes=cost.peak_ram_bytes,
+        predicted_arena_bytes=figures.arena_bytes, predicted_tflite_bytes=figures.tflite_bytes,
+        fits_device=limits.fits_device(figures),
         device_profile_id=search.device_id, flops_threshold=run.flops_threshold,
         attempts=0, created_at=now, **fields,
     )

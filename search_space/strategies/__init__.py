@@ -1,10 +1,12 @@
 """Search strategies: which genomes a run trains next (pure: no I/O, no torch), one module per strategy.
 
-A strategy turns a run's trained candidates into the next generation's children under
-the run's Flops threshold. Every one of them returns an :class:`~search_space.mutation.Offspring`
-and shares the rejection loop of :func:`~search_space.mutation.collect_children`: an
-over-threshold genome is recorded once in ``rejected`` (reason ``REJECTED_OVER_THRESHOLD``)
-and redrawn, a genome already drawn in the generation or listed in ``seen`` is redrawn
+A strategy turns a run's trained candidates into the next generation's children within
+the run's :class:`~search_space.constraints.Limits` (its Flops threshold and, under the
+``sram`` and ``flash`` constraints, the device's memories at the search's precision). Every
+one of them returns an :class:`~search_space.mutation.Offspring` and shares the rejection loop
+of :func:`~search_space.mutation.collect_children`: a genome that breaks a constraint is
+recorded once in ``rejected`` (with the constraint and the reason, ``flops_over_threshold:
+...`` or ``sram: ...``) and redrawn, a genome already drawn in the generation or listed in ``seen`` is redrawn
 without being recorded, and too many attempts raise ``ChildGenerationError``.
 
 - ``evolution``: the paper's (1, λ) evolution (§III.B, eq. 1–3): the λ children of a
@@ -27,7 +29,8 @@ without being recorded, and too many attempts raise ``ChildGenerationError``.
 Each strategy is a :class:`~search_space.strategies.base.Strategy`, all but ``nsga2`` registered in :data:`STRATEGIES`
 (:mod:`search_space.registry`) by its module: its name, parameters, admission under a threshold and
 proposal. The request schema, admission, the planner, the CLI, the demo and the dashboard ask the
-registry; adding a strategy is one module that registers it (imported below, or by whoever uses it).
+registry; adding a strategy is one module that registers it (it gets every constraint for free
+by passing :attr:`Proposing.limits` to ``collect_children``) (imported below, or by whoever uses it).
 
 Conventions:
 

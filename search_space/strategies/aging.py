@@ -18,6 +18,7 @@ import random
 from collections.abc import Mapping, Sequence
 from collections.abc import Set as AbstractSet
 
+from search_space.constraints import Limits
 from search_space.genome import Genome
 from search_space.mutation import MutationReach, Offspring, Proposal, _check_reach, _Mutator, collect_children
 from search_space.reaches import STEP
@@ -79,7 +80,7 @@ def aging_children(
     sample_size: int,
     space: SearchSpace,
     n_children: int,
-    flops_threshold: int,
+    limits: Limits,
     rng: random.Random,
     mutation: MutationReach = STEP,
     seen: AbstractSet[str] = frozenset(),
@@ -90,7 +91,7 @@ def aging_children(
     Every attempt runs :func:`tournament` over ``population`` with ``sample_size``, then
     one :func:`~search_space.mutation.mutate` of the winner's genome with ``mutation``'s
     reach; each child and rejected genome names its parent in ``parent_id`` and the change
-    in ``action`` (``blocks[2].filters 16->24``). Over-threshold and duplicate genomes are
+    in ``action`` (``blocks[2].filters 16->24``). Genomes that break a constraint of ``limits`` and duplicates are
     handled as in :func:`~search_space.strategies.random_children` (a child equal to a
     population member is only avoided when it is in ``seen``). After ``max_attempts``
     attempts (default ``AGING_ATTEMPTS_PER_CHILD * n_children``), ``ChildGenerationError``.
@@ -113,7 +114,7 @@ def aging_children(
         return Proposal(m.child, m.action, parent.id)
 
     tries = f"mutations of tournament winners (population {len(population)}, sample {sample_size})"
-    return collect_children(propose, n_children, flops_threshold, limit, tries, seen)
+    return collect_children(propose, n_children, limits, limit, tries, seen)
 
 
 class Aging(Strategy):
@@ -142,7 +143,7 @@ class Aging(Strategy):
         population = aging_population(p.history.members(), p.params["population"])
         if len(population) < p.params["population"]:  # the initial population: random samples
             return sample_generation(p)
-        return aging_children(population, p.params["sample_size"], p.space, p.children, p.flops_threshold, p.rng,
+        return aging_children(population, p.params["sample_size"], p.space, p.children, p.limits, p.rng,
                               mutation=p.mutation, seen=p.history.seen())
 
 

@@ -8,6 +8,7 @@ no history costs no query), and a search under admission through :class:`Admitti
 
 from __future__ import annotations
 
+import dataclasses
 import random
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
@@ -15,12 +16,13 @@ from collections.abc import Set as AbstractSet
 from dataclasses import dataclass
 from typing import Protocol
 
+from search_space.constraints import CONSTRAINTS, LATENCY, Limits
 from search_space.cost import genome_flops
 from search_space.genome import Genome
 from search_space.mutation import Offspring
 from search_space.pareto import Objectives
 from search_space.registry import Parameter, Problem, Registry
-from search_space.space import SearchSpace
+from search_space.space import SearchSpace, minimal_parent
 
 
 @dataclass(frozen=True, slots=True)
@@ -59,7 +61,9 @@ class Proposing:
 
     space: SearchSpace
     children: int
-    flops_threshold: int
+    limits: Limits
+    """What its children must meet: the run's Flops threshold, the device's memories, the search's precision and
+    constraints (pass it to :func:`~search_space.mutation.collect_children`)."""
     rng: random.Random
     mutation: str
     """The search's mutation reach (:data:`search_space.reaches.REACHES`)."""
@@ -79,8 +83,14 @@ class Admitting:
     """The genome every run starts from (the space's minimal genome)."""
     children: int
     mutation: str
-    thresholds: Sequence[tuple[float, int]]
-    """Each run's Flops multiplier and threshold, in the request's order."""
+    runs: Sequence[tuple[float, Limits]]
+    """Each run's Flops multiplier and limits (its threshold and the search's memory constraints), in the
+    request's order."""
+
+    @property
+    def thresholds(self) -> list[tuple[float, int]]:
+        """Each run's Flops multiplier and threshold, in the request's order."""
+        return [(multiplier, limits.flops_threshold) for multiplier, limits in self.runs]
 
 
 class Strategy(ABC):
@@ -121,8 +131,41 @@ STRATEGIES: Registry[Strategy] = Registry("strategy")
 
 
 def smallest_fits(admitting: Admitting) -> list[Problem]:
-    """The admission of a strategy that samples the space first: the smallest network fits under every threshold."""
+    """The admission of a strategy that samples the space first: the smallest network fits under every threshold
+    (the start genome, the fewest Flops) and within every memory constraint (:func:`memory_problems`)."""
     smallest = genome_flops(admitting.start)
-    return [(("flops_multipliers", i), f"multiplier {multiplier}: no network of this search space fits under its "
-             f"threshold of {threshold:,} flops (the smallest, {admitting.start.canonical()}, has {smallest:,})")
-            for i, (multiplier, threshold) in enumerate(admitting.thresholds) if smallest > threshold]
+    problems: list[Problem] = [
+        (("flops_multipliers", i), f"multiplier {multiplier}: no network of this search space fits under its "
+         f"threshold of {threshold:,} flops (the smallest, {admitting.start.canonical()}, has {smallest:,})")
+        for i, (multiplier, threshold) in enumerate(admitting.thresholds) if smallest > threshold]
+    return problems + memory_problems(admitting)
+
+
+def smallest_networks(space: SearchSpace) -> list[Genome]:
+    """The networks of ``space`` that need the least memory, one per activation: the start genome's blocks all
+    stride 2 (the smallest activations, no residual ADD) with the smallest kernel (the fewest weights)."""
+    start = minimal_parent(space)
+    kernel = space.kernel_size.low
+    return [start.replace(blocks=tuple(dataclasses.replace(b, stride=2, kernel_size=kernel, activation=activation)
+                                       for b in start.blocks))
+            for activation in space.activations]
+
+
+def memory_problems(admitting: Admitting) -> list[Problem]:
+    """Why no network of the space can meet the search's memory constraints: even the smallest does not
+    (``constraints: sram: the smallest network of this search space needs a 49,477-byte fp32 arena, over the
+    device's 32,768 bytes``). The memories are the same for every run, so this is judged once."""
+    if not admitting.runs:
+        return []
+    limits = admitting.runs[0][1]
+    problems: list[Problem] = []
+    smallest = [limits.figures(g) for g in smallest_networks(admitting.space)]
+    for name in limits.constraints:
+        if name == LATENCY:
+            continue
+        constraint = CONSTRAINTS.get(name)
+        value, limit = min(constraint.measure(f) for f in smallest), constraint.limit(limits)
+        if value > limit:
+            problems.append((("constraints",), f"{name}: the smallest network of this search space "
+                             f"{constraint.shortfall(value, limit, limits.precision)}"))
+    return problems

@@ -26,6 +26,7 @@ import random
 from collections.abc import Sequence
 from collections.abc import Set as AbstractSet
 
+from search_space.constraints import Limits
 from search_space.genome import Genome
 from search_space.mutation import MutationReach, Offspring, Proposal, _check_reach, _Mutator, collect_children
 from search_space.pareto import Point, binary_tournament, standings, survivor_selection
@@ -78,7 +79,7 @@ def nsga2_children(
     population: Sequence[Member],
     space: SearchSpace,
     n_children: int,
-    flops_threshold: int,
+    limits: Limits,
     rng: random.Random,
     mutation: MutationReach = STEP,
     seen: AbstractSet[str] = frozenset(),
@@ -88,7 +89,7 @@ def nsga2_children(
 
     The tournament draws two distinct members uniformly; the lower Pareto rank wins, then the
     larger crowding distance, then the younger. Each child and rejected genome names its
-    parent in ``parent_id``; over-threshold and duplicate genomes are handled as in
+    parent in ``parent_id``; genomes that break a constraint of ``limits`` and duplicates are handled as in
     :func:`~search_space.strategies.aging_children`. After ``max_attempts`` attempts (default
     ``NSGA2_ATTEMPTS_PER_CHILD * n_children``), ``ChildGenerationError``.
     """
@@ -109,7 +110,7 @@ def nsga2_children(
         return Proposal(m.child, m.action, parent.id)
 
     tries = f"mutations of binary tournament winners (population {len(population)})"
-    return collect_children(propose, n_children, flops_threshold, limit, tries, seen)
+    return collect_children(propose, n_children, limits, limit, tries, seen)
 
 
 class Nsga2(Strategy):
@@ -121,7 +122,8 @@ class Nsga2(Strategy):
     multi_objective = True
 
     def admission(self, admitting: Admitting) -> list[Problem]:
-        """The first generations sample the space: some network of it fits under the run's threshold."""
+        """The first generations sample the space: some network of it fits under the run's threshold and within
+        every memory constraint."""
         return smallest_fits(admitting)
 
     def propose(self, proposing: Proposing) -> Offspring:
@@ -130,7 +132,7 @@ class Nsga2(Strategy):
         population = nsga2_population(p.history.members(), p.params["population"])
         if len(population) < p.params["population"]:  # the initial population: random samples
             return sample_generation(p)
-        return nsga2_children(population, p.space, p.children, p.flops_threshold, p.rng, mutation=p.mutation,
+        return nsga2_children(population, p.space, p.children, p.limits, p.rng, mutation=p.mutation,
                               seen=p.history.seen())
 
 

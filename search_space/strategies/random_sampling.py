@@ -12,6 +12,7 @@ import dataclasses
 import random
 from collections.abc import Set as AbstractSet
 
+from search_space.constraints import Limits
 from search_space.mutation import ChildGenerationError, Offspring, Proposal, collect_children
 from search_space.registry import Problem
 from search_space.space import SearchSpace, random_genome
@@ -36,15 +37,15 @@ proposed in the request that submits it, and that request's work stays bounded. 
 def random_children(
     space: SearchSpace,
     n_children: int,
-    flops_threshold: int,
+    limits: Limits,
     rng: random.Random,
     seen: AbstractSet[str] = frozenset(),
     max_attempts: int | None = None,
 ) -> Offspring:
-    """``n_children`` distinct uniform samples of ``space`` of at most ``flops_threshold`` Flops.
+    """``n_children`` distinct uniform samples of ``space`` within every constraint of ``limits``.
 
-    Each attempt is one :func:`~search_space.space.random_genome` draw; over-threshold
-    draws are recorded once and redrawn, draws in ``seen`` (canonical string or hash) or
+    Each attempt is one :func:`~search_space.space.random_genome` draw; draws that break a
+    constraint are recorded once and redrawn, draws in ``seen`` (canonical string or hash) or
     already drawn are redrawn unrecorded. Children have ``action`` ``"random sample"`` and no parent.
     After ``max_attempts`` draws (default ``RANDOM_ATTEMPTS_PER_CHILD * n_children``, at most
     :data:`RANDOM_ATTEMPTS_PER_GENERATION`)
@@ -56,11 +57,11 @@ def random_children(
     def propose() -> Proposal:
         return Proposal(random_genome(rng, space), RANDOM_SAMPLE_ACTION)
 
-    return collect_children(propose, n_children, flops_threshold, limit, "random samples of the space", seen)
+    return collect_children(propose, n_children, limits, limit, "random samples of the space", seen)
 
 
 def sample_generation(proposing: Proposing) -> Offspring:
-    """:func:`random_children` of a run, its over-threshold draws counted (``attempts``), not recorded one by one.
+    """:func:`random_children` of a run, its rejected draws counted (``attempts``), not recorded one by one.
 
     Under a small threshold most uniform draws of the space are over it (about 870 per child
     at ×0.25 of 13.4 MFlops): they are not mutations of anything worth a row each. Genomes
@@ -68,7 +69,7 @@ def sample_generation(proposing: Proposing) -> Offspring:
     """
     p = proposing
     try:
-        offspring = random_children(p.space, p.children, p.flops_threshold, p.rng, seen=p.history.seen())
+        offspring = random_children(p.space, p.children, p.limits, p.rng, seen=p.history.seen())
     except ChildGenerationError as exc:
         raise ChildGenerationError(str(exc), exc.children, (), exc.attempts) from None
     return dataclasses.replace(offspring, rejected=())
@@ -77,7 +78,7 @@ def sample_generation(proposing: Proposing) -> Offspring:
 class RandomSampling(Strategy):
     name = "random"
     title = "random sampling"
-    description = "uniform samples of the space under the threshold: the baseline"
+    description = "uniform samples of the space within the constraints: the baseline"
     inherits = False
     no_inherit_reason = "a random sample has no parent to inherit from"
     mutates = False

@@ -42,7 +42,8 @@ def submit_search(
     model gives no default, a search over the size caps
     (thresholds × children × generations, and thresholds × children), or one whose first
     generation cannot be spawned (fewer distinct mutations of the start genome under a
-    threshold than children asked for).
+    threshold, or within the device's memories at the search's precision, than children asked
+    for; no network of the space within them).
     """
     try:
         dataset = get_dataset(body.dataset, settings.datasets_dir, team_id=team.id)
@@ -56,7 +57,7 @@ def submit_search(
         base_flops = body.base_flops_on(device.profile)
     except ValueError as exc:
         raise invalid(("body", "base_flops"), str(exc).removeprefix("base_flops: ")) from None
-    problems = admission_problems(body, settings, base_flops)
+    problems = admission_problems(body, settings, base_flops, device.profile)
     if problems:
         raise invalid_many(problems)
     search_id = control.create_search(new_search(team.id, body, dataset, device.profile, body.resolved_space(),

@@ -45,8 +45,9 @@ class CandidateOut(Out):
     genome: GenomeJSON = Field(description="The genome (CONTRACT §1)")
     canonical: str = Field(description="Canonical string form of the genome")
     hash: str = Field(description="16-hex-digit hash of the canonical form")
-    status: CandidateStatus = Field(description=f"{spelled(CandidateStatus)}: rejected is over the Flops threshold "
-                                    "(never trained), cached reuses the result of an identical genome")
+    status: CandidateStatus = Field(description=f"{spelled(CandidateStatus)}: rejected broke one of the search's "
+                                    "constraints (never trained; see rejection_reason), cached reuses the result of "
+                                    "an identical genome")
     mutation: str | None = Field(description="What the mutation R_m changed in the parent")
     flops: int = Field(description=FLOPS_TEXT)
     params: int = Field(description="Trainable parameters (count)")
@@ -57,10 +58,14 @@ class CandidateOut(Out):
                                               "precision, bytes (null: recorded before it was predicted)")
     predicted_tflite_bytes: int | None = Field(description="The .tflite file predicted at the search's precision, "
                                                "bytes (null: recorded before it was predicted)")
-    fits_device: bool = Field(description="Whether weights fit in flash and peak activations in SRAM")
+    fits_device: bool = Field(description="Whether it runs on the search's device: the predicted arena in SRAM and "
+                              "the predicted .tflite in flash, at the search's precision (a candidate recorded "
+                              "before those were predicted: float32 peak activations and weights)")
     judged_by: JudgedBy | None = Field(description="The device profile and Flops threshold that judged it "
                                        "(null when they were not recorded)")
-    rejection_reason: str | None = Field(description="Why a rejected child was never trained")
+    rejection_reason: str | None = Field(description="Why a rejected child was never trained: the constraint it "
+                                         "broke and both figures, e.g. 'flops_over_threshold: 14000000 > 13400000 "
+                                         "flops' or 'sram: 1,108,480 > 327,680 bytes (fp32 arena)'")
     val_accuracy: ValAccuracy | None = Field(
         description="Per-class pixel accuracy on the validation split (null until trained, or when a class is "
         "absent from the validation split)"
@@ -98,7 +103,8 @@ class CandidateColumns(Out):
     predicted_latency_s: list[float] = Field(description="Predicted latency on the search's device, seconds")
     val_accuracy_mean: list[float | None] = Field(description="Mean per-class validation accuracy (null untrained)")
     penalty: list[float | None] = Field(description="Selection penalty (null untrained)")
-    fits_device: list[bool] = Field(description="Whether each network fits the device's SRAM and flash")
+    fits_device: list[bool] = Field(description="Whether each network fits the device's SRAM and flash at the "
+                                    "search's precision (as a candidate's fits_device)")
     canonical: list[str] = Field(description="Canonical string of each genome")
 
 

@@ -37,7 +37,7 @@ class Throwaway(Strategy):
         def draw() -> Proposal:
             return Proposal(random_genome(p.rng, p.space), ACTION)
 
-        return collect_children(draw, p.children, p.flops_threshold, 10_000 * p.children, "throwaway draws",
+        return collect_children(draw, p.children, p.limits, 10_000 * p.children, "throwaway draws",
                                 p.history.seen())
 
 

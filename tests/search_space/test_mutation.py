@@ -11,11 +11,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from search_space.constraints import LATENCY, REJECTED_OVER_THRESHOLD
 from search_space.cost import genome_flops
 from search_space.genome import Block, Genome
 from search_space.mutation import (
     ACTION_KINDS,
-    REJECTED_OVER_THRESHOLD,
     ChildGenerationError,
     Mutation,
     distinct_children,
@@ -24,6 +24,7 @@ from search_space.mutation import (
 )
 from search_space.reaches import REACHES
 from search_space.space import DEFAULT_SPACE, IntRange, SearchSpace, in_search_space, minimal_parent, random_genome
+from testkit.limits import flops_only
 from tests.search_space.strategies import genomes
 
 BLOCK_PARAMS = ("kernel_size", "filters", "expand_filters", "activation", "stride")
@@ -414,7 +415,7 @@ def test_mutation_stays_inside_narrowed_spaces(space_and_parent: tuple[SearchSpa
 
 def test_spawn_children_without_rejection() -> None:
     parent = random_genome(random.Random(1))
-    off = spawn_children(parent, DEFAULT_SPACE, 8, 10**12, random.Random(0))
+    off = spawn_children(parent, DEFAULT_SPACE, 8, flops_only(10**12), random.Random(0))
     assert len(off.children) == 8
     assert off.rejected == ()
     assert len({c.genome for c in off.children}) == 8
@@ -428,13 +429,14 @@ def test_spawn_children_without_rejection() -> None:
 def test_spawn_children_rejects_over_threshold_and_records_them() -> None:
     parent = random_genome(random.Random(4))
     threshold = genome_flops(parent)  # about half of the children grow, half shrink
-    off = spawn_children(parent, DEFAULT_SPACE, 8, threshold, random.Random(0))
+    off = spawn_children(parent, DEFAULT_SPACE, 8, flops_only(threshold), random.Random(0))
     assert len(off.children) == 8
     assert len({c.genome for c in off.children}) == 8
     assert all(c.flops <= threshold for c in off.children)
     assert off.rejected, "a threshold at the parent's flops rejects some children"
     for r in off.rejected:
-        assert r.reason == REJECTED_OVER_THRESHOLD == "flops_over_threshold"
+        assert (r.constraint, r.reason) == (LATENCY, f"flops_over_threshold: {r.flops} > {threshold} flops")
+        assert r.reason.startswith(REJECTED_OVER_THRESHOLD)
         assert r.flops == genome_flops(r.genome) > threshold
         assert r.genome != parent and in_search_space(r.genome)
         assert r.action
@@ -447,26 +449,26 @@ def test_a_child_exactly_at_the_threshold_is_accepted() -> None:
     space, parent, expected = ONLY_ACTION["input_size"]
     (only_child,) = expected
     flops = genome_flops(only_child)
-    off = spawn_children(parent, space, 1, flops, random.Random(0))
+    off = spawn_children(parent, space, 1, flops_only(flops), random.Random(0))
     assert [c.genome for c in off.children] == [only_child]
     with pytest.raises(ChildGenerationError) as info:
-        spawn_children(parent, space, 1, flops - 1, random.Random(0))
+        spawn_children(parent, space, 1, flops_only(flops - 1), random.Random(0))
     assert [r.genome for r in info.value.rejected] == [only_child]
 
 
 def test_spawn_children_gives_up_after_bounded_attempts() -> None:
     parent = random_genome(random.Random(2))
     with pytest.raises(ChildGenerationError) as info:
-        spawn_children(parent, DEFAULT_SPACE, 8, 0, random.Random(0))
+        spawn_children(parent, DEFAULT_SPACE, 8, flops_only(0), random.Random(0))
     err = info.value
     assert err.attempts == 50 * 8
     assert err.children == ()
-    assert err.rejected and all(r.flops > 0 and r.reason == REJECTED_OVER_THRESHOLD for r in err.rejected)
+    assert err.rejected and all(r.flops > 0 and r.constraint == LATENCY for r in err.rejected)
     assert "found 0 of 8 children under 0 flops after 400 mutations" in str(err)
     assert parent.canonical() in str(err)
 
     with pytest.raises(ChildGenerationError) as info:
-        spawn_children(parent, DEFAULT_SPACE, 8, 0, random.Random(0), max_attempts=5)
+        spawn_children(parent, DEFAULT_SPACE, 8, flops_only(0), random.Random(0), max_attempts=5)
     assert info.value.attempts == 5
     assert "after 5 mutations" in str(info.value)
 
@@ -475,7 +477,7 @@ def test_spawn_children_gives_up_when_too_few_distinct_children_exist() -> None:
     space, parent, expected = ONLY_ACTION["head_filters"]
     assert len(expected) == 2
     with pytest.raises(ChildGenerationError) as info:
-        spawn_children(parent, space, 3, 10**12, random.Random(0))
+        spawn_children(parent, space, 3, flops_only(10**12), random.Random(0))
     assert {c.genome for c in info.value.children} == expected
     assert info.value.rejected == ()
     assert "found 2 of 3" in str(info.value)
@@ -484,18 +486,18 @@ def test_spawn_children_gives_up_when_too_few_distinct_children_exist() -> None:
 def test_spawn_children_is_deterministic_for_a_seed() -> None:
     parent = random_genome(random.Random(8))
     threshold = genome_flops(parent)
-    a = spawn_children(parent, DEFAULT_SPACE, 8, threshold, random.Random(42))
-    b = spawn_children(parent, DEFAULT_SPACE, 8, threshold, random.Random(42))
-    c = spawn_children(parent, DEFAULT_SPACE, 8, threshold, random.Random(43))
+    a = spawn_children(parent, DEFAULT_SPACE, 8, flops_only(threshold), random.Random(42))
+    b = spawn_children(parent, DEFAULT_SPACE, 8, flops_only(threshold), random.Random(42))
+    c = spawn_children(parent, DEFAULT_SPACE, 8, flops_only(threshold), random.Random(43))
     assert a == b
     assert a != c
 
 
 def test_spawn_children_argument_errors() -> None:
     with pytest.raises(ValueError, match="n_children: must be at least 1"):
-        spawn_children(minimal_parent(), DEFAULT_SPACE, 0, 10**9, random.Random(0))
+        spawn_children(minimal_parent(), DEFAULT_SPACE, 0, flops_only(10**9), random.Random(0))
     with pytest.raises(ValueError, match="outside the search space"):
-        spawn_children(minimal_parent().replace(input_size=30), DEFAULT_SPACE, 1, 10**9, random.Random(0))
+        spawn_children(minimal_parent().replace(input_size=30), DEFAULT_SPACE, 1, flops_only(10**9), random.Random(0))
 
 
 def test_child_generation_error_still_builds_from_a_message() -> None:
@@ -512,12 +514,12 @@ def test_a_genome_rejected_again_is_recorded_once() -> None:
     threshold = genome_flops(smaller)
     assert genome_flops(larger) > threshold
     with pytest.raises(ChildGenerationError) as info:
-        spawn_children(parent, space, 2, threshold, random.Random(0), max_attempts=40)
+        spawn_children(parent, space, 2, flops_only(threshold), random.Random(0), max_attempts=40)
     err = info.value
     assert err.attempts == 40
     assert [c.genome for c in err.children] == [smaller]
     assert [(r.genome, r.flops, r.reason) for r in err.rejected] == [
-        (larger, genome_flops(larger), "flops_over_threshold")
+        (larger, genome_flops(larger), f"flops_over_threshold: {genome_flops(larger)} > {threshold} flops")
     ]
     assert [r.action for r in err.rejected] == ["head_filters 8->10"]
 
@@ -527,22 +529,22 @@ def test_distinct_children_counts_what_spawning_can_find():
     parent = minimal_parent(space)
     n = distinct_children(parent, space)
     assert n == 14
-    offspring = spawn_children(parent, space, n, 10**12, random.Random(0), max_attempts=10_000)
+    offspring = spawn_children(parent, space, n, flops_only(10**12), random.Random(0), max_attempts=10_000)
     assert len({c.genome for c in offspring.children}) == n
     with pytest.raises(ChildGenerationError):
-        spawn_children(parent, space, n + 1, 10**12, random.Random(0), max_attempts=10_000)
+        spawn_children(parent, space, n + 1, flops_only(10**12), random.Random(0), max_attempts=10_000)
 
 
 def test_distinct_children_under_a_threshold():
     space = SearchSpace()
     parent = minimal_parent(space)
-    fits = distinct_children(parent, space, 200_000)
+    fits = distinct_children(parent, space, flops_only(200_000))
     assert 0 < fits < distinct_children(parent, space)
-    offspring = spawn_children(parent, space, fits, 200_000, random.Random(1), max_attempts=10_000)
+    offspring = spawn_children(parent, space, fits, flops_only(200_000), random.Random(1), max_attempts=10_000)
     assert all(c.flops <= 200_000 for c in offspring.children)
     with pytest.raises(ChildGenerationError):
-        spawn_children(parent, space, fits + 1, 200_000, random.Random(1), max_attempts=10_000)
-    assert distinct_children(parent, space, 100_000) == 0  # below the parent, nothing one step away fits
+        spawn_children(parent, space, fits + 1, flops_only(200_000), random.Random(1), max_attempts=10_000)
+    assert distinct_children(parent, space, flops_only(100_000)) == 0  # below the parent, nothing one step away fits
 
 
 # -- mutation reach: step and resample --------------------------------------------------------
@@ -588,13 +590,13 @@ def test_step_is_the_default_draw_for_draw() -> None:
         assert mutate(parent, DEFAULT_SPACE, a, "step") == mutate(parent, DEFAULT_SPACE, b)
         assert a.random() == b.random(), "the same number of draws"
         if seed < 20:
-            assert distinct_children(parent, DEFAULT_SPACE, 3_000_000, "step") == distinct_children(
-                parent, DEFAULT_SPACE, 3_000_000
-            )
+            assert distinct_children(parent, DEFAULT_SPACE, flops_only(3_000_000), "step") == distinct_children(
+                parent, DEFAULT_SPACE, flops_only(3_000_000))
     parent = random_genome(random.Random(8))
     threshold = genome_flops(parent)
-    assert spawn_children(parent, DEFAULT_SPACE, 8, threshold, random.Random(42), mutation="step") == spawn_children(
-        parent, DEFAULT_SPACE, 8, threshold, random.Random(42)
+    limits = flops_only(threshold)
+    assert spawn_children(parent, DEFAULT_SPACE, 8, limits, random.Random(42), mutation="step") == spawn_children(
+        parent, DEFAULT_SPACE, 8, limits, random.Random(42)
     )
 
 
@@ -693,7 +695,7 @@ def test_resample_stays_inside_narrowed_spaces(space_and_parent: tuple[SearchSpa
 def test_spawn_children_with_resample() -> None:
     parent = minimal_parent()
     threshold = 1_000_000
-    off = spawn_children(parent, DEFAULT_SPACE, 8, threshold, random.Random(0), mutation="resample")
+    off = spawn_children(parent, DEFAULT_SPACE, 8, flops_only(threshold), random.Random(0), mutation="resample")
     assert len({c.genome for c in off.children}) == 8
     assert all(c.flops <= threshold and in_search_space(c.genome) and c.parent_id is None for c in off.children)
     assert all(r.flops > threshold and r.parent_id is None for r in off.rejected)
@@ -705,6 +707,6 @@ def test_an_unknown_reach_is_refused() -> None:
     with pytest.raises(ValueError, match="mutation: must be one of step, resample"):
         mutate(minimal_parent(), DEFAULT_SPACE, random.Random(0), "wide")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="mutation: must be one of step, resample"):
-        spawn_children(minimal_parent(), DEFAULT_SPACE, 1, 10**9, random.Random(0), mutation="wide")  # type: ignore[arg-type]
+        spawn_children(minimal_parent(), DEFAULT_SPACE, 1, flops_only(10**9), random.Random(0), mutation="wide")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="mutation: must be one of step, resample"):
         distinct_children(minimal_parent(), DEFAULT_SPACE, mutation="wide")  # type: ignore[arg-type]

@@ -8,10 +8,11 @@ from dataclasses import dataclass, replace
 
 import pytest
 
+from search_space.constraints import LATENCY, REJECTED_OVER_THRESHOLD
 from search_space.cost import genome_flops
 from search_space.devices import STM32F746G_DISCO
 from search_space.genome import Genome
-from search_space.mutation import REJECTED_OVER_THRESHOLD, ChildGenerationError, Mutation
+from search_space.mutation import ChildGenerationError, Mutation
 from search_space.pareto import Objectives, genome_objectives, standings, survivor_selection
 from search_space.registry import resolve_parameters
 from search_space.space import DEFAULT_SPACE, in_search_space, random_genome
@@ -24,6 +25,7 @@ from search_space.strategies import (
     nsga2_children,
     nsga2_population,
 )
+from testkit.limits import flops_only
 from tests.search_space.test_mutation import diff_kind
 
 
@@ -61,7 +63,7 @@ class History:
 def proposing(history: Sequence[Member], population: int, children: int = 4, threshold: int = 10**12,
               seed: int = 0) -> Proposing:
     params = resolve_parameters(NSGA2.parameters, {"population": population}, children)
-    return Proposing(space=DEFAULT_SPACE, children=children, flops_threshold=threshold, rng=random.Random(seed),
+    return Proposing(space=DEFAULT_SPACE, children=children, limits=flops_only(threshold), rng=random.Random(seed),
                      mutation="step", params=params, parent=history[0].genome if history else random_genome(
                          random.Random(0)), history=History(history))
 
@@ -110,32 +112,33 @@ def test_children_are_mutations_of_tournament_winners_and_the_worst_never_wins()
     population = members(8, seed=2)
     by_id = {m.id: m for m in population}
     threshold = sorted(genome_flops(m.genome) for m in population)[4]
-    off = nsga2_children(population, DEFAULT_SPACE, 8, threshold, random.Random(0))
+    off = nsga2_children(population, DEFAULT_SPACE, 8, flops_only(threshold), random.Random(0))
     assert len({c.genome for c in off.children}) == 8
     for c in off.children:
         assert c.parent_id in by_id and in_search_space(c.genome)
         assert c.flops == genome_flops(c.genome) <= threshold
         diff_kind(by_id[c.parent_id].genome, Mutation(c.genome, c.action))
     for r in off.rejected:
-        assert r.parent_id in by_id and r.reason == REJECTED_OVER_THRESHOLD and r.flops > threshold
+        assert r.parent_id in by_id and r.constraint == LATENCY and r.flops > threshold
+        assert r.reason.startswith(REJECTED_OVER_THRESHOLD)
     youngest_first = sorted(population, key=lambda m: -m.order)
     standing = standings([m.objectives.point for m in youngest_first if m.objectives])
     worst = youngest_first[standing.index(len(population) - 1)]
     parents = {c.parent_id for c in off.children} | {r.parent_id for r in off.rejected}
     assert len(parents) > 2 and worst.id not in parents, "the worst loses every tournament of two"
-    assert nsga2_children(population, DEFAULT_SPACE, 8, threshold, random.Random(0)) == off
+    assert nsga2_children(population, DEFAULT_SPACE, 8, flops_only(threshold), random.Random(0)) == off
 
 
 def test_children_argument_errors_and_giving_up() -> None:
     population = members(3)
     with pytest.raises(ValueError, match="population: must hold at least one member"):
-        nsga2_children([], DEFAULT_SPACE, 1, 10**9, random.Random(0))
+        nsga2_children([], DEFAULT_SPACE, 1, flops_only(10**9), random.Random(0))
     with pytest.raises(ValueError, match="mutation: must be one of step, resample"):
-        nsga2_children(population, DEFAULT_SPACE, 1, 10**9, random.Random(0), "wide")
+        nsga2_children(population, DEFAULT_SPACE, 1, flops_only(10**9), random.Random(0), "wide")
     with pytest.raises(ValueError, match="has no objectives"):
-        nsga2_children([replace(population[0], objectives=None)], DEFAULT_SPACE, 1, 10**9, random.Random(0))
+        nsga2_children([replace(population[0], objectives=None)], DEFAULT_SPACE, 1, flops_only(10**9), random.Random(0))
     with pytest.raises(ChildGenerationError) as info:
-        nsga2_children(population, DEFAULT_SPACE, 2, 0, random.Random(0))
+        nsga2_children(population, DEFAULT_SPACE, 2, flops_only(0), random.Random(0))
     assert info.value.attempts == NSGA2_ATTEMPTS_PER_CHILD * 2 and "binary tournament winners" in str(info.value)
 
 

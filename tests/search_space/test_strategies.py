@@ -10,9 +10,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from search_space.constraints import LATENCY, REJECTED_OVER_THRESHOLD
 from search_space.cost import genome_flops
 from search_space.genome import Genome
-from search_space.mutation import REJECTED_OVER_THRESHOLD, ChildGenerationError, Mutation
+from search_space.mutation import ChildGenerationError, Mutation
 from search_space.space import DEFAULT_SPACE, IntRange, in_search_space, minimal_parent, random_genome
 from search_space.strategies import (
     AGING,
@@ -28,6 +29,7 @@ from search_space.strategies import (
     random_children,
     tournament,
 )
+from testkit.limits import flops_only
 from tests.search_space.test_mutation import FROZEN_PARENT, diff_kind, frozen_space
 
 BASE_FLOPS = 13_400_000
@@ -49,7 +51,7 @@ def test_strategy_names() -> None:
 
 def test_random_children_respect_the_threshold() -> None:
     threshold = BASE_FLOPS
-    off = random_children(DEFAULT_SPACE, 4, threshold, random.Random(0))
+    off = random_children(DEFAULT_SPACE, 4, flops_only(threshold), random.Random(0))
     assert len({c.genome for c in off.children}) == 4
     for c in off.children:
         assert c.flops == genome_flops(c.genome) <= threshold
@@ -58,21 +60,22 @@ def test_random_children_respect_the_threshold() -> None:
     assert off.rejected, "most uniform draws of the default space are over 13.4 MFlops"
     for r in off.rejected:
         assert r.flops == genome_flops(r.genome) > threshold
-        assert (r.reason, r.action, r.parent_id) == (REJECTED_OVER_THRESHOLD, RANDOM_SAMPLE_ACTION, None)
+        assert (r.constraint, r.action, r.parent_id) == (LATENCY, RANDOM_SAMPLE_ACTION, None)
+        assert r.reason == f"{REJECTED_OVER_THRESHOLD}: {r.flops} > {threshold} flops"
     assert off.attempts == len(off.children) + len(off.rejected)  # no repeats in so large a space
-    assert random_children(DEFAULT_SPACE, 4, threshold, random.Random(0)) == off
+    assert random_children(DEFAULT_SPACE, 4, flops_only(threshold), random.Random(0)) == off
 
 
 def test_random_children_under_the_smallest_multiplier_with_the_default_attempts() -> None:
     # about 870 draws per child fit 0.25 x 13.4 MFlops (0.115 % of uniform draws)
     threshold = BASE_FLOPS // 4
-    off = random_children(DEFAULT_SPACE, 2, threshold, random.Random(1))
+    off = random_children(DEFAULT_SPACE, 2, flops_only(threshold), random.Random(1))
     assert len(off.children) == 2 and all(c.flops <= threshold for c in off.children)
     assert off.attempts > 50 * 2, "spawn_children's default would not have been enough"
 
 
 def test_random_children_record_each_rejected_genome_once() -> None:
-    off = random_children(HEADS_SPACE, 3, HEADS_THRESHOLD, random.Random(0))
+    off = random_children(HEADS_SPACE, 3, flops_only(HEADS_THRESHOLD), random.Random(0))
     assert {c.genome for c in off.children} == {HEADS[4], HEADS[5], HEADS[6]}
     assert off.attempts > 5, "five genomes are drawn again and again"
     assert sorted(r.genome.head_filters for r in off.rejected) == [7, 8]
@@ -80,11 +83,11 @@ def test_random_children_record_each_rejected_genome_once() -> None:
 
 def test_random_children_skip_seen_hashes_without_recording_them() -> None:
     seen = frozenset({HEADS[4].hash(), HEADS[5].hash(), HEADS[8].hash()})
-    off = random_children(HEADS_SPACE, 1, HEADS_THRESHOLD, random.Random(0), seen=seen)
+    off = random_children(HEADS_SPACE, 1, flops_only(HEADS_THRESHOLD), random.Random(0), seen=seen)
     assert [c.genome for c in off.children] == [HEADS[6]]
     assert {r.genome for r in off.rejected} <= {HEADS[7]}
     with pytest.raises(ChildGenerationError) as info:
-        random_children(HEADS_SPACE, 2, HEADS_THRESHOLD, random.Random(0), seen=seen, max_attempts=200)
+        random_children(HEADS_SPACE, 2, flops_only(HEADS_THRESHOLD), random.Random(0), seen=seen, max_attempts=200)
     err = info.value
     assert [c.genome for c in err.children] == [HEADS[6]]
     assert [r.genome for r in err.rejected] == [HEADS[7]]
@@ -98,18 +101,18 @@ def test_seen_may_hold_canonical_strings_hashes_or_both() -> None:
         frozenset({HEADS[4].hash(), HEADS[5].hash()}),
         frozenset({HEADS[4].canonical(), HEADS[5].hash()}),
     ):
-        off = random_children(HEADS_SPACE, 1, HEADS_THRESHOLD, random.Random(0), seen=seen)
+        off = random_children(HEADS_SPACE, 1, flops_only(HEADS_THRESHOLD), random.Random(0), seen=seen)
         assert [c.genome for c in off.children] == [HEADS[6]]
 
 
 def test_random_children_give_up_after_bounded_attempts() -> None:
     with pytest.raises(ChildGenerationError) as info:
-        random_children(HEADS_SPACE, 1, 0, random.Random(0))
+        random_children(HEADS_SPACE, 1, flops_only(0), random.Random(0))
     err = info.value
     assert err.attempts == RANDOM_ATTEMPTS_PER_CHILD * 1
     assert err.children == () and {r.genome for r in err.rejected} == set(HEADS.values())
     with pytest.raises(ValueError, match="n_children: must be at least 1"):
-        random_children(HEADS_SPACE, 0, HEADS_THRESHOLD, random.Random(0))
+        random_children(HEADS_SPACE, 0, flops_only(HEADS_THRESHOLD), random.Random(0))
 
 
 # -- aging_population and tournament ---------------------------------------------------------------
@@ -199,7 +202,7 @@ def test_aging_children_are_one_mutation_of_a_population_member(mutation: str) -
     population = members(10, seed=2)
     by_id = {m.id: m for m in population}
     threshold = sorted(genome_flops(m.genome) for m in population)[5]
-    off = aging_children(population, 3, DEFAULT_SPACE, 8, threshold, random.Random(0), mutation)  # type: ignore[arg-type]
+    off = aging_children(population, 3, DEFAULT_SPACE, 8, flops_only(threshold), random.Random(0), mutation)  # type: ignore[arg-type]
     assert len({c.genome for c in off.children}) == 8
     for c in off.children:
         assert c.parent_id in by_id
@@ -209,24 +212,24 @@ def test_aging_children_are_one_mutation_of_a_population_member(mutation: str) -
         diff_kind(parent, Mutation(c.genome, c.action))  # the action names the one change
     assert off.rejected, "half the population is over the threshold already"
     for r in off.rejected:
-        assert r.parent_id in by_id and r.reason == REJECTED_OVER_THRESHOLD and r.flops > threshold
+        assert r.parent_id in by_id and r.constraint == LATENCY and r.flops > threshold
         diff_kind(by_id[r.parent_id].genome, Mutation(r.genome, r.action))
     assert len({r.genome for r in off.rejected}) == len(off.rejected)
-    again = aging_children(population, 3, DEFAULT_SPACE, 8, threshold, random.Random(0), mutation)  # type: ignore[arg-type]
+    again = aging_children(population, 3, DEFAULT_SPACE, 8, flops_only(threshold), random.Random(0), mutation)  # type: ignore[arg-type]
     assert again == off
 
 
 def test_aging_children_of_a_tournament_over_everything_all_come_from_the_best() -> None:
     population = members(6, seed=4)
     best = min(population, key=lambda m: m.penalty)
-    off = aging_children(population, 6, DEFAULT_SPACE, 5, 10**12, random.Random(0))
+    off = aging_children(population, 6, DEFAULT_SPACE, 5, flops_only(10**12), random.Random(0))
     assert {c.parent_id for c in off.children} == {best.id}
     assert off.rejected == ()
 
 
 def test_aging_children_use_many_parents_with_a_small_sample() -> None:
     population = members(10, seed=5)
-    off = aging_children(population, 2, DEFAULT_SPACE, 12, 10**12, random.Random(0))
+    off = aging_children(population, 2, DEFAULT_SPACE, 12, flops_only(10**12), random.Random(0))
     parents = {c.parent_id for c in off.children}
     assert len(parents) > 2
     worst = max(population, key=lambda m: m.penalty)
@@ -238,11 +241,11 @@ def test_aging_children_skip_seen_hashes() -> None:
     space = HEADS_SPACE
     parent = Member(1, HEADS[6], 0.1, order=0)
     seen = frozenset({HEADS[4].hash(), HEADS[7].hash()})
-    off = aging_children([parent], 1, space, 2, 10**12, random.Random(0), "resample", seen=seen)
+    off = aging_children([parent], 1, space, 2, flops_only(10**12), random.Random(0), "resample", seen=seen)
     assert {c.genome for c in off.children} == {HEADS[5], HEADS[8]}
     assert all(c.parent_id == 1 for c in off.children)
     with pytest.raises(ChildGenerationError) as info:
-        aging_children([parent], 1, space, 3, 10**12, random.Random(0), "resample", seen=seen)
+        aging_children([parent], 1, space, 3, flops_only(10**12), random.Random(0), "resample", seen=seen)
     assert info.value.attempts == AGING_ATTEMPTS_PER_CHILD * 3
     assert "found 2 of 3 children" in str(info.value)
 
@@ -250,7 +253,7 @@ def test_aging_children_skip_seen_hashes() -> None:
 def test_aging_children_give_up_when_nothing_fits() -> None:
     population = members(4, seed=6)
     with pytest.raises(ChildGenerationError) as info:
-        aging_children(population, 2, DEFAULT_SPACE, 3, 0, random.Random(0), max_attempts=30)
+        aging_children(population, 2, DEFAULT_SPACE, 3, flops_only(0), random.Random(0), max_attempts=30)
     err = info.value
     assert err.attempts == 30 and err.children == ()
     assert err.rejected and all(r.parent_id in {m.id for m in population} for r in err.rejected)
@@ -260,13 +263,13 @@ def test_aging_children_give_up_when_nothing_fits() -> None:
 def test_aging_children_argument_errors() -> None:
     population = members(3)
     with pytest.raises(ValueError, match="population: must hold at least one member"):
-        aging_children([], 2, DEFAULT_SPACE, 1, 10**9, random.Random(0))
+        aging_children([], 2, DEFAULT_SPACE, 1, flops_only(10**9), random.Random(0))
     with pytest.raises(ValueError, match="sample_size: must be at least 1"):
-        aging_children(population, 0, DEFAULT_SPACE, 1, 10**9, random.Random(0))
+        aging_children(population, 0, DEFAULT_SPACE, 1, flops_only(10**9), random.Random(0))
     with pytest.raises(ValueError, match="n_children: must be at least 1"):
-        aging_children(population, 2, DEFAULT_SPACE, 0, 10**9, random.Random(0))
+        aging_children(population, 2, DEFAULT_SPACE, 0, flops_only(10**9), random.Random(0))
     with pytest.raises(ValueError, match="mutation: must be one of step, resample"):
-        aging_children(population, 2, DEFAULT_SPACE, 1, 10**9, random.Random(0), "wide")  # type: ignore[arg-type]
+        aging_children(population, 2, DEFAULT_SPACE, 1, flops_only(10**9), random.Random(0), "wide")  # type: ignore[arg-type]
     outside = [Member(1, minimal_parent().replace(input_size=30), 0.0, order=0)]
     with pytest.raises(ValueError, match="parent is outside the search space: input_size: 30"):
-        aging_children(outside, 1, DEFAULT_SPACE, 1, 10**9, random.Random(0))
+        aging_children(outside, 1, DEFAULT_SPACE, 1, flops_only(10**9), random.Random(0))

@@ -344,7 +344,8 @@ def test_a_board_too_slow_for_a_default_base_needs_one(api_client, auth, store):
 
 def test_candidates_record_the_profile_and_threshold_that_judged_them(api_client, auth, store):
     _post(api_client, auth, "/devices/calibrate", _calibration(sram_bytes=1024))  # no network fits 1 KiB of SRAM
-    search = _post(api_client, auth, "/searches", search_body(device="myboard", flops_multipliers=[0.25, 1.0]))
+    search = _post(api_client, auth, "/searches", search_body(device="myboard", flops_multipliers=[0.25, 1.0],
+                                                                constraints=["latency"]))  # judged by Flops alone
     thresholds = {r["id"]: r["flops_threshold"] for r in search["runs"]}
     profile = _fitted()
     in_transaction(store.session_factory, lambda s: planner.start_search(s, search["id"]))

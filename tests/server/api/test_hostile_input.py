@@ -165,7 +165,8 @@ def test_a_search_of_very_wide_blocks_is_recorded_whole(settings, store, auth):
     orchestrator = Orchestrator(store.session_factory, JobQueue(get_queue(settings)))
     wide = {"expand_filters": {"low": 4096, "high": 4096}, "filters": {"low": 4096, "high": 4096},
             "num_blocks": {"low": 70, "high": 70}}
-    body = search_body(search_space=wide, base_flops=10**13, flops_multipliers=[0.25], children=2)
+    body = search_body(search_space=wide, base_flops=10**13, flops_multipliers=[0.25], children=2,
+                       constraints=["latency"])  # no such network fits a board's memory
     with TestClient(create_app(settings, orchestrator=orchestrator, reconcile=False)) as client:
         response = client.post(f"{API}/searches", json=body, headers=auth)
         assert response.status_code == 201, response.text[:300]
