@@ -120,6 +120,8 @@ class Search(TypedDict):
     epochs: int
     seed: int
     base_flops: int
+    precision: str
+    constraints: list[str]
     progress: SearchProgress
     runs: list[Run]
 

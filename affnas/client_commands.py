@@ -33,7 +33,7 @@ from affnas.client import (
     openapi_document,
 )
 from affnas.errors import CommandError
-from affnas.results_table import CLASSES, CSV_FIELDS, RESULT_FIELDS, as_csv, as_table, result_rows
+from affnas.results_table import CLASSES, CSV_FIELDS, RESULT_FIELDS, as_csv, as_table, result_rows, search_line
 from core.request_fields import FieldKind, RequestField, SchemaError, request_fields
 from core.states import BARRIER_DONE, CandidateStatus, SearchStatus
 from search_space.registry import spoken
@@ -330,6 +330,7 @@ def status_lines(search: Search) -> list[str]:
     progress = search["progress"]
     lines = [
         f"search {search['id']}: {search['status']} (dataset {search['dataset']}, device {search['device']}, "
+        f"{search['precision']} under {', '.join(search['constraints'])}, "
         f"{len(search['runs'])} runs of {search['generations']} generations x {search['children']} children)",
         f"  children {bar(progress['children_done'], progress['children_planned'])}, "
         f"final trainings {progress['finals_done']}/{progress['finals_planned']}",
@@ -393,13 +394,14 @@ def run_status(args: argparse.Namespace) -> int:
 # -- results -------------------------------------------------------------------------------
 def run_results(args: argparse.Namespace) -> int:
     with client_of(args) as client:
-        rows = result_rows(client.search(args.id))
+        search = client.search(args.id)
+    rows = result_rows(search)
     if args.format == "json":
         sys.stdout.write(json.dumps(rows, indent=2) + "\n")
     elif args.format == "csv":
         sys.stdout.write(as_csv(rows))
     else:
-        sys.stdout.write(as_table(rows))
+        sys.stdout.write(search_line(search) + "\n" + as_table(rows))
     return 0
 
 

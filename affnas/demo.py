@@ -259,7 +259,9 @@ def _fmt_acc(acc: dict[str, float] | None) -> str:
 
 
 def _report(client: httpx.Client, search: dict[str, Any], data_dir: Path) -> str:
-    lines = [f"# affnas demo: search {search['id']} ({search['status']})", ""]
+    lines = [f"# affnas demo: search {search['id']} ({search['status']})", "",
+             f"Deployment: {search['precision']}; a child is trained only within {', '.join(search['constraints'])}",
+             ""]
     if search.get("status_reason"):
         lines += [f"Reason: {search['status_reason']}", ""]
     lines += [

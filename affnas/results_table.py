@@ -48,6 +48,13 @@ def result_row(run: Run) -> dict[str, Any]:
     return row
 
 
+def search_line(search: Search) -> str:
+    """What the table's figures are judged by: ``search 3 on stm32f746g-disco: int8, constraints latency, sram,
+    flash``."""
+    return (f"search {search['id']} on {search['device']}: {search['precision']}, "
+            f"constraints {', '.join(search['constraints'])}")
+
+
 def result_rows(search: Search) -> list[dict[str, Any]]:
     return [result_row(run) for run in search["runs"]]
 

@@ -228,6 +228,7 @@ def test_status_shows_each_run_of_a_finished_search(capsys, base, finished):
     assert (status, err) == (0, "")
     search = api_get(base, finished.team_key, f"/searches/{finished.search_id}")
     assert out.startswith(f"search {finished.search_id}: {SearchStatus.SUCCEEDED} (dataset synthetic")
+    assert f"{search['precision']} under {', '.join(search['constraints'])}, " in out.splitlines()[0]
     planned = search["generations"] * search["children"]
     assert f"children [{'#' * 24}] {len(search['runs']) * planned}/{len(search['runs']) * planned}" in out
     for run_ in search["runs"]:
@@ -335,8 +336,11 @@ def test_results_csv_has_a_header_and_a_row_per_run(capsys, base, finished):
 def test_results_table_is_aligned_with_a_row_per_run(capsys, base, finished):
     status, out, _ = run(capsys, "results", str(finished.search_id), "--url", base, "--key", finished.team_key)
     assert status == 0
-    header, *lines = out.splitlines()
-    expected = expected_rows(api_get(base, finished.team_key, f"/searches/{finished.search_id}"))
+    judged_by, header, *lines = out.splitlines()
+    search = api_get(base, finished.team_key, f"/searches/{finished.search_id}")
+    assert judged_by == (f"search {finished.search_id} on {search['device']}: {search['precision']}, constraints "
+                         + ", ".join(search["constraints"]))
+    expected = expected_rows(search)
     assert len(lines) == len(expected)
     column = header.index("genome")
     for line, want in zip(lines, expected, strict=True):

@@ -62,6 +62,11 @@
         + (run ? ` (budget ${fmt.seconds(run.predicted_latency_budget_s)})` : "")],
       ["Fits the device", candidate.fits_device ? "yes" : "no"],
     ];
+    if (candidate.predicted_arena_bytes !== null) {
+      entries.push(["Predicted memory", `${fmt.kib(candidate.predicted_arena_bytes)} ${search.precision} TFLM arena `
+        + `(SRAM ${fmt.kib(device.sram_bytes)}), ${fmt.kib(candidate.predicted_tflite_bytes)} .tflite `
+        + `(flash ${fmt.kib(device.flash_bytes)})`]);
+    }
     if (candidate.rejection_reason) entries.push(["Rejected", candidate.rejection_reason]);
     if (candidate.cached_from) entries.push(["Result reused from", candidateLink(candidate.cached_from)]);
     if (candidate.error) entries.push(["Error", h("span", {class: "error"}, candidate.error)]);

@@ -46,6 +46,8 @@
         ["Device", `${search.device} (${fmt.kib(search.device_profile.sram_bytes)} SRAM, ${fmt.kib(search.device_profile.flash_bytes)} flash)`],
         ["Thresholds", search.flops_multipliers.map(fmt.multiplier).join(" ") + ` of ${fmt.mflops(search.base_flops)}`],
         ["Strategy", h("span", {id: "strategy"}, strategyText(search))],
+        ["Deployment", h("span", {id: "deployment"}, `${search.precision}; a child is trained only within `
+          + `${search.constraints.join(", ")}`)],
         ["Generations", `${search.generations} generations × ${search.children} children per run`],
         ["Training", `${search.epochs} epoch${search.epochs === 1 ? "" : "s"} per child, batch ${search.batch_size}, lr ${search.lr}, seed ${search.seed}; `
                      + `final training up to ${search.recipe.final_epochs} epochs`],

@@ -89,6 +89,8 @@ def test_search_page_draws_one_point_per_trained_candidate(new_tab, live):
     assert tab.page.locator("#runs tbody tr").count() == len(search["runs"])
     assert tab.page.locator("#table-1 tbody tr").count() == len(search["runs"])
     assert tab.page.inner_text("#strategy").startswith("evolution (1, λ); mutations: step; fidelity: full")
+    assert tab.page.inner_text("#deployment") == (f"{search['precision']}; a child is trained only within "
+                                                   + ", ".join(search["constraints"]))
     assert f"over {search['budget']['children_trained']} children trained" in tab.page.inner_text("#budget")
     text = tab.page.inner_text("main")
     assert "null" not in text and "undefined" not in text and "NaN" not in text
