@@ -50,13 +50,14 @@ def test_the_defaults_reject_a_child_over_sram_with_both_figures() -> None:
 
 
 def test_flash_is_judged_on_the_predicted_tflite_at_the_precision() -> None:
-    genome = START
+    genome = _big_but_fast()  # big enough that its int8 weights outweigh the int8 file's quantization parameters
     size = predicted_tflite_bytes(genome, "fp32")
+    assert predicted_tflite_bytes(genome, "int8") < size - 1
     small_flash = DeviceProfile("small-flash", 0.054, 0.2648, sram_bytes=10**9, flash_bytes=size - 1)
     broken = Limits.on(small_flash, 10**12, "fp32").violation(genome)
     assert broken is not None and broken.constraint == FLASH
     assert broken.reason == f"flash: {size:,} > {size - 1:,} bytes (fp32 .tflite)"
-    assert Limits.on(small_flash, 10**12, "int8").violation(genome) is None  # the int8 file is a quarter of it
+    assert Limits.on(small_flash, 10**12, "int8").violation(genome) is None
 
 
 def test_the_first_broken_constraint_in_order_is_named_and_over_flops_costs_no_arena(monkeypatch) -> None:
