@@ -13,6 +13,8 @@ from core.planner.rungs import eta_of, rungs_of
 from core.recipe import Recipe
 from core.results import EpochRecord
 from core.states import FinalStatus, TFLiteStatus
+from search_space.deployment import contradictions, fits_device, predicted_at
+from search_space.devices import DeviceProfile
 from search_space.fidelity import HALVING
 from search_space.genome import Genome
 from search_space.resolve import resolve
@@ -20,7 +22,17 @@ from server.schemas.candidates import CandidateDetail, CandidateOut, Inherited, 
 from server.schemas.common import Progress
 from server.schemas.devices import DeviceOut
 from server.schemas.measurements import BoardMeasurementOut
-from server.schemas.runs import Artifacts, FinalFits, FinalOut, Measured, PredictedFigures, RunOut
+from server.schemas.runs import (
+    Artifacts,
+    Contradiction,
+    Deliverable,
+    FinalFits,
+    FinalOut,
+    Measured,
+    MeasuredFigures,
+    PredictedFigures,
+    RunOut,
+)
 from server.schemas.searches import SearchProgress, SearchSummary, TrainingBudget
 from server.urls import ARTIFACT_FILES, artifact_url
 
@@ -80,13 +92,40 @@ def board_measurement_out(row: BoardMeasurement) -> BoardMeasurementOut:
     )
 
 
-def final_out(row: FinalModel, search_id: int, device: DeviceProfileRow,
+def deliverable_out(search_id: int, run_id: int, precision: str, device: DeviceProfile, candidate: Candidate,
+                    measured: Measured | None) -> Deliverable:
+    """The file at the search's ``precision``: its fit on ``measured`` (TFLM's figures, ``None``: not measured) and
+    where they contradict what the search predicted for ``candidate`` (its row's figures, else worked out)."""
+    predicted = predicted_at(Genome.from_dict(candidate.genome), precision, candidate.predicted_arena_bytes,
+                             candidate.predicted_tflite_bytes)
+    kind = TFLITE_ARTIFACTS[precision]
+    unmeasured = Deliverable(precision=precision, artifact=kind, url=None, fits_device=None, arena_bytes=None,
+                             flash_bytes=None, predicted_arena_bytes=predicted.arena_bytes,
+                             predicted_tflite_bytes=predicted.tflite_bytes, contradictions=[])
+    if measured is None:
+        return unmeasured
+    figures: MeasuredFigures = getattr(measured, precision)
+    found = contradictions(precision, figures.arena_bytes, figures.flash_bytes, predicted.arena_bytes,
+                           predicted.tflite_bytes, device)
+    return unmeasured.model_copy(update={
+        "url": artifact_url(search_id, run_id, kind), "arena_bytes": figures.arena_bytes,
+        "flash_bytes": figures.flash_bytes,
+        "fits_device": fits_device(figures.arena_bytes, figures.flash_bytes, device),
+        "contradictions": [Contradiction(constraint=c.constraint, measured_bytes=c.measured_bytes,
+                                         predicted_bytes=c.predicted_bytes, limit_bytes=c.limit_bytes,
+                                         message=c.message) for c in found],
+    })
+
+
+def final_out(row: FinalModel, search_id: int, device: DeviceProfileRow, precision: str, candidate: Candidate,
               board: Sequence[BoardMeasurement] = ()) -> FinalOut:
-    """The API view of a final model; its TFLite figures from its metrics (``metrics["tflite"]``)."""
+    """The API view of a final model of ``candidate`` in a search shipping ``precision``; its TFLite figures from
+    its metrics (``metrics["tflite"]``)."""
     done = row.status == FinalStatus.SUCCEEDED
     tflite: dict[str, Any] = (row.metrics or {}).get("tflite") or {} if done else {}
     exported = tflite.get("status") == TFLiteStatus.EXPORTED
     measured = Measured.model_validate(tflite["measured"]) if exported else None
+    profile = device.profile()
     return FinalOut(
         status=row.status,
         candidate=row.candidate_id,
@@ -97,10 +136,9 @@ def final_out(row: FinalModel, search_id: int, device: DeviceProfileRow,
         tflite_error=tflite.get("error") or tflite.get("reason"),
         measured=measured,
         predicted=PredictedFigures.model_validate(tflite["predicted"]) if exported else None,
-        fits_device=FinalFits(
-            fp32=measured.fp32.arena_bytes <= device.sram_bytes and measured.fp32.flash_bytes <= device.flash_bytes,
-            int8=measured.int8.arena_bytes <= device.sram_bytes and measured.int8.flash_bytes <= device.flash_bytes,
-        ) if measured is not None else None,
+        fits_device=FinalFits(**{p: fits_device(getattr(measured, p).arena_bytes, getattr(measured, p).flash_bytes,
+                                                profile) for p in TFLITE_ARTIFACTS}) if measured is not None else None,
+        deliverable=deliverable_out(search_id, row.run_id, precision, profile, candidate, measured),
         board=[board_measurement_out(b) for b in board],
         progress=progress(row.progress_epoch, row.progress_loss) if row.status == FinalStatus.RUNNING else None,
         error=row.error,
@@ -113,15 +151,14 @@ def run_out(
     device: DeviceProfileRow,
     best: Candidate | None,
     counts: dict[str, int],
-    final: FinalModel | None,
+    final: FinalOut | None,
     device_names: Mapping[int, str],
-    board: Sequence[BoardMeasurement] = (),
 ) -> RunOut:
     return RunOut(
         id=row.id, multiplier=row.multiplier, flops_threshold=row.flops_threshold,
         predicted_latency_budget_s=device.profile().predicted_latency_s(row.flops_threshold), status=row.status,
         generation=row.generation, best=candidate_out(best, device_names) if best is not None else None,
-        candidate_counts=counts, final=final_out(final, row.search_id, device, board) if final is not None else None,
+        candidate_counts=counts, final=final,
         error=row.error, created_at=row.created_at, started_at=row.started_at, finished_at=row.finished_at,
     )
 

@@ -69,18 +69,22 @@ def add_generation(
 
 
 def add_final(factory: sessionmaker[Session], run_id: int, status: str, files: dict[str, str] | None = None,
-              artifacts: dict[str, bytes] | None = None, metrics: dict[str, Any] | None = None) -> None:
-    """A final_models row for ``run_id`` on its first succeeded candidate.
+              artifacts: dict[str, bytes] | None = None, metrics: dict[str, Any] | None = None,
+              predicted: dict[str, int] | None = None) -> int:
+    """A final_models row for ``run_id`` on its first succeeded candidate; that candidate's id.
 
     ``artifacts``: files kept in the store (as the planner records them); ``files``: paths on disk,
     as final models recorded before the store kept artifacts have them; ``metrics``: what the worker
-    reported (default: a test accuracy and F_beta^w, no TFLite export).
+    reported (default: a test accuracy and F_beta^w, no TFLite export); ``predicted``: the candidate's
+    ``predicted_arena_bytes`` and ``predicted_tflite_bytes`` as the planner records them (default: none recorded).
     """
     with factory.begin() as session:
         candidate_id = session.scalar(
             select(Candidate.id).where(Candidate.run_id == run_id, Candidate.status == "succeeded").limit(1)
         )
         assert candidate_id is not None, "add_generation first"
+        for name, value in (predicted or {}).items():
+            setattr(session.get_one(Candidate, candidate_id), name, value)
         files = files or {}
         session.add(FinalModel(
             run_id=run_id, candidate_id=candidate_id, status=status,
@@ -93,3 +97,4 @@ def add_final(factory: sessionmaker[Session], run_id: int, status: str, files: d
         session.add_all(FinalArtifact(final_model_id=final_id, kind=kind, size_bytes=len(content),
                                       sha256=sha256_hex(content), content=content)
                         for kind, content in (artifacts or {}).items())
+        return candidate_id

@@ -7,7 +7,10 @@ from typing import Any
 
 from pydantic import Field
 
+from core.artifacts import TFLITE_ARTIFACTS
 from core.states import FinalStatus, RunStatus, TFLiteStatus, spelled
+from search_space.deployment import MEMORY_FIGURES
+from server.concepts import PrecisionOut
 from server.schemas.candidates import CandidateOut
 from server.schemas.common import FLOPS_TEXT, Out, Progress
 from server.schemas.measurements import BoardMeasurementOut
@@ -46,10 +49,46 @@ class PredictedFigures(Out):
 
 
 class FinalFits(Out):
-    """Whether each .tflite fits the search's device, on the measured figures: arena in SRAM, file in flash."""
+    """Whether each .tflite fits the search's device, on the measured figures: arena in SRAM, file in flash.
+
+    The one at the search's precision is the deliverable (``final.deliverable.fits_device``)."""
 
     fp32: bool = Field(description="The float32 model fits")
     int8: bool = Field(description="The int8 model fits")
+
+
+_MEMORIES = ", ".join(f"{name} (the {figure})" for name, figure in MEMORY_FIGURES.items())
+_DELIVERED_KINDS = ", ".join(f"{kind} ({precision})" for precision, kind in TFLITE_ARTIFACTS.items())
+
+
+class Contradiction(Out):
+    """A measured figure of the deliverable and the predicted one on different sides of the device's limit."""
+
+    constraint: str = Field(description=f"The memory, named by its constraint: {_MEMORIES}")
+    measured_bytes: int = Field(description="As TensorFlow Lite Micro measured it, bytes")
+    predicted_bytes: int = Field(description="As the search predicted it for the candidate, bytes")
+    limit_bytes: int = Field(description="The device's memory, bytes")
+    message: str = Field(description="Both figures in words, e.g. 'sram: measured 1,108,480-byte int8 arena > "
+                         "327,680 bytes, predicted 300,000'")
+
+
+class Deliverable(Out):
+    """The file the team ships: the final model's .tflite at the search's precision (the other is exported too)."""
+
+    precision: PrecisionOut
+    artifact: str = Field(description=f"Its kind among the final model's artifacts: {_DELIVERED_KINDS}")
+    url: str | None = Field(description="Its link (null until it is exported: see tflite_status)")
+    fits_device: bool | None = Field(description="Whether it fits the device on the measured figures: arena "
+                                     "within the SRAM, file within the flash (null when it was not measured; "
+                                     "never judged on a prediction)")
+    arena_bytes: int | None = Field(description="Arena TensorFlow Lite Micro allocated for it, bytes (null: not "
+                                    "measured)")
+    flash_bytes: int | None = Field(description="Size of the file, bytes (null: not measured)")
+    predicted_arena_bytes: int = Field(description="Its arena as the search predicted it for the candidate, bytes")
+    predicted_tflite_bytes: int | None = Field(description="Its file size as the search predicted it for the "
+                                               "candidate, bytes (null: not predicted)")
+    contradictions: list[Contradiction] = Field(description="Where the measured figures contradict the predicted "
+                                                "ones on whether it fits (empty: they agree, or it was not measured)")
 
 
 class FinalOut(Out):
@@ -69,7 +108,11 @@ class FinalOut(Out):
                                       "them for the fp32 and int8 models (null without TFLite files)")
     predicted: PredictedFigures | None = Field(default=None, description="Our predicted figures of the same network")
     fits_device: FinalFits | None = Field(default=None, description="Whether each model fits the device, on the "
-                                          "measured figures (null without them)")
+                                          "measured figures (null without them); the deliverable's is "
+                                          "deliverable.fits_device")
+    deliverable: Deliverable = Field(description="The file at the search's precision, the one the team ships: "
+                                     "whether it fits on the measured figures, and where they contradict the "
+                                     "prediction")
     board: list[BoardMeasurementOut] = Field(default_factory=list, description="Its measurements on the team's "
                                              "board (searches with measure_on_board)")
     progress: Progress | None = Field(description="Training progress while running")

@@ -61,9 +61,14 @@ class SearchStore(SessionStore):
             for measurement in session.scalars(select(BoardMeasurement).where(
                     BoardMeasurement.search_id == search_id).order_by(BoardMeasurement.id)):
                 board.setdefault(measurement.run_id, []).append(measurement)
+            trained = {c.id: c for c in session.scalars(
+                select(Candidate).where(Candidate.id.in_([f.candidate_id for f in finals.values()])))}
+            final_views = {run_id: views.final_out(final, search_id, device, search.precision,
+                                                   trained[final.candidate_id], board.get(run_id, []))
+                           for run_id, final in finals.items()}
             run_views = [
-                views.run_out(run, device, bests.get(run.id), counts.get(run.id, _zero_counts()), finals.get(run.id),
-                              names, board.get(run.id, []))
+                views.run_out(run, device, bests.get(run.id), counts.get(run.id, _zero_counts()),
+                              final_views.get(run.id), names)
                 for run in runs
             ]
             summary = views.search_summary(search, dataset, device.name, _progress(session, [search])[search.id],

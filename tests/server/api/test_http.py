@@ -9,8 +9,10 @@ from pathlib import Path
 
 import httpx
 
+from core.artifacts import TFLITE_ARTIFACTS
+from search_space.devices import STM32F746G_DISCO
 from server.main import create_app
-from testkit.factories import add_generation
+from testkit.factories import add_final, add_generation
 from testkit.livehttp import serve_in_thread, wait_for
 from testkit.services import free_port
 from tests.server.api.helpers import API, search_body
@@ -39,6 +41,31 @@ def test_every_route_over_http(settings, orchestrator, store, auth, tmp_path):
         assert unauthorized.status_code == 401 and unauthorized.headers["www-authenticate"] == "Bearer"
         assert client.post(f"/searches/{search_id}/cancel").json()["status"] == "cancelled"
         assert client.post(f"/searches/{search_id}/cancel").status_code == 409
+
+
+def test_the_deliverable_and_its_contradiction_over_http(settings, orchestrator, store, auth):
+    sram = STM32F746G_DISCO.sram_bytes
+    int8_file, fp32_file = b"the int8 .tflite, as the store keeps it", b"the fp32 .tflite"
+    tflite = {"status": "exported", "measured": {"int8": {"arena_bytes": sram + 1, "flash_bytes": len(int8_file)},
+                                                 "fp32": {"arena_bytes": 4 * sram, "flash_bytes": len(fp32_file)}},
+              "predicted": {"peak_ram_bytes": 1000, "flash_bytes": 1000, "fp32_arena_bytes": 1000,
+                            "int8_arena_bytes": 1000}}
+    with serve_in_thread(create_app(settings, orchestrator=orchestrator)) as base, httpx.Client(
+        base_url=base + API, headers=auth, timeout=10
+    ) as client:
+        search = client.post("/searches", json=search_body()).json()
+        run_id = search["runs"][0]["id"]
+        add_generation(store.session_factory, run_id, 1, 7)
+        add_final(store.session_factory, run_id, "succeeded",
+                  metrics={"test_accuracy": {"mean": 0.8}, "tflite": tflite},
+                  artifacts={TFLITE_ARTIFACTS["int8"]: int8_file, TFLITE_ARTIFACTS["fp32"]: fp32_file},
+                  predicted={"predicted_arena_bytes": sram, "predicted_tflite_bytes": len(int8_file)})
+        deliverable = client.get(f"/searches/{search['id']}").json()["runs"][0]["final"]["deliverable"]
+        assert deliverable["precision"] == search["precision"] == "int8" and deliverable["fits_device"] is False
+        assert [c["message"] for c in deliverable["contradictions"]] == [
+            f"sram: measured {sram + 1:,}-byte int8 arena > {sram:,} bytes, predicted {sram:,}"]
+        delivered = httpx.get(base + deliverable["url"], headers=auth, timeout=10)
+        assert delivered.status_code == 200 and delivered.content == int8_file
 
 
 def test_affnas_serve_in_a_subprocess(settings, tmp_path):
