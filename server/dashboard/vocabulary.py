@@ -8,7 +8,7 @@ from typing import Any
 
 from core.states import ACTIVE, FINISHED, PENDING, RANKED, CandidateStatus, SearchStatus, TFLiteStatus
 from search_space.classes import ACCURACY_KEYS, CLASS_LABELS, CLASS_NAMES, CLASS_SHORT_LABELS
-from search_space.concepts import FIDELITIES, STRATEGIES
+from search_space.concepts import FIDELITIES, PRECISIONS, STRATEGIES
 from search_space.registry import Parameter
 
 CLASS_COLOURS = ("#7f7f7f", "#2ca02c", "#d62728", "#1f77b4")
@@ -21,8 +21,10 @@ def _parameters(parameters: tuple[Parameter, ...]) -> list[dict[str, str]]:
 
 def concepts() -> dict[str, Any]:
     """Each registered strategy's name, title, parameters and whether it mutates; each fidelity's parameters and
-    whether it trains in rungs (lists in registration order: the scripts find one by its name)."""
+    whether it trains in rungs; the precisions a final model's files are of (lists in registration order: the
+    scripts find one by its name)."""
     return {
+        "precisions": PRECISIONS.names(),
         "strategies": [{"name": s.name, "title": s.title, "mutates": s.mutates, "parameters": _parameters(s.parameters)}
                        for s in STRATEGIES],
         "fidelities": [{"name": f.name, "in_rungs": f.in_rungs, "parameters": _parameters(f.parameters)}

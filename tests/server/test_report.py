@@ -5,10 +5,12 @@ from __future__ import annotations
 import json
 import re
 
+from search_space.devices import STM32F746G_DISCO
+from search_space.precisions import INT8
 from server.dashboard.assets import PLOTLY_JS, read_asset
 from server.report import REPORT_SCRIPTS, inline_script
 from tests.server.api.helpers import API
-from tests.support.finished import finished_search
+from tests.support.finished import finished_search, record_predicted_arena
 
 DATA = re.compile(r'<script type="application/json" id="affnas-report">(.*?)</script>', re.DOTALL)
 
@@ -40,6 +42,23 @@ def test_the_report_embeds_its_data_scripts_and_styles(api_client, store, tmp_pa
     assert data["server_url"] == "http://testserver"
     assert len(columns["id"]) == search["progress"]["children_done"] + sum(
         1 for status in columns["status"] if status == "rejected")
+
+
+def test_the_report_holds_each_deliverable_and_where_its_figures_contradict_the_prediction(api_client, store, tmp_path):
+    finished = finished_search(store, tmp_path / "artifacts")
+    sram = STM32F746G_DISCO.sram_bytes
+    record_predicted_arena(store, finished.search_id, sram + 1)  # the stand-in arenas measured well within it
+    html = api_client.get(f"{API}/searches/{finished.search_id}/report.html",
+                          headers={"Authorization": f"Bearer {finished.team_key}"}).text
+    match = DATA.search(html)
+    assert match is not None
+    runs = json.loads(match.group(1))["search"]["runs"]
+    for run in runs:
+        deliverable, measured = run["final"]["deliverable"], run["final"]["measured"][INT8]
+        assert (deliverable["precision"], deliverable["fits_device"]) == (INT8, True)
+        assert [c["message"] for c in deliverable["contradictions"]] == [
+            f"sram: measured {measured['arena_bytes']:,}-byte int8 arena <= {sram:,} bytes, predicted {sram + 1:,}"]
+    assert "run.final.deliverable.contradictions" in html  # drawn by the search view (the browser test sees it)
 
 
 def test_the_reports_only_addresses_are_the_servers(api_client, store, tmp_path):

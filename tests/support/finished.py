@@ -18,11 +18,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from core import planner
 from core.datasets.catalog import BUILTIN
-from core.db.models import Candidate
+from core.db.models import Candidate, FinalModel, Run
 from core.jobs import Job, JobKind
 from core.orchestrator import create_search, in_transaction
 from core.results import EvaluationResult, FinalTrainingResult
@@ -120,3 +121,16 @@ def finished_search(store: Store, artifacts_dir: Path, **changes: Any) -> Finish
             result = final_result(artifacts_dir / f"final-{job.target_id}", seed=n_final)
             jobs += in_transaction(factory, partial(_finish, job=job, result=result))
     return Finished(search_id, key, name)
+
+
+def record_predicted_arena(store: Store, search_id: int, arena_bytes: int) -> list[int]:
+    """Record ``arena_bytes`` as the predicted arena of every final model's candidate of the search, as the planner
+    records a prediction (so that the measured stand-ins of :func:`final_result` contradict one over the SRAM);
+    the ids of the runs whose final models these are."""
+    with store.session_factory.begin() as session:
+        finals = session.execute(select(FinalModel.run_id, FinalModel.candidate_id)
+                                 .join(Run, FinalModel.run_id == Run.id)
+                                 .where(Run.search_id == search_id).order_by(Run.id)).all()
+        for _, candidate_id in finals:
+            session.get_one(Candidate, candidate_id).predicted_arena_bytes = arena_bytes
+        return [run_id for run_id, _ in finals]

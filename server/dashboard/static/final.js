@@ -1,6 +1,7 @@
 /* affnas dashboard, page "Final model": a run's best network trained in full: test metrics per class,
  * grasp-descriptor errors, its learning curve, example overlays, its figures on the microcontroller
- * (TensorFlow Lite Micro's arena and flash, fp32 and int8, and board measurements) and its files. */
+ * (TensorFlow Lite Micro's arena and flash of the delivered .tflite, the search's precision, then of the other,
+ * and board measurements) and its files. */
 "use strict";
 
 (function (affnas) {
@@ -18,31 +19,51 @@
                      ["tflite_int8", "TFLite int8", "model_int8.tflite"], ["weights", "PyTorch weights", "weights.pt"],
                      ["metrics", "metrics (JSON)", "metrics.json"]];
 
-  /* fp32 and int8 side by side: measured by TFLM, predicted by our counters, fit and test accuracy. */
+  /* The final model's .tflite files as TensorFlow Lite Micro ran them: the delivered one (the search's precision)
+   * first, then the other; measured beside predicted, their fit on the measured figures, their test accuracy. */
   function deviceTable(final, device) {
     const tflite = (final.metrics || {}).tflite || {};
+    const delivered = final.deliverable;
     if (!final.measured) {
-      return h("p", {id: "tflite-status", class: final.tflite_status === V.tflite.failed ? "error" : "muted"},
-        `No TensorFlow Lite files (${final.tflite_status || "not recorded"})`
-        + (final.tflite_error ? `: ${final.tflite_error}` : "."));
+      return h("div", {},
+        h("p", {id: "tflite-status", class: final.tflite_status === V.tflite.failed ? "error" : "muted"},
+          `No TensorFlow Lite files (${final.tflite_status || "not recorded"})`
+          + (final.tflite_error ? `: ${final.tflite_error}` : ".")),
+        h("p", {id: "deliverable-fit"}, `Whether the delivered ${delivered.precision} file fits the ${device.name} `
+          + `is unknown: it was not measured (predicted arena ${fmt.kib(delivered.predicted_arena_bytes)}; a `
+          + "prediction alone never says it fits)."));
     }
     const predicted = final.predicted || {};
     const yesNo = (ok) => h("span", {class: ok ? "ok" : "error"}, ok ? "yes" : "no");
-    const column = (p) => {
+    const row = (p) => {
       const m = final.measured[p];
       const acc = (tflite[p] || {}).test_accuracy || {};
-      return [p, h("td", {class: "num"}, fmt.kib(m.arena_bytes)),
-        h("td", {class: "num"}, fmt.kib(predicted[`${p}_arena_bytes`])), h("td", {class: "num"}, fmt.kib(m.flash_bytes)),
+      const mine = p === delivered.precision;
+      return [mine ? h("td", {}, h("strong", {}, p), " (delivered)") : p, h("td", {class: "num"}, fmt.kib(m.arena_bytes)),
+        h("td", {class: "num"}, fmt.kib(mine ? delivered.predicted_arena_bytes : predicted[`${p}_arena_bytes`])),
+        h("td", {class: "num"}, fmt.kib(m.flash_bytes)),
+        h("td", {class: "num"}, fmt.kib(mine ? delivered.predicted_tflite_bytes : null)),
         yesNo(final.fits_device[p]), h("td", {class: "num"}, fmt.acc(acc.grasp)), h("td", {class: "num"}, fmt.acc(acc.mean))];
     };
+    const order = [delivered.precision, ...V.precisions.filter((p) => p !== delivered.precision)];
     return h("div", {},
-      affnas.table(["model", "arena (TFLM)", "arena (predicted)", "flash (file)", `fits ${device.name}`,
-                    "test grasp acc.", "test mean acc."], [column("fp32"), column("int8")],
+      affnas.table(["model", "arena (TFLM)", "arena (predicted)", "file (measured)", "file (predicted)",
+                    `fits ${device.name}`, "test grasp acc.", "test mean acc."], order.map(row),
                    {id: "device-figures", class: "data compact"}),
-      h("p", {class: "muted small"}, `Contract figures of the same network: peak RAM ${fmt.kib(predicted.peak_ram_bytes)}, `
-        + `flash ${fmt.kib(predicted.flash_bytes)} (float32). Device: ${fmt.kib(device.sram_bytes)} SRAM, `
-        + `${fmt.kib(device.flash_bytes)} flash. fp32 TFLite differs from PyTorch by at most `
-        + `${Number(tflite.fp32_max_abs_diff).toExponential(1)} on ${tflite.checked_inputs} test crops.`));
+      contradictionNote(delivered),
+      h("p", {class: "muted small"}, `The delivered file is the ${delivered.precision} .tflite, the search's `
+        + `precision; the other is exported too. Contract figures of the same network: peak RAM `
+        + `${fmt.kib(predicted.peak_ram_bytes)}, flash ${fmt.kib(predicted.flash_bytes)} (float32). Device: `
+        + `${fmt.kib(device.sram_bytes)} SRAM, ${fmt.kib(device.flash_bytes)} flash. fp32 TFLite differs from PyTorch `
+        + `by at most ${Number(tflite.fp32_max_abs_diff).toExponential(1)} on ${tflite.checked_inputs} test crops.`));
+  }
+
+  /* Where TFLM's figures of the delivered file contradict the search's prediction: both figures, in words. */
+  function contradictionNote(delivered) {
+    if (!delivered.contradictions.length) return null;
+    return h("div", {id: "contradictions", class: "reason"},
+      h("p", {}, "The measured figures contradict the prediction the search judged this network by:"),
+      h("ul", {}, delivered.contradictions.map((c) => h("li", {}, c.message))));
   }
 
   function boardTable(board) {
@@ -107,9 +128,12 @@
     if (!metrics) return;
     const curve = h("div", {id: "final-curve", class: "chart"});
     const overlay = h("img", {id: "overlay", alt: "predicted affordances over test images", class: "overlay"});
-    const downloads = h("p", {class: "downloads"}, DOWNLOADS.filter(([kind]) => final.artifacts[kind]).map(
+    const delivered = final.deliverable.artifact;  // its file first, and said to be the one delivered
+    const files = [...DOWNLOADS.filter(([kind]) => kind === delivered), ...DOWNLOADS.filter(([kind]) => kind !== delivered)];
+    const downloads = h("p", {class: "downloads"}, files.filter(([kind]) => final.artifacts[kind]).map(
       ([kind, label, name]) => h("button", {type: "button", class: "download", dataset: {kind}, onclick: () =>
-        api.download(final.artifacts[kind].replace(/^\/api\/v1/, ""), `run-${run.id}-${name}`)}, label)));
+        api.download(final.artifacts[kind].replace(/^\/api\/v1/, ""), `run-${run.id}-${name}`)},
+      kind === delivered ? `${label} (delivered)` : label)));
     main.append(
       h("section", {class: "card"}, h("h2", {}, "Test metrics per class"), metricsTable(metrics)),
       h("section", {class: "card"}, h("h2", {}, "Grasp-descriptor errors"), descriptorTable(metrics.grasp_descriptors || {})),

@@ -45,6 +45,8 @@
         ["Dataset", search.dataset],
         ["Device", `${search.device} (${fmt.kib(search.device_profile.sram_bytes)} SRAM, ${fmt.kib(search.device_profile.flash_bytes)} flash)`],
         ["Thresholds", search.flops_multipliers.map(fmt.multiplier).join(" ") + ` of ${fmt.mflops(search.base_flops)}`],
+        ["Delivers", h("span", {id: "delivers"}, `the ${search.precision} .tflite of each final model (the other `
+          + `precision's is exported too); children must meet: ${search.constraints.join(", ")}`)],
         ["Strategy", h("span", {id: "strategy"}, strategyText(search))],
         ["Generations", `${search.generations} generations × ${search.children} children per run`],
         ["Training", `${search.epochs} epoch${search.epochs === 1 ? "" : "s"} per child, batch ${search.batch_size}, lr ${search.lr}, seed ${search.seed}; `
@@ -104,7 +106,9 @@
     const head = h("thead", {},
       h("tr", {}, h("th", {rowspan: 2}, "Threshold"), h("th", {rowspan: 2}, "Network"),
         h("th", {colspan: 4}, "validation accuracy"), h("th", {colspan: 4}, "test accuracy (final model)"),
-        h("th", {rowspan: 2, title: `fits the ${search.device}'s SRAM and flash`}, "Fits"),
+        h("th", {rowspan: 2, title: `whether the final model's delivered ${search.precision} .tflite fits the `
+          + `${search.device}'s SRAM and flash, as TensorFlow Lite Micro measured it (?: not measured)`},
+          `Fits (${search.precision}, measured)`),
         ...["Flops", "Params", "Predicted latency", "Peak RAM", "Flash"].map((t) => h("th", {rowspan: 2, class: "num"}, t))),
       h("tr", {}, [0, 1].flatMap(() => [...V.classes, "mean"].map((n) => h("th", {class: "num"}, V.class_short_names[n] || n)))));
     const body = h("tbody", {}, search.runs.map((run) => {
@@ -118,12 +122,28 @@
         h("td", {}, fmt.multiplier(run.multiplier)),
         h("td", {class: "network"}, candidateLink(search, best, href), h("div", {class: "small mono"}, best.canonical)),
         ...accuracyCells(best.val_accuracy), ...accuracyCells(final && final.test_accuracy),
-        h("td", {class: best.fits_device ? "yes" : "no"}, best.fits_device ? "✓" : "✗"),
+        fitCell(run),
         h("td", {class: "num"}, fmt.count(best.flops)), h("td", {class: "num"}, fmt.count(best.params)),
         h("td", {class: "num"}, fmt.seconds(best.predicted_latency_s)),
         h("td", {class: "num"}, fmt.kib(best.peak_ram_bytes)), h("td", {class: "num"}, fmt.kib(best.flash_bytes)));
     }));
     return h("table", {id: "table-1", class: "data"}, head, body);
+  }
+
+  /** Whether the run's delivered file fits, on the measured figures only: ✓, ✗, or ? while not measured. */
+  function fitCell(run) {
+    const fits = run.final ? run.final.deliverable.fits_device : null;
+    if (fits === null) return h("td", {class: "muted", title: "not measured"}, "?");
+    return h("td", {class: fits ? "yes" : "no"}, fits ? "✓" : "✗");
+  }
+
+  /** One line per contradiction of a final model's measured figures with the prediction, both figures in words. */
+  function contradictions(search) {
+    const items = search.runs.flatMap((run) => (run.final ? run.final.deliverable.contradictions : []).map((c) =>
+      h("li", {}, `${fmt.multiplier(run.multiplier)}: ${c.message}`)));
+    if (!items.length) return [];
+    return [h("p", {}, "The measured figures of these final models contradict the prediction the search judged "
+      + "them by:"), h("ul", {}, items)];
   }
 
   function section(id, title, ...content) {
@@ -138,6 +158,7 @@
       scatter: chart("scatter"), bestSoFar: chart("best-so-far"), fig3: chart("fig3"), fig4: chart("fig4"),
       fig6: chart("fig6"), fig7: chart("fig7"), finalNote: h("p", {class: "muted"}),
       bestNote: h("p", {class: "muted"}), hardwareNote: h("p", {class: "muted"}),
+      contradictions: h("div", {id: "contradictions", class: "reason", hidden: true}),
     };
     affnas.clear(main,
       h("div", {class: "title-row"}, nodes.title, options.controls || null),
@@ -148,7 +169,8 @@
           + "along the bottom at their predicted latency, each run's threshold as a dashed line and the Pareto "
           + "front. Click a point to open its candidate."), nodes.scatter),
       section("best-so-far", "Best so far, by generation", nodes.bestNote, nodes.bestSoFar),
-      section("table-1", "Best network per threshold (as the paper's Table I)", h("div", {class: "scroll"}, nodes.table)),
+      section("table-1", "Best network per threshold (as the paper's Table I)", h("div", {class: "scroll"}, nodes.table),
+        nodes.contradictions),
       section("finals", "Final models: test accuracy and grasp descriptors (as the paper's Figs. 3 and 4)",
         nodes.finalNote, nodes.fig3, nodes.fig4),
       section("hardware", "Hardware of the best networks (as the paper's Figs. 6 and 7, predicted)",
@@ -185,6 +207,9 @@
       affnas.clear(nodes.summary, ...summary(search));
       affnas.clear(nodes.runs, runsTable(search, href));
       affnas.clear(nodes.table, tableI(search, href));
+      const contradicted = contradictions(search);
+      affnas.clear(nodes.contradictions, ...contradicted);
+      nodes.contradictions.hidden = !contradicted.length;
       // A chart is drawn again only when what it shows has changed: a live search is polled every few
       // seconds, and replotting thousands of points each time would keep the browser busy for nothing.
       const runsState = JSON.stringify(search.runs.map((run) => [run.status, run.generation, run.best, run.final]));

@@ -14,6 +14,7 @@ from typing import Any
 import pytest
 
 from tests.server.dashboard.conftest import Live, Tab, output_dir
+from tests.support.finished import finished_search, record_predicted_arena
 
 pytestmark = pytest.mark.browser
 
@@ -88,6 +89,10 @@ def test_search_page_draws_one_point_per_trained_candidate(new_tab, live):
     assert tab.page.locator("#runs tbody tr").count() == len(search["runs"])
     assert tab.page.locator("#table-1 tbody tr").count() == len(search["runs"])
     assert tab.page.inner_text("#strategy").startswith("evolution (1, λ); mutations: step; fidelity: full")
+    assert tab.page.inner_text("#delivers").startswith("the int8 .tflite of each final model")
+    assert "Fits (int8, measured)" in tab.page.inner_text("#table-1 thead")
+    assert tab.page.locator("#table-1 tbody td.yes").count() == len(search["runs"])  # every stand-in file fits
+    assert tab.page.locator("#contradictions").is_hidden()
     assert f"over {search['budget']['children_trained']} children trained" in tab.page.inner_text("#budget")
     text = tab.page.inner_text("main")
     assert "null" not in text and "undefined" not in text and "NaN" not in text
@@ -129,11 +134,15 @@ def test_final_model_page_draws_metrics_curve_and_overlay(new_tab, live):
     tab.open(f"/searches/{search_id}/runs/{run['id']}")
     assert tab.page.locator("#test-metrics tbody tr").count() == 3
     assert tab.page.locator("#descriptors tbody tr").count() == 5
-    figures = tab.page.locator("#device-figures tbody tr")  # fp32 and int8, measured beside predicted
+    figures = tab.page.locator("#device-figures tbody tr")  # the delivered int8 first, then fp32
     assert figures.count() == 2
-    fp32_arena = run["final"]["measured"]["fp32"]["arena_bytes"]
-    assert f"{fp32_arena / 1024:.1f} KiB" in figures.nth(0).inner_text()
-    assert tab.page.locator("button.download[data-kind=tflite_int8]").count() == 1
+    measured = run["final"]["measured"]
+    assert figures.nth(0).inner_text().startswith("int8 (delivered)")
+    assert f"{measured['int8']['arena_bytes'] / 1024:.1f} KiB" in figures.nth(0).inner_text()
+    assert f"{measured['fp32']['arena_bytes'] / 1024:.1f} KiB" in figures.nth(1).inner_text()
+    assert tab.page.locator("#contradictions").count() == 0  # the stand-in figures agree with the prediction
+    delivered = tab.page.locator("button.download").first
+    assert (delivered.get_attribute("data-kind"), delivered.inner_text()) == ("tflite_int8", "TFLite int8 (delivered)")
     assert tab.page.evaluate("document.getElementById('final-curve').data.length") == 3
     tab.page.wait_for_function("() => { const img = document.getElementById('overlay');"
                                " return img.complete && img.naturalWidth > 0; }")
@@ -293,3 +302,33 @@ def test_the_report_draws_its_plots_without_a_network(new_tab, live, tmp_path: P
     tab.screenshot("report")
     tab.assert_clean()
     assert (output_dir() / "report.png").is_file()
+
+
+def test_a_measurement_that_contradicts_the_prediction_is_shown_on_every_page(new_tab, live, tmp_path: Path):
+    finished = finished_search(live.store, tmp_path / "artifacts")  # a team of its own: the shared search stays
+    sram = live.get(f"/searches/{live.finished.search_id}")["device_profile"]["sram_bytes"]
+    run_ids = record_predicted_arena(live.store, finished.search_id, sram + 1)  # predicted over, measured within
+    search = live.get(f"/searches/{finished.search_id}", finished.team_key)
+    messages = [c["message"] for run in search["runs"] for c in run["final"]["deliverable"]["contradictions"]]
+    assert len(messages) == len(run_ids) == 2 and all(m.startswith("sram: measured ") for m in messages)
+    tab = _signed_in(new_tab, live, finished.team_key)
+
+    tab.open(f"/searches/{finished.search_id}/runs/{run_ids[0]}")
+    assert messages[0] in tab.page.inner_text("#contradictions")
+    tab.screenshot("final-contradicted")
+
+    tab.open(f"/searches/{finished.search_id}")
+    items = tab.page.locator("#contradictions li")
+    assert [items.nth(i).inner_text() for i in range(items.count())] == [
+        f"×{run['multiplier']:g}: {message}" for run, message in zip(search["runs"], messages, strict=True)]
+    assert tab.page.locator("#table-1 tbody td.yes").count() == 2  # it fits, as measured, whatever was predicted
+
+    with live.api(finished.team_key) as client:
+        html = client.get(f"/searches/{finished.search_id}/report.html").text
+    report = tmp_path / "report-contradicted.html"
+    report.write_text(html, encoding="utf-8")
+    tab.page.goto(report.as_uri())
+    tab.wait_rendered()
+    assert tab.page.locator("#contradictions li").count() == 2
+    assert messages[1] in tab.page.inner_text("#contradictions")
+    tab.assert_clean()

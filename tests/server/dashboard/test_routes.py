@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import json
 import re
 
 import pytest
 
+from search_space.precisions import PRECISIONS
 from server.dashboard.assets import PLOTLY_JS, STATIC_DIR, plotly_js_path
 from server.dashboard.pages import PAGES
 
@@ -85,3 +87,11 @@ def test_the_static_scripts_spell_no_url_and_no_inline_handler():
             continue  # an SVG names its XML namespace
         assert "http://" not in text and "https://" not in text, path.name
         assert not re.search(r"\bon[a-z]+\s*=\s*[\"']", text), path.name  # the CSP forbids inline handlers
+
+
+def test_the_final_pages_vocabulary_lists_the_precisions_the_default_first(api_client):
+    body = api_client.get(PAGE_PATHS["final"]).text
+    match = re.search(r'<script type="application/json" id="affnas-vocabulary">(.*?)</script>', body)
+    assert match is not None
+    precisions = json.loads(match.group(1))["precisions"]
+    assert precisions == list(PRECISIONS.names()) and precisions[0] == PRECISIONS.default
