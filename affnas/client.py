@@ -79,11 +79,34 @@ class Measured(TypedDict):
     int8: MeasuredFigures
 
 
+class Contradiction(TypedDict):
+    """A measured figure of the delivered file and the predicted one on different sides of the device's limit."""
+
+    constraint: str
+    measured_bytes: int
+    predicted_bytes: int
+    limit_bytes: int
+    message: str
+
+
+class Deliverable(TypedDict):
+    """The final model's file at the search's precision: its fit on the measured figures (None: not measured)."""
+
+    precision: str
+    artifact: str
+    fits_device: bool | None
+    arena_bytes: int | None
+    flash_bytes: int | None
+    contradictions: list[Contradiction]
+
+
 class Final(TypedDict):
     status: str
     candidate: int
     metrics: dict[str, Any] | None
     measured: NotRequired[Measured | None]  # the document gives it a default: an answer may leave it out
+    fits_device: NotRequired[dict[str, bool] | None]
+    deliverable: NotRequired[Deliverable]  # a server older than deliverables leaves it out
     error: str | None
 
 
@@ -112,6 +135,7 @@ class Search(TypedDict):
     status_reason: str | None
     dataset: str
     device: str
+    precision: NotRequired[str]  # a server older than precisions leaves it out
     flops_multipliers: list[float]
     generations: int
     children: int

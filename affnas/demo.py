@@ -26,6 +26,7 @@ from affnas.errors import CommandError
 from core.states import ACTIVE, BARRIER_DONE, FINISHED, CandidateStatus, RunStatus, SearchStatus
 from search_space.classes import ACCURACY_KEYS
 from search_space.fidelity import FIDELITIES, FULL
+from search_space.precisions import PRECISIONS
 from search_space.reaches import REACHES, RESAMPLE
 from search_space.strategies import EVOLUTION, STRATEGIES
 
@@ -258,13 +259,20 @@ def _fmt_acc(acc: dict[str, float] | None) -> str:
     return " / ".join(f"{acc[k]:.3f}" for k in ACCURACY_KEYS)
 
 
+def _fits(final: dict[str, Any]) -> str:
+    """Whether the final model's delivered file fits, on the measured figures only."""
+    fits = (final.get("deliverable") or {}).get("fits_device")
+    return "unknown: not measured" if fits is None else "yes" if fits else "no"
+
+
 def _report(client: httpx.Client, search: dict[str, Any], data_dir: Path) -> str:
     lines = [f"# affnas demo: search {search['id']} ({search['status']})", ""]
     if search.get("status_reason"):
         lines += [f"Reason: {search['status_reason']}", ""]
     lines += [
         "| multiplier | threshold MFlops | best genome | MFlops | predicted latency s | peak RAM KiB | flash KiB "
-        "| fits STM32F746 | val acc bg / grasp / dont / mean | test acc bg / grasp / dont / mean |",
+        f"| fits STM32F746 ({search.get('precision', PRECISIONS.default)} file, measured) "
+        "| val acc bg / grasp / dont / mean | test acc bg / grasp / dont / mean |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for run in search["runs"]:
@@ -279,7 +287,7 @@ def _report(client: httpx.Client, search: dict[str, Any], data_dir: Path) -> str
         lines.append(
             f"| {run['multiplier']} | {run['flops_threshold'] / 1e6:.2f} | `{best['canonical']}` "
             f"| {best['flops'] / 1e6:.3f} | {best['predicted_latency_s']:.3f} | {best['peak_ram_bytes'] / 1024:.1f} "
-            f"| {best['flash_bytes'] / 1024:.1f} | {'yes' if best['fits_device'] else 'no'} "
+            f"| {best['flash_bytes'] / 1024:.1f} | {_fits(final)} "
             f"| {_fmt_acc(best.get('val_accuracy'))} | {_fmt_acc(test_acc)} |"
         )
     lines += ["", *_device_table(search), ""]
@@ -293,29 +301,40 @@ def _report(client: httpx.Client, search: dict[str, Any], data_dir: Path) -> str
 
 
 def _device_table(search: dict[str, Any]) -> list[str]:
-    """The final models as TensorFlow Lite Micro runs them: arena and file, fp32 and int8, and int8's test accuracy."""
+    """The final models as TensorFlow Lite Micro runs them: the delivered file (the search's precision) first, then
+    the other; arena and file, measured and predicted, fit on the measured figures, and test accuracy."""
+    precision = search.get("precision", PRECISIONS.default)
+    order = [precision, *(p for p in PRECISIONS.names() if p != precision)]
     lines = [
-        "On the microcontroller (TensorFlow Lite Micro on this host, every test crop):", "",
+        f"On the microcontroller (TensorFlow Lite Micro on this host, every test crop; the {precision} file is the "
+        "one delivered):", "",
         "| multiplier | precision | TFLM arena KiB | predicted arena KiB | .tflite KiB | fits (measured) "
         "| test acc bg / grasp / dont / mean |",
         "|---|---|---|---|---|---|---|",
     ]
+    notes = []
     for run in search["runs"]:
         final = run.get("final") or {}
         if not final.get("measured"):
             reason = final.get("tflite_error") or final.get("tflite_status") or final.get("status") or "no final model"
-            lines.append(f"| {run['multiplier']} | - | - | - | - | - | (no TFLite files: {reason}) |")
+            lines.append(f"| {run['multiplier']} | {precision} (delivered) | - | - | - | unknown: not measured "
+                         f"| (no TFLite files: {reason}) |")
             continue
         tflite = (final.get("metrics") or {}).get("tflite") or {}
         predicted = final.get("predicted") or {}
-        for precision in ("fp32", "int8"):
-            measured = final["measured"][precision]
+        deliverable = final.get("deliverable") or {}
+        for p in order:
+            measured = final["measured"][p]
+            predicted_arena = (deliverable.get("predicted_arena_bytes") if p == precision else None) or predicted.get(
+                f"{p}_arena_bytes") or 0
             lines.append(
-                f"| {run['multiplier']} | {precision} | {measured['arena_bytes'] / 1024:.1f} "
-                f"| {(predicted.get(f'{precision}_arena_bytes') or 0) / 1024:.1f} "
-                f"| {measured['flash_bytes'] / 1024:.1f} | {'yes' if final['fits_device'][precision] else 'no'} "
-                f"| {_fmt_acc((tflite.get(precision) or {}).get('test_accuracy'))} |")
-    return lines
+                f"| {run['multiplier']} | {p}{' (delivered)' if p == precision else ''} "
+                f"| {measured['arena_bytes'] / 1024:.1f} | {predicted_arena / 1024:.1f} "
+                f"| {measured['flash_bytes'] / 1024:.1f} | {'yes' if final['fits_device'][p] else 'no'} "
+                f"| {_fmt_acc((tflite.get(p) or {}).get('test_accuracy'))} |")
+        notes += [f"- x{run['multiplier']}: the measured figures contradict the prediction: {c['message']}"
+                  for c in deliverable.get("contradictions") or []]
+    return [*lines, *(["", *notes] if notes else [])]
 
 
 def _write_html_report(client: httpx.Client, search_id: int, data_dir: Path) -> Path:

@@ -7,40 +7,61 @@ import io
 from collections.abc import Callable
 from typing import Any
 
-from affnas.client import Run, Search
+from affnas.client import Final, Run, Search
 from search_space.classes import ACCURACY_KEYS
+from search_space.precisions import PRECISIONS
 
 CLASSES = ACCURACY_KEYS
 
 
 RESULT_FIELDS = ("run", "multiplier", "flops_threshold", "run_status", "candidate", "genome", "hash", "flops",
                  "params", "predicted_latency_s", "peak_ram_bytes", "flash_bytes", "fits_device", "val_accuracy",
-                 "final_status", "test_accuracy", "fp32_arena_bytes", "int8_arena_bytes", "int8_flash_bytes",
-                 "int8_test_accuracy")
-"""The keys of a ``results`` row (``--format json``); the ``*_accuracy`` ones are per-class objects. The arena and
-int8 figures are the final model's as TensorFlow Lite Micro measured them (None without its TFLite files)."""
+                 "final_status", "test_accuracy", "precision", "delivered_fits_device", "delivered_arena_bytes",
+                 "delivered_flash_bytes", "delivered_test_accuracy", "other_precision", "other_fits_device",
+                 "other_arena_bytes", "other_flash_bytes", "other_test_accuracy", "contradictions")
+"""The keys of a ``results`` row (``--format json``); the ``*_accuracy`` ones are per-class objects. ``fits_device``
+is the best candidate's, on its predicted figures. ``delivered_*`` are of the final model's ``.tflite`` at the
+search's ``precision`` (the file the team ships), ``other_*`` of the one at ``other_precision``, as TensorFlow Lite
+Micro measured them (None without its TFLite files: a file not measured is not known to fit); ``contradictions``
+says where the delivered file's measured figures contradict the prediction, both figures each (None: nowhere)."""
 CSV_FIELDS = tuple(f"{name}_{c}" if name.endswith("_accuracy") else name
                    for name in RESULT_FIELDS for c in (CLASSES if name.endswith("_accuracy") else ("",)))
 """The csv columns: a row's keys with each accuracy spread over ``<split>_accuracy_<class>``."""
 _BEST_FIELDS = ("flops", "params", "predicted_latency_s", "peak_ram_bytes", "flash_bytes", "fits_device")
 
 
-def result_row(run: Run) -> dict[str, Any]:
-    """A run's best candidate's Table I fields, and its final model's test accuracy (None where there is none)."""
+def _per_class(acc: Any) -> dict[str, Any] | None:
+    return {c: acc.get(c) for c in CLASSES} if isinstance(acc, dict) else None
+
+
+def _file_fields(final: Final, precision: str, prefix: str) -> dict[str, Any]:
+    """A final model's ``.tflite`` at ``precision`` as TFLM measured it, keyed ``<prefix>_fits_device`` and so on."""
+    files: dict[str, Any] = dict(final.get("measured") or {})  # by precision
+    measured = files.get(precision)
+    fits = (final.get("fits_device") or {}).get(precision)
+    tflite = (final["metrics"] or {}).get("tflite") or {}
+    return {f"{prefix}_fits_device": fits if measured else None,
+            f"{prefix}_arena_bytes": measured["arena_bytes"] if measured else None,
+            f"{prefix}_flash_bytes": measured["flash_bytes"] if measured else None,
+            f"{prefix}_test_accuracy": _per_class((tflite.get(precision) or {}).get("test_accuracy"))}
+
+
+def result_row(run: Run, precision: str = PRECISIONS.default) -> dict[str, Any]:
+    """A run's best candidate's Table I fields, and its final model's test accuracy and files (None where there are
+    none), the file at the search's ``precision`` first."""
     best = run["best"]
     final = run["final"]
     metrics = final["metrics"] if final and final["metrics"] else {}
-    test = metrics.get("test_accuracy")
-    int8_test = ((metrics.get("tflite") or {}).get("int8") or {}).get("test_accuracy")
-    measured = final.get("measured") if final else None
+    other = next(p for p in PRECISIONS.names() if p != precision)
     row: dict[str, Any] = dict.fromkeys(RESULT_FIELDS)
     row.update(run=run["id"], multiplier=run["multiplier"], flops_threshold=run["flops_threshold"],
                run_status=run["status"], final_status=final["status"] if final else None,
-               test_accuracy={c: test.get(c) for c in CLASSES} if isinstance(test, dict) else None,
-               int8_test_accuracy={c: int8_test.get(c) for c in CLASSES} if isinstance(int8_test, dict) else None)
-    if measured:
-        row.update(fp32_arena_bytes=measured["fp32"]["arena_bytes"], int8_arena_bytes=measured["int8"]["arena_bytes"],
-                   int8_flash_bytes=measured["int8"]["flash_bytes"])
+               test_accuracy=_per_class(metrics.get("test_accuracy")), precision=precision, other_precision=other)
+    if final:
+        row.update(_file_fields(final, precision, "delivered"), **_file_fields(final, other, "other"))
+        deliverable = final.get("deliverable")
+        found = deliverable["contradictions"] if deliverable else []
+        row.update(contradictions="; ".join(c["message"] for c in found) or None)
     if best is not None:
         row.update({name: best[name] for name in _BEST_FIELDS})  # type: ignore[literal-required]
         row.update(candidate=best["id"], genome=best["canonical"], hash=best["hash"],
@@ -49,7 +70,7 @@ def result_row(run: Run) -> dict[str, Any]:
 
 
 def result_rows(search: Search) -> list[dict[str, Any]]:
-    return [result_row(run) for run in search["runs"]]
+    return [result_row(run, search.get("precision", PRECISIONS.default)) for run in search["runs"]]
 
 
 def flat(row: dict[str, Any]) -> dict[str, Any]:
@@ -81,19 +102,28 @@ TABLE_COLUMNS: tuple[tuple[str, Callable[[dict[str, Any]], str]], ...] = (
     ("latency s", lambda r: f"{r['predicted_latency_s']:.3f}"),
     ("peak RAM KiB", lambda r: f"{r['peak_ram_bytes'] / 1024:.1f}"),
     ("flash KiB", lambda r: f"{r['flash_bytes'] / 1024:.1f}"),
-    ("fits", lambda r: "yes" if r["fits_device"] else "no"),
     ("val bg/grasp/dont/mean", lambda r: _four(r["val_accuracy"])),
     ("test bg/grasp/dont/mean", lambda r: _four(r["test_accuracy"])),
-    ("TFLM arena KiB fp32/int8", lambda r: _kib_pair(r["fp32_arena_bytes"], r["int8_arena_bytes"])),
-    ("int8 test bg/grasp/dont/mean", lambda r: _four(r["int8_test_accuracy"])),
+    ("delivered .tflite arena/file KiB", lambda r: _file(r, "delivered", "precision")),
+    ("fits", lambda r: _fits(r["delivered_fits_device"])),
+    ("delivered test bg/grasp/dont/mean", lambda r: _four(r["delivered_test_accuracy"])),
+    ("other .tflite arena/file KiB", lambda r: _file(r, "other", "other_precision")),
+    ("fits", lambda r: _fits(r["other_fits_device"])),
     ("genome", lambda r: str(r["genome"])),
 )
+"""The table's columns: the figures of the best candidate, then the final model's delivered file (the search's
+precision) and the other one, their fit as TFLM measured them (``?``: not measured), then the genome."""
 
 
-def _kib_pair(fp32: int | None, int8: int | None) -> str:
-    if fp32 is None or int8 is None:
-        return "-"
-    return f"{fp32 / 1024:.1f}/{int8 / 1024:.1f}"
+def _file(row: dict[str, Any], prefix: str, precision_key: str) -> str:
+    arena, flash = row[f"{prefix}_arena_bytes"], row[f"{prefix}_flash_bytes"]
+    if arena is None or flash is None:
+        return f"{row[precision_key]} -"
+    return f"{row[precision_key]} {arena / 1024:.1f}/{flash / 1024:.1f}"
+
+
+def _fits(fits: bool | None) -> str:
+    return "?" if fits is None else "yes" if fits else "no"
 
 
 def _four(acc: dict[str, float | None] | None) -> str:
@@ -116,4 +146,6 @@ def as_table(rows: list[dict[str, Any]]) -> str:
     last = len(header) - 1
     lines = ["  ".join(text.ljust(widths[i]) if i == last else text.rjust(widths[i]) for i, text in enumerate(line))
              for line in [header, *cells]]
-    return "\n".join(line.rstrip() for line in lines) + "\n"
+    notes = [f"run {row['run']}: the measured figures contradict the prediction: {row['contradictions']}"
+             for row in rows if row["contradictions"]]
+    return "\n".join([*(line.rstrip() for line in lines), *notes]) + "\n"

@@ -27,11 +27,12 @@ from affnas.client_commands import CLASSES, CSV_FIELDS, RESULT_FIELDS, Screen
 from core.recipe import DEFAULT_RECIPE
 from core.states import SearchStatus
 from search_space.devices import DEFAULT_DEVICE, PAPER_MULTIPLIERS
+from search_space.precisions import FP32, INT8
 from server.main import create_app
 from testkit.livehttp import serve_in_thread
 from testkit.services import free_port
 from testkit.waiting import wait_until
-from tests.support.finished import Finished, finished_search
+from tests.support.finished import Finished, finished_search, record_predicted_arena
 
 API = "/api/v1"
 
@@ -274,6 +275,45 @@ def test_results_table_is_aligned_with_a_row_per_run(capsys, base, finished):
         assert line[column:] == want["genome"]
         assert f"{want['flops'] / 1e6:.3f}" in line
         assert f"{want['val_accuracy']['mean']:.3f}" in line and f"{want['test_accuracy']['mean']:.3f}" in line
+
+
+def test_results_lead_with_the_delivered_file_then_the_other(capsys, base, finished):
+    search = api_get(base, finished.team_key, f"/searches/{finished.search_id}")
+    status, out, _ = run(capsys, "results", str(finished.search_id), "--format", "json", "--url", base,
+                         "--key", finished.team_key)
+    assert status == 0
+    for row, run_ in zip(json.loads(out), search["runs"], strict=True):
+        final = run_["final"]
+        assert (row["precision"], row["other_precision"]) == (search["precision"], FP32) == (INT8, FP32)
+        for prefix, precision in (("delivered", INT8), ("other", FP32)):
+            measured = final["measured"][precision]
+            assert (row[f"{prefix}_arena_bytes"], row[f"{prefix}_flash_bytes"], row[f"{prefix}_fits_device"]) == (
+                measured["arena_bytes"], measured["flash_bytes"], final["fits_device"][precision])
+            assert row[f"{prefix}_test_accuracy"] == final["metrics"]["tflite"][precision]["test_accuracy"]
+        assert row["delivered_fits_device"] == final["deliverable"]["fits_device"] is True
+        assert row["contradictions"] is None
+    status, out, _ = run(capsys, "results", str(finished.search_id), "--url", base, "--key", finished.team_key)
+    header, *lines = out.splitlines()
+    assert header.index("delivered .tflite") < header.index("other .tflite") < header.index("genome")
+    for line, run_ in zip(lines, search["runs"], strict=True):
+        measured = run_["final"]["measured"]
+        delivered, other = (f"{p} {measured[p]['arena_bytes'] / 1024:.1f}/{measured[p]['flash_bytes'] / 1024:.1f}"
+                            for p in (INT8, FP32))
+        assert line.index(delivered) < line.index(other)
+
+
+def test_results_say_where_a_measurement_contradicts_the_prediction(capsys, base, finished, store):
+    sram = api_get(base, finished.team_key, f"/searches/{finished.search_id}")["device_profile"]["sram_bytes"]
+    run_ids = record_predicted_arena(store, finished.search_id, sram + 1)
+    search = api_get(base, finished.team_key, f"/searches/{finished.search_id}")
+    messages = [run_["final"]["deliverable"]["contradictions"][0]["message"] for run_ in search["runs"]]
+    status, out, _ = run(capsys, "results", str(finished.search_id), "--format", "json", "--url", base,
+                         "--key", finished.team_key)
+    assert status == 0 and [row["contradictions"] for row in json.loads(out)] == messages
+    status, out, _ = run(capsys, "results", str(finished.search_id), "--url", base, "--key", finished.team_key)
+    assert out.splitlines()[-2:] == [
+        f"run {run_id}: the measured figures contradict the prediction: {message}"
+        for run_id, message in zip(run_ids, messages, strict=True)]
 
 
 def test_results_of_a_search_without_a_best_yet(capsys, base, team_key):

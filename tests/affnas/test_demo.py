@@ -32,8 +32,10 @@ def test_demo_runs_a_search_and_writes_its_report(tmp_path: Path) -> None:
     report = report_path.read_text()
     rows = [line for line in report.splitlines() if re.match(r"\| (0\.5|1\.0) \| \d", line)]
     assert len(rows) == 2 and all("`i" in row for row in rows)  # a best genome per threshold
-    device = [line for line in report.splitlines() if re.match(r"\| (0\.5|1\.0) \| (fp32|int8) \| \d", line)]
+    device = [line for line in report.splitlines()
+              if re.match(r"\| (0\.5|1\.0) \| (fp32|int8( \(delivered\))?) \| \d", line)]
     assert len(device) == 4, report  # each final model's two .tflite files, as TFLM ran them
+    assert [line.split(" | ")[1] for line in device] == ["int8 (delivered)", "fp32"] * 2  # the delivered file first
     assert "curl -H" in out and "/api/v1/searches/1" in out
     assert re.search(r"open http://127\.0\.0\.1:\d+/searches/1 and sign in with the key \S+", out), out[-2000:]
     [html_path] = data_dir.glob("demo-report-search-*.html")
