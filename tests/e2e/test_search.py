@@ -72,6 +72,14 @@ def assert_tflite_files_are_measured(stack: Stack, run: dict) -> None:
         assert final["fits_device"][precision] == (measured["arena_bytes"] <= 320 * 1024
                                                    and measured["flash_bytes"] <= 1024 * 1024)
     assert set(final["metrics"]["tflite"]["int8"]["test_accuracy"]) == {"background", "grasp", "dont_grasp", "mean"}
+    deliverable = final["deliverable"]  # the file at the search's precision, judged on its measured figures
+    delivered = final["measured"][deliverable["precision"]]
+    assert deliverable["url"] == final["artifacts"][deliverable["artifact"]]
+    assert (deliverable["arena_bytes"], deliverable["flash_bytes"], deliverable["fits_device"]) == (
+        delivered["arena_bytes"], delivered["flash_bytes"], final["fits_device"][deliverable["precision"]])
+    for contradiction in deliverable["contradictions"]:  # the measured and predicted figure on either side
+        assert (contradiction["measured_bytes"] <= contradiction["limit_bytes"]) != (
+            contradiction["predicted_bytes"] <= contradiction["limit_bytes"])
 
 
 def assert_metrics_match_the_database(stack: Stack) -> None:
