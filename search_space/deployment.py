@@ -25,6 +25,8 @@ from search_space.arena import ArenaPrecision, predicted_arena_bytes
 from search_space.constraints import FLASH, SRAM
 from search_space.devices import DeviceProfile
 from search_space.genome import Genome
+from search_space.resolve import resolve
+from search_space.tflite_size import predicted_tflite_bytes
 
 MEMORY_FIGURES: dict[str, str] = {SRAM: "arena", FLASH: ".tflite"}
 """The constraint judging a memory → what of a file it holds there: the arena in SRAM, the file itself in flash."""
@@ -71,17 +73,20 @@ def contradictions(precision: str, measured_arena_bytes: int, measured_file_byte
 
 @dataclass(frozen=True, slots=True)
 class Predicted:
-    """A network's predicted arena and ``.tflite`` size at one precision (``None``: not predicted)."""
+    """A network's predicted arena and ``.tflite`` size at one precision."""
 
     arena_bytes: int
-    tflite_bytes: int | None
+    tflite_bytes: int
 
 
 def predicted_at(genome: Genome, precision: str, recorded_arena_bytes: int | None = None,
                  recorded_tflite_bytes: int | None = None) -> Predicted:
     """The figures predicted for ``genome`` at ``precision``: those recorded with its candidate where there are,
-    else worked out (the arena by :func:`search_space.arena.predicted_arena_bytes`; the file size only as recorded).
-    """
-    arena = recorded_arena_bytes if recorded_arena_bytes is not None else predicted_arena_bytes(
-        genome, cast(ArenaPrecision, precision))
-    return Predicted(arena_bytes=arena, tflite_bytes=recorded_tflite_bytes)
+    else worked out (:func:`search_space.arena.predicted_arena_bytes`,
+    :func:`search_space.tflite_size.predicted_tflite_bytes`), as for a candidate recorded before they were."""
+    if recorded_arena_bytes is not None and recorded_tflite_bytes is not None:
+        return Predicted(arena_bytes=recorded_arena_bytes, tflite_bytes=recorded_tflite_bytes)
+    net, at = resolve(genome), cast(ArenaPrecision, precision)
+    return Predicted(
+        arena_bytes=predicted_arena_bytes(net, at) if recorded_arena_bytes is None else recorded_arena_bytes,
+        tflite_bytes=predicted_tflite_bytes(net, at) if recorded_tflite_bytes is None else recorded_tflite_bytes)

@@ -84,9 +84,10 @@ class Deliverable(Out):
     arena_bytes: int | None = Field(description="Arena TensorFlow Lite Micro allocated for it, bytes (null: not "
                                     "measured)")
     flash_bytes: int | None = Field(description="Size of the file, bytes (null: not measured)")
-    predicted_arena_bytes: int = Field(description="Its arena as the search predicted it for the candidate, bytes")
-    predicted_tflite_bytes: int | None = Field(description="Its file size as the search predicted it for the "
-                                               "candidate, bytes (null: not predicted)")
+    predicted_arena_bytes: int = Field(description="Its arena as the search predicted it for the candidate (worked "
+                                       "out from its genome where the candidate has none recorded), bytes")
+    predicted_tflite_bytes: int = Field(description="Its file size as the search predicted it for the candidate, "
+                                        "bytes")
     contradictions: list[Contradiction] = Field(description="Where the measured figures contradict the predicted "
                                                 "ones on whether it fits (empty: they agree, or it was not measured)")
 

@@ -9,6 +9,7 @@ from search_space.constraints import FLASH, SRAM
 from search_space.deployment import Predicted, contradictions, fits_device, predicted_at
 from search_space.devices import STM32F746G_DISCO
 from search_space.precisions import FP32, INT8
+from search_space.tflite_size import predicted_tflite_bytes
 from testkit.genomes import HAND
 
 SRAM_BYTES, FLASH_BYTES = STM32F746G_DISCO.sram_bytes, STM32F746G_DISCO.flash_bytes
@@ -48,9 +49,14 @@ def test_a_file_fits_when_its_arena_is_within_the_sram_and_the_file_within_the_f
     assert fits_device(arena, file, STM32F746G_DISCO) is fits
 
 
-def test_the_prediction_is_the_candidates_recorded_one_else_the_arena_is_worked_out():
+def test_the_prediction_is_the_candidates_recorded_one_else_worked_out():
     genome = HAND
     assert predicted_at(genome, INT8, 123, 456) == Predicted(arena_bytes=123, tflite_bytes=456)
     worked_out = predicted_at(genome, INT8)
-    assert worked_out == Predicted(arena_bytes=predicted_arena_bytes(genome, INT8), tflite_bytes=None)
-    assert predicted_at(genome, FP32).arena_bytes > worked_out.arena_bytes  # 4-byte elements against 1
+    assert worked_out == Predicted(arena_bytes=predicted_arena_bytes(genome, INT8),
+                                   tflite_bytes=predicted_tflite_bytes(genome, INT8))
+    assert predicted_at(genome, INT8, 123) == Predicted(arena_bytes=123, tflite_bytes=worked_out.tflite_bytes)
+    assert predicted_at(genome, INT8, None, 456) == Predicted(arena_bytes=worked_out.arena_bytes, tflite_bytes=456)
+    fp32 = predicted_at(genome, FP32)  # at the precision asked for
+    assert fp32 == Predicted(arena_bytes=predicted_arena_bytes(genome, FP32),
+                             tflite_bytes=predicted_tflite_bytes(genome, FP32)) != worked_out

@@ -17,6 +17,7 @@ from search_space.arena import predicted_arena_bytes
 from search_space.devices import STM32F746G_DISCO
 from search_space.genome import Genome
 from search_space.precisions import FP32, INT8, PRECISIONS
+from search_space.tflite_size import predicted_tflite_bytes
 from testkit.factories import add_final, add_generation
 from tests.server.api.helpers import API, search_body
 
@@ -67,11 +68,11 @@ def test_the_deliverable_is_the_file_at_the_searchs_precision(api_client, auth, 
         add_final(store.session_factory, run_id, "succeeded", metrics=_exported(measured, predicted))
         final = _final(api_client, auth, search["id"])
         kind = TFLITE_ARTIFACTS[precision]
-        assert final["deliverable"] | {"contradictions": None, "predicted_arena_bytes": None} == {
+        worked_out = {"contradictions": None, "predicted_arena_bytes": None, "predicted_tflite_bytes": None}
+        assert final["deliverable"] | worked_out == {
             "precision": precision, "artifact": kind, "url": final["artifacts"][kind],
             "fits_device": fits[precision], "arena_bytes": measured[precision]["arena_bytes"],
-            "flash_bytes": measured[precision]["flash_bytes"], "predicted_arena_bytes": None,
-            "predicted_tflite_bytes": None, "contradictions": None}
+            "flash_bytes": measured[precision]["flash_bytes"], **worked_out}
         assert final["fits_device"] == fits  # both files are still judged
 
 
@@ -119,18 +120,20 @@ def test_a_final_still_training_names_its_deliverable_but_no_fit(api_client, aut
     assert deliverable["fits_device"] is None and deliverable["url"] is None
 
 
-def test_a_candidate_recorded_without_a_prediction_has_its_arena_worked_out(api_client, auth, store):
+def test_a_candidate_recorded_without_a_prediction_has_it_worked_out(api_client, auth, store):
     search = api_client.post(f"{API}/searches", json=search_body(precision=FP32), headers=auth).json()
     run_id = search["runs"][0]["id"]
-    add_generation(store.session_factory, run_id, 1, 7)
-    candidate_id = add_final(store.session_factory, run_id, "succeeded", metrics=_exported(*CASES["arena"][:2]))
+    add_generation(store.session_factory, run_id, 1, 7)  # candidates as recorded before predictions were
+    candidate_id = add_final(store.session_factory, run_id, "succeeded", metrics=_exported(*CASES["flash"][:2]))
     final = _final(api_client, auth, search["id"])
-    genome = api_client.get(f"{API}/searches/{search['id']}/candidates/{candidate_id}", headers=auth).json()["genome"]
+    genome = Genome.from_dict(
+        api_client.get(f"{API}/searches/{search['id']}/candidates/{candidate_id}", headers=auth).json()["genome"])
     deliverable = final["deliverable"]
-    assert deliverable["predicted_arena_bytes"] == predicted_arena_bytes(Genome.from_dict(genome), FP32)
-    assert deliverable["predicted_tflite_bytes"] is None  # no file-size prediction recorded: no flash verdict on it
-    assert [c["constraint"] for c in deliverable["contradictions"]] == (
-        ["sram"] if deliverable["predicted_arena_bytes"] <= SRAM else [])  # fp32 measured one byte over the SRAM
+    assert deliverable["predicted_arena_bytes"] == predicted_arena_bytes(genome, FP32)
+    assert deliverable["predicted_tflite_bytes"] == predicted_tflite_bytes(genome, FP32) <= FLASH
+    flash = [c for c in deliverable["contradictions"] if c["constraint"] == "flash"]  # fp32's file one byte over
+    assert [c["message"] for c in flash] == [f"flash: measured {FLASH + 1:,}-byte fp32 .tflite > {FLASH:,} bytes, "
+                                             f"predicted {deliverable['predicted_tflite_bytes']:,}"]
 
 
 def _final(api_client: Any, auth: dict[str, str], search_id: int) -> dict[str, Any]:
