@@ -59,7 +59,8 @@ def throwaway_api(received: list[dict[str, Any]]) -> FastAPI:
         return {"id": len(received), "status": "queued", "status_reason": None, "base_flops": 1,
                 "progress": {"children_done": 0, "children_planned": 1, "finals_done": 0, "finals_planned": 1},
                 "runs": [], **{k: values[k] for k in ("dataset", "device", "flops_multipliers", "generations",
-                                                      "children", "epochs", "seed")}}
+                                                      "children", "epochs", "seed", "precision",
+                                                      "constraints")}}
 
     return app
 
