@@ -137,7 +137,6 @@ class Search(TypedDict):
     status_reason: str | None
     dataset: str
     device: str
-    precision: NotRequired[str]  # a server older than precisions leaves it out
     flops_multipliers: list[float]
     generations: int
     children: int
