@@ -366,7 +366,7 @@ def test_results_lead_with_the_delivered_file_then_the_other(capsys, base, finis
         assert row["delivered_fits_device"] == final["deliverable"]["fits_device"] is True
         assert row["contradictions"] is None
     status, out, _ = run(capsys, "results", str(finished.search_id), "--url", base, "--key", finished.team_key)
-    header, *lines = out.splitlines()
+    _judged_by, header, *lines = out.splitlines()  # the table's first line is the search's precision and constraints
     assert header.index("delivered .tflite") < header.index("other .tflite") < header.index("genome")
     for line, run_ in zip(lines, search["runs"], strict=True):
         measured = run_["final"]["measured"]
