@@ -16,7 +16,9 @@ Where the services are and how a run takes its share of them: :mod:`testkit.serv
 
 from __future__ import annotations
 
+import os
 import shutil
+import sys
 import uuid
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -25,6 +27,17 @@ from typing import TYPE_CHECKING, Any
 import pytest
 
 from testkit import services
+
+ONE_THREAD = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "TF_NUM_INTRAOP_THREADS")
+"""Set to 1 for this process and what it starts, before torch or TensorFlow loads: one thread per test process.
+
+A worker trains on one thread (``core.settings.Settings.torch_threads``); a test process that trains or
+converts in-process would otherwise take a thread per core, and two test processes (or a test and the
+workers it started) then oversubscribe the cores: a forward-and-backward test ran 12 times slower so on
+this project's two-core host. A variable already set is kept.
+"""
+for _variable in ONE_THREAD:
+    os.environ.setdefault(_variable, "1")
 
 if TYPE_CHECKING:
     from fastapi.testclient import TestClient
@@ -210,8 +223,15 @@ def _absl_writes_to_the_real_stderr() -> Iterator[None]:
     configures logging then closed pytest's capture, and the run ended without its report.
     """
     yield
-    import sys
-
     absl_logging = sys.modules.get("absl.logging")
     if absl_logging is not None:
         absl_logging.get_absl_handler().python_handler.stream = sys.__stderr__
+
+
+@pytest.fixture(autouse=True)
+def _torch_keeps_one_thread() -> Iterator[None]:
+    """After a test that set torch's thread count (the worker's code does, from its settings), back to one."""
+    yield
+    torch = sys.modules.get("torch")
+    if torch is not None and torch.get_num_threads() != 1:
+        torch.set_num_threads(1)
