@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import shutil
 import sqlite3
 import subprocess
@@ -33,8 +32,8 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-ROOT = Path(__file__).resolve().parents[1]
-RESULTS = ROOT / "benchmarks" / "results"
+from benchmarks.records import RESULTS, ROOT, git, machine, write_results
+
 GOAL_SECONDS = 600.0
 GOAL_GRASP_AT_X1 = 0.4
 CLASSES = ("background", "grasp", "dont_grasp", "mean")
@@ -108,15 +107,6 @@ def runs(db: sqlite3.Connection, data_dir: Path) -> list[dict[str, Any]]:
     return out
 
 
-def _machine() -> dict[str, Any]:
-    return {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version(),
-            "load_average": list(os.getloadavg())}
-
-
-def _git(*args: str) -> str:
-    return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True, check=False).stdout.strip()
-
-
 def report(record: dict[str, Any]) -> None:
     """Print what ``record`` holds, as the benchmark always has."""
     p = record["phases"]
@@ -149,8 +139,8 @@ def main() -> int:
     parser.add_argument("--out", type=Path, help="the results file (default: benchmarks/results/demo-<UTC>.json)")
     parser.add_argument("demo_args", nargs="*", help="arguments for ./scripts/demo, after --")
     args = parser.parse_args()
-    head = _git("rev-parse", "HEAD")
-    machine_before = _machine()
+    head = git("rev-parse", "HEAD")
+    machine_before = machine()
     clone = Path(tempfile.mkdtemp(prefix="affnas-demo-"))
     subprocess.run(["git", "clone", "-q", str(ROOT), str(clone)], check=True)
     print(f"fresh clone of {head[:7]} in {clone}; ./scripts/demo {' '.join(args.demo_args)}", flush=True)
@@ -165,7 +155,7 @@ def main() -> int:
     record: dict[str, Any] = {
         "benchmark": "demo", "command": ["python", "benchmarks/bench_demo.py", *sys.argv[1:]],
         "started_utc": started_at.isoformat(timespec="seconds"), "commit": head,
-        "dirty": bool(_git("status", "--porcelain", "--untracked-files=no")), "note": args.note,
+        "dirty": bool(git("status", "--porcelain", "--untracked-files=no")), "note": args.note,
         "machine": machine_before | {"load_average_after": list(os.getloadavg())},
         "demo_args": args.demo_args, "exit_status": proc.returncode, "total_s": total_s,
         "phases": phases(db, started_at, ended_at), "search": search_settings(db), "runs": runs(db, data_dir),
@@ -179,7 +169,7 @@ def main() -> int:
     report(record)
     path = args.out or RESULTS / f"demo-{started_at:%Y%m%d-%H%M}.json"
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(record, indent=1) + "\n", encoding="utf-8")
+    write_results(path, record)
     print(f"results: {path}")
     if args.keep or proc.returncode != 0:
         print(f"the clone is kept: {clone}")

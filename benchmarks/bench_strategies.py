@@ -46,10 +46,6 @@ run at a time (``--processes``).
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
-import subprocess
 import sys
 import tempfile
 import time
@@ -59,8 +55,7 @@ from functools import partial
 from pathlib import Path
 from typing import Any
 
-ROOT = Path(__file__).resolve().parents[1]
-RESULTS = ROOT / "benchmarks" / "results"
+from benchmarks.records import RESULTS, provenance, write_results
 
 CONFIGS: dict[str, dict[str, Any]] = {
     "evolution/step": {"strategy": "evolution", "mutation": "step"},
@@ -253,40 +248,6 @@ def run_search(config: str, seed: int, args: dict[str, Any], work: str) -> dict[
     return {"config": config, "settings": CONFIGS[config], "seed": seed, "seconds": search_seconds, "runs": runs}
 
 
-def _clean(value: Any) -> Any:
-    """JSON-safe copy: ``nan`` and infinities become ``None``."""
-    if isinstance(value, float) and (value != value or value in (float("inf"), float("-inf"))):
-        return None
-    if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_clean(v) for v in value]
-    return value
-
-
-def _git(*args: str) -> str:
-    return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True, check=False).stdout.strip()
-
-
-def provenance() -> dict[str, Any]:
-    """The command line, the machine and the commit of this benchmark run."""
-    return {
-        "command": ["python", "-m", "benchmarks.bench_strategies", *sys.argv[1:]],
-        "started_utc": datetime.now(UTC).isoformat(timespec="seconds"),
-        "commit": _git("rev-parse", "HEAD"), "dirty": bool(_git("status", "--porcelain", "--untracked-files=no")),
-        "machine": {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version(),
-                    "load_average_at_start": list(os.getloadavg())},
-    }
-
-
-def write_results(path: Path, record: dict[str, Any]) -> None:
-    """Write ``record`` to ``path`` whole (a temporary file, then a rename: a reader never sees half of it)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(_clean(record), indent=1) + "\n", encoding="utf-8")
-    tmp.replace(path)
-
-
 def order(configs: list[str], seeds: int) -> list[tuple[str, int]]:
     """The searches to run: the first table's configurations for every seed, then the others for every seed."""
     first = [c for c in configs if c in FIRST_TABLE]
@@ -308,7 +269,7 @@ def main() -> int:
     args = {"generations": ns.generations, "children": ns.children, "epochs": ns.epochs,
             "retrain_epochs": ns.retrain_epochs}
     out = ns.out or RESULTS / f"strategies-{datetime.now(UTC):%Y%m%d-%H%M}.json"
-    record: dict[str, Any] = {"benchmark": "strategies", **provenance(),
+    record: dict[str, Any] = {**provenance("strategies", ["python", "-m", "benchmarks.bench_strategies"]),
                               "settings": args | {"seeds": ns.seeds, "processes": ns.processes,
                                                   "multipliers": list(MULTIPLIERS), "configs": ns.configs},
                               "finished": False, "searches": []}

@@ -33,7 +33,6 @@ import os
 import platform
 import random
 import statistics
-import subprocess
 import sys
 import time
 import traceback
@@ -47,6 +46,7 @@ os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
 import numpy as np
 import torch
 
+from benchmarks.records import RESULTS, provenance, write_results
 from search_space.arena import (
     CHANNEL_OP_DATA_BYTES,
     EVAL_TENSOR_BYTES,
@@ -81,8 +81,6 @@ def ratio_summary(ratios: list[float]) -> dict[str, Any]:
     }
 
 
-ROOT = Path(__file__).resolve().parents[1]
-RESULTS = ROOT / "benchmarks" / "results"
 PRECISIONS: tuple[ArenaPrecision, ...] = ("fp32", "int8")
 SIZE_GOAL = 0.02
 """The file-size predictor's goal: within 2 % of the real file."""
@@ -190,25 +188,9 @@ def fit_overhead(records: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def _git(*args: str) -> str:
-    return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True, check=False).stdout.strip()
-
-
-def provenance() -> dict[str, Any]:
-    """The command line, the start, the commit and the machine of this run, taken when it starts."""
-    return {
-        "benchmark": "tflm",
-        "command": ["python", "benchmarks/bench_tflm.py", *sys.argv[1:]],
-        "started_utc": datetime.now(UTC).isoformat(timespec="seconds"),
-        "commit": _git("rev-parse", "HEAD"), "dirty": bool(_git("status", "--porcelain", "--untracked-files=no")),
-        "machine": {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version(),
-                    "load_average_at_start": list(os.getloadavg()) if hasattr(os, "getloadavg") else None},
-    }
-
-
 def results_record(start: dict[str, Any], args: argparse.Namespace, summary: dict[str, Any],
                    records: list[dict[str, Any]]) -> dict[str, Any]:
-    """The raw results of this run: its :func:`provenance`, the summary and every genome's figures."""
+    """The raw results of this run: its provenance (:mod:`benchmarks.records`), the summary, every genome's figures."""
     figures = ("tflite_bytes", "arena", "head", "tail")
     genomes = []
     for r in records:
@@ -262,7 +244,7 @@ def main() -> int:
     args = parser.parse_args()
     torch.set_num_threads(1)
 
-    start = provenance()
+    start = provenance("tflm", ["python", "benchmarks/bench_tflm.py"])
     loads = start["machine"]["load_average_at_start"]
     load = loads[0] if loads else None
     print("TFLite export + TFLM host-interpreter arena, random genomes of the default space")
@@ -404,7 +386,7 @@ def main() -> int:
     if args.results:
         path = RESULTS / f"tflm-{datetime.now(UTC):%Y%m%d-%H%M}.json" if args.results is True else args.results
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(results_record(start, args, summary, records), indent=1) + "\n", encoding="utf-8")
+        write_results(path, results_record(start, args, summary, records))
         print(f"  raw results: {path}")
     print(json.dumps({"benchmark": "tflm", "args": {k: str(v) for k, v in vars(args).items()}, "summary": summary}))
     return 0

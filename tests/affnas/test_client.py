@@ -15,7 +15,8 @@ from fastapi.responses import PlainTextResponse
 
 from affnas.cli import main
 from affnas.client import ApiError, Client, check_key, normalise_url
-from affnas.client_commands import Screen, bar, multipliers
+from affnas.client_arguments import multipliers
+from affnas.client_commands import Screen, bar
 from core.states import SearchStatus
 from server.main import create_app
 from testkit.livehttp import serve_in_thread

@@ -1,4 +1,4 @@
-"""``affnas submit``'s options, derived from the server's OpenAPI document (``client_commands.submit_parser``).
+"""``affnas submit``'s options, derived from the server's OpenAPI document (``submit_options.submit_parser``).
 
 A field added to the request model is an option with no change to the command line: shown
 here with the four throwaway fields of :mod:`tests.support.throwaway_request`, parsed from
@@ -14,7 +14,7 @@ from typing import Any
 import pytest
 
 from affnas.cli import main
-from affnas.client_commands import SUBMIT_ROUTE, flags_of, submit_body, submit_parser
+from affnas.submit_options import SUBMIT_ROUTE, flags_of, submit_body, submit_parser
 from core.request_fields import RequestField, request_fields
 from testkit.livehttp import serve_in_thread
 from tests.support.throwaway_request import THROWAWAY_DEFAULTS, throwaway_api, throwaway_document
