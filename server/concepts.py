@@ -1,48 +1,93 @@
-"""The search request's strategy, mutation reach, fidelity, precision and constraints, from the registries of
-``search_space``.
+"""The search request's objective, strategy, mutation reach, fidelity, precision and constraints, from the
+registries of ``search_space``.
 
-:data:`StrategyName`, :data:`ReachName`, :data:`FidelityName`, :data:`PrecisionName` and
-:data:`ConstraintName` are strings checked against
-their registry when a request is validated, and documented in OpenAPI with the names
-registered when the document is built (so a strategy registered after this module was
-imported is accepted and listed too). An unknown name is refused as a ``Literal`` refuses
-it (``literal_error``, "Input should be 'evolution', 'random' or 'aging'").
+:data:`ObjectiveName`, :data:`StrategyName`, :data:`ReachName`, :data:`FidelityName`,
+:data:`PrecisionName` and :data:`ConstraintName` are strings checked against their registry
+when a request is validated, and documented in OpenAPI with the names registered when the
+document is built (so a strategy registered after this module was imported is accepted and
+listed too). An unknown name is refused as a ``Literal`` refuses it (``literal_error``,
+"Input should be 'evolution', 'random' or 'aging'"). A strategy is any a search may run
+(:data:`search_space.concepts.ALL_STRATEGIES`: the registered ones, then the objectives' own,
+``nsga2``); whether it goes with the request's objective is :func:`concept_problems`'s to say.
 
-:func:`parameter_fields` are the request fields of every registered strategy's and
-fidelity's parameters; :func:`concept_problems` checks that a request sets only the
-parameters of its own strategy and fidelity, that they go together and that ``inherit`` is
-allowed; :func:`concept_params` is what a search records of them.
+:func:`parameter_fields` are the request fields of every registered strategy's, fidelity's and
+objective's parameters; :func:`concept_problems` checks that a request's strategy goes with its
+objective, that it sets only the parameters of its own strategy, fidelity and objective, that
+they go together and that ``inherit`` is allowed; :func:`concept_params` is what a search
+records of them.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
-from typing import Annotated, Any
+from collections.abc import Callable, Iterator, Mapping
+from typing import Annotated, Any, Protocol
 
 from pydantic import Field, GetCoreSchemaHandler, GetJsonSchemaHandler
 from pydantic.json_schema import JsonSchemaValue
 from pydantic_core import PydanticCustomError, core_schema
 
 from core.request_fields import PARAMETER_OF
-from search_space.concepts import CONSTRAINTS, FIDELITIES, PRECISIONS, REACHES, STRATEGIES, parameters
-from search_space.registry import Parameter, Registry, resolve_parameters, spoken
+from search_space.concepts import (
+    ALL_STRATEGIES,
+    CONSTRAINTS,
+    FIDELITIES,
+    OBJECTIVES,
+    PRECISIONS,
+    REACHES,
+    STRATEGIES,
+    choosing_objectives,
+    own_strategy,
+    parameters,
+    strategy_of,
+)
+from search_space.registry import Parameter, Problem, resolve_parameters, spoken
 
 
-def _choices(registry: Registry[Any]) -> str:
+class _Item(Protocol):
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def description(self) -> str: ...
+
+
+class Choices(Protocol):
+    """What :class:`Registered` reads of a registry (a :class:`~search_space.registry.Registry`, or
+    :data:`~search_space.concepts.ALL_STRATEGIES`)."""
+
+    def names(self) -> tuple[str, ...]: ...
+
+    @property
+    def default(self) -> str: ...
+
+    def __contains__(self, name: object) -> bool: ...
+
+    def __iter__(self) -> Iterator[Any]: ...
+
+
+def _choices(registry: Choices) -> str:
     """``evolution (what it does; default), random (what it does) or aging (...)``."""
     return spoken([f"{item.name} ({item.description}{'; default' if item.name == registry.default else ''})"
                    for item in registry])
 
 
-def _listed(registry: Registry[Any]) -> str:
+def _listed(registry: Choices) -> str:
     """``latency (what it is), sram (...) or flash (...)``, with no default (a list's default is the field's)."""
     return spoken([f"{item.name} ({item.description})" for item in registry])
+
+
+def _strategies(registry: Choices) -> str:
+    """Each strategy with what it does; the default, or the objective whose own strategy it is."""
+    own = {s.name: o.name for o in OBJECTIVES if (s := own_strategy(o)) is not None}
+    notes = {item.name: "; default" if item.name == registry.default else
+             f"; objective {own[item.name]}'s own" if item.name in own else "" for item in registry}
+    return spoken([f"{item.name} ({item.description}{notes[item.name]})" for item in registry])
 
 
 class Registered:
     """Annotation: a name of ``registry``, validated and documented as the registry is when asked."""
 
-    def __init__(self, registry: Registry[Any], describe: Callable[[Registry[Any]], str]) -> None:
+    def __init__(self, registry: Choices, describe: Callable[[Choices], str]) -> None:
         self.registry = registry
         self.describe = describe
 
@@ -62,7 +107,10 @@ class Registered:
         return {"type": "string", "enum": list(self.registry.names()), "description": self.describe(self.registry)}
 
 
-StrategyName = Annotated[str, Registered(STRATEGIES, lambda r: f"How each run proposes children: {_choices(r)}")]
+ObjectiveName = Annotated[str, Registered(OBJECTIVES, lambda r: f"What the search optimises: {_choices(r)}")]
+StrategyName = Annotated[str, Registered(ALL_STRATEGIES, lambda r: (
+    f"How each run proposes children, under objective {spoken(choosing_objectives())} (another objective evolves "
+    f"by its own, the default when left out): {_strategies(r)}"))]
 ReachName = Annotated[str, Registered(REACHES, lambda r: f"How far a mutation moves: {_choices(r)}")]
 FidelityName = Annotated[str, Registered(FIDELITIES, lambda r: f"How long children train: {_choices(r)}")]
 PrecisionName = Annotated[str, Registered(PRECISIONS, lambda r: f"The format the team ships, which children's "
@@ -70,21 +118,29 @@ PrecisionName = Annotated[str, Registered(PRECISIONS, lambda r: f"The format the
 ConstraintName = Annotated[str, Registered(CONSTRAINTS, lambda r: f"What a child must satisfy to be trained: "
                                            f"{_listed(r)}")]
 
-StrategyOut = Annotated[str, Registered(STRATEGIES, lambda r: f"How runs propose children: {', '.join(r.names())}")]
+ObjectiveOut = Annotated[str, Registered(OBJECTIVES, lambda r: f"What the search optimises: {_listed(r)}")]
+StrategyOut = Annotated[str, Registered(ALL_STRATEGIES, lambda r: f"How runs propose children: "
+                                        f"{', '.join(r.names())}")]
 ReachOut = Annotated[str, Registered(REACHES, lambda r: f"How far a mutation moves: {', '.join(r.names())}")]
-FidelityOut = Annotated[str, Registered(FIDELITIES, lambda r: "How long children train: " + spoken(
-    [f"{item.name} ({item.description})" for item in r]))]
+FidelityOut = Annotated[str, Registered(FIDELITIES, lambda r: f"How long children train: {_listed(r)}")]
 PrecisionOut = Annotated[str, Registered(PRECISIONS, lambda r: f"The format the team ships: {', '.join(r.names())}")]
 ConstraintOut = Annotated[str, Registered(CONSTRAINTS, lambda r: f"A constraint every trained child met: "
                                           f"{_listed(r)}")]
+
+
+def strategy_owners() -> dict[str, Any]:
+    """The :data:`~core.request_fields.PARAMETER_OF` of the ``strategy`` field: the objectives under which a request
+    chooses its strategy (a form offers it while one of them is chosen)."""
+    return {"objective": list(choosing_objectives())}
 
 
 def parameter_fields() -> dict[str, Any]:
     """``name → (type, Field)`` of every registered parameter, for :func:`pydantic.create_model`: an optional
     strict integer within its bounds, ``None`` (its default, worked out from the request) when left out.
 
-    Its schema names its owners (:data:`core.request_fields.PARAMETER_OF`: ``{"strategy": ["aging"]}``; the
-    concept is the request field that names the owner), so that a form offers it only while an owner is chosen.
+    Its schema names its owners (:data:`core.request_fields.PARAMETER_OF`: ``{"strategy": ["aging"],
+    "objective": ["pareto"]}``; the concept is the request field that names the owner), so that a form offers it
+    only while an owner is chosen.
     """
     seen: dict[str, Parameter] = {}
     owners: dict[str, dict[str, list[str]]] = {}
@@ -106,36 +162,67 @@ def _given(values: Mapping[str, Any], names: list[str]) -> list[str]:
     return [name for name in names if values.get(name) is not None]
 
 
-def concept_problems(values: Mapping[str, Any]) -> str | None:
-    """Why a request's strategy, fidelity, their parameters and ``inherit`` do not go together (``None``: they do).
+def _parameters_of(names: list[str]) -> str:
+    return f"{spoken(names, last='and')} {'are parameters' if len(names) > 1 else 'is a parameter'}"
 
-    ``values`` is the request's fields by name.
+
+def run_strategy(values: Mapping[str, Any], given: bool) -> str:
+    """The name of the strategy a request's runs propose children by: its objective's, given its ``strategy``
+    (``given``: whether the request set it; else the objective's default). ``ValueError`` starting ``strategy:``
+    when the strategy does not go with the objective."""
+    return strategy_of(values.get("objective", OBJECTIVES.default), values["strategy"] if given else None).name
+
+
+def concept_problems(values: Mapping[str, Any], strategy_given: bool = True) -> Problem | None:
+    """Why a request's objective, strategy, fidelity, their parameters and ``inherit`` do not go together (``None``:
+    they do): the location of the field to name (empty: the request as a whole), and the message.
+
+    ``values`` is the request's fields by name; ``strategy_given``: whether the request set its ``strategy``
+    (else its objective's default strategy is the one judged).
     """
-    strategy, fidelity = STRATEGIES.get(values["strategy"]), FIDELITIES.get(values["fidelity"])
-    own = {p.name for p in (*strategy.parameters, *fidelity.parameters)}
-    for other in STRATEGIES:
+    objective = OBJECTIVES.get(values.get("objective", OBJECTIVES.default))
+    try:
+        strategy = ALL_STRATEGIES.get(run_strategy(values, strategy_given))
+    except ValueError as exc:
+        owners = {s.name: o.name for o in OBJECTIVES if (s := own_strategy(o)) is not None}
+        owner = owners.get(values["strategy"])
+        if owner is not None:  # another objective's own strategy
+            return ("strategy",), (f"{values['strategy']} is objective {owner}'s own strategy; under objective "
+                                   f"{objective.name} choose {spoken(STRATEGIES.names())}")
+        return ("strategy",), str(exc).removeprefix("strategy: ")
+    fidelity = FIDELITIES.get(values["fidelity"])
+    own = {p.name for p in (*strategy.parameters, *fidelity.parameters, *objective.parameters)}
+    for other in ALL_STRATEGIES:
         names = [p.name for p in other.parameters]
         if other.name != strategy.name and set(_given(values, names)) - own:
-            what = f"{spoken(names, last='and')} {'are parameters' if len(names) > 1 else 'is a parameter'}"
-            return f"{what} of the {other.name} strategy, not of {strategy.name!r}"
+            return (), f"{_parameters_of(names)} of the {other.name} strategy, not of {strategy.name!r}"
     try:
         strategy.check(resolve_parameters(strategy.parameters, values, values["children"]))
     except ValueError as exc:
-        return str(exc)
+        return (), str(exc)
     for kind in FIDELITIES:
         names = [p.name for p in kind.parameters]
         if kind.name != fidelity.name and set(_given(values, names)) - own:
-            what = f"{spoken(names, last='and')} {'are parameters' if len(names) > 1 else 'is a parameter'}"
-            return f"{what} of fidelity {kind.name!r}, not of {fidelity.name!r}"
+            return (), f"{_parameters_of(names)} of fidelity {kind.name!r}, not of {fidelity.name!r}"
+    for other_objective in OBJECTIVES:
+        names = [p.name for p in other_objective.parameters]
+        stray = [name for name in _given(values, names) if name not in own]
+        if other_objective.name != objective.name and stray:
+            return (stray[0],), (f"{_parameters_of(names)} of objective {other_objective.name!r}, not of "
+                                 f"{objective.name!r}")
     if values["inherit"] and not strategy.inherits:
         able = spoken([s.name for s in STRATEGIES if s.inherits])
-        return f"inherit: {strategy.no_inherit_reason}; use {able}"
+        return (), f"inherit: {strategy.no_inherit_reason}; use {able}"
     return None
 
 
-def concept_params(values: Mapping[str, Any]) -> dict[str, int] | None:
-    """What a search records of its strategy's and fidelity's parameters, defaults filled in (``None``: none)."""
-    strategy, fidelity = STRATEGIES.get(values["strategy"]), FIDELITIES.get(values["fidelity"])
+def concept_params(values: Mapping[str, Any], strategy_given: bool = True) -> dict[str, int] | None:
+    """What a search records of its strategy's, fidelity's and objective's parameters, defaults filled in (``None``:
+    none)."""
+    objective = OBJECTIVES.get(values.get("objective", OBJECTIVES.default))
+    strategy = ALL_STRATEGIES.get(run_strategy(values, strategy_given))
+    fidelity = FIDELITIES.get(values["fidelity"])
     params = resolve_parameters(strategy.parameters, values, values["children"])
     params |= resolve_parameters(fidelity.parameters, values, values["children"])
+    params |= resolve_parameters(objective.parameters, values, values["children"])
     return params or None

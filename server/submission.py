@@ -28,7 +28,8 @@ def new_search(
         flops_multipliers=tuple(request.flops_multipliers), generations=request.generations,
         children=request.children, recipe=request.recipe(),
         request=request.model_dump(mode="json", exclude_unset=True), device_id=device_id,
-        measure_on_board=request.measure_on_board, strategy=request.strategy, mutation_reach=request.mutation,
+        measure_on_board=request.measure_on_board, objective=request.objective, strategy=request.run_strategy(),
+        mutation_reach=request.mutation,
         fidelity=request.fidelity, inherit=request.inherit, strategy_params=request.strategy_params(),
         precision=request.precision, constraints=tuple(request.constraints), dataset_snapshot=dataset_snapshot,
     )

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, cast
 
 from sqlalchemy import Row
 
 from core.artifacts import TFLITE_ARTIFACTS, Precision
 from core.db.models import BoardMeasurement, Candidate, DeviceProfileRow, FinalModel, Run, Search, val_accuracy_of
+from core.planner.objectives import contenders, objective_of
 from core.planner.rungs import eta_of, rungs_of
 from core.recipe import Recipe
 from core.results import EpochRecord
@@ -17,10 +18,13 @@ from search_space.deployment import contradictions, fits_device, predicted_at
 from search_space.devices import DeviceProfile
 from search_space.fidelity import HALVING
 from search_space.genome import Genome
+from search_space.objectives import FINAL_FRONT
+from search_space.pareto import Objectives, ObjectiveSpace, non_dominated
 from search_space.resolve import resolve
 from server.schemas.candidates import CandidateDetail, CandidateOut, Inherited, JudgedBy, NetworkOut, ResolvedBlockOut
 from server.schemas.common import Progress
 from server.schemas.devices import DeviceOut
+from server.schemas.front import FRONT_OBJECTIVES, FrontMember, FrontOut, HypervolumeAt, ObjectivePoint
 from server.schemas.measurements import BoardMeasurementOut
 from server.schemas.runs import (
     Artifacts,
@@ -34,7 +38,7 @@ from server.schemas.runs import (
     RunOut,
 )
 from server.schemas.searches import SearchProgress, SearchSummary, TrainingBudget
-from server.urls import ARTIFACT_FILES, artifact_url
+from server.urls import ARTIFACT_FILES, artifact_url, final_artifact_url
 
 CandidateLike = Candidate | Row[Any]
 
@@ -77,9 +81,21 @@ def candidate_out(row: CandidateLike, device_names: Mapping[int, str]) -> Candid
     )
 
 
-def artifact_urls(search_id: int, run_id: int, kinds: set[str] | None = None) -> Artifacts:
+FileLink = Callable[[str], str]
+"""The link to one file (its kind) of a final model."""
+
+
+def file_link(search_id: int, row: FinalModel, by_final: bool) -> FileLink:
+    """Where a final model's files are linked: under its run (``by_final`` false: a threshold run's one final
+    model, as it always was), or under its own id (a pareto run's several)."""
+    if by_final:
+        return lambda kind: final_artifact_url(search_id, row.id, kind)
+    return lambda kind: artifact_url(search_id, row.run_id, kind)
+
+
+def artifact_urls(link: FileLink, kinds: set[str] | None = None) -> Artifacts:
     """Links to the final model's files: every required one, and the optional ones in ``kinds``."""
-    return Artifacts(**{kind: artifact_url(search_id, run_id, kind) for kind, file in ARTIFACT_FILES.items()
+    return Artifacts(**{kind: link(kind) for kind, file in ARTIFACT_FILES.items()
                         if file.required or (kinds is not None and kind in kinds)})
 
 
@@ -92,7 +108,7 @@ def board_measurement_out(row: BoardMeasurement) -> BoardMeasurementOut:
     )
 
 
-def deliverable_out(search_id: int, run_id: int, precision: str, device: DeviceProfile, candidate: Candidate,
+def deliverable_out(link: FileLink, precision: str, device: DeviceProfile, candidate: Candidate,
                     measured: Measured | None) -> Deliverable:
     """The file at the search's ``precision``: its fit on ``measured`` (TFLM's figures, ``None``: not measured) and
     where they contradict what the search predicted for ``candidate`` (its row's figures, else worked out)."""
@@ -108,7 +124,7 @@ def deliverable_out(search_id: int, run_id: int, precision: str, device: DeviceP
     found = contradictions(precision, figures.arena_bytes, figures.flash_bytes, predicted.arena_bytes,
                            predicted.tflite_bytes, device)
     return unmeasured.model_copy(update={
-        "url": artifact_url(search_id, run_id, kind), "arena_bytes": figures.arena_bytes,
+        "url": link(kind), "arena_bytes": figures.arena_bytes,
         "flash_bytes": figures.flash_bytes,
         "fits_device": fits_device(figures.arena_bytes, figures.flash_bytes, device),
         "contradictions": [Contradiction(constraint=c.constraint, measured_bytes=c.measured_bytes,
@@ -118,27 +134,28 @@ def deliverable_out(search_id: int, run_id: int, precision: str, device: DeviceP
 
 
 def final_out(row: FinalModel, search_id: int, device: DeviceProfileRow, precision: str, candidate: Candidate,
-              board: Sequence[BoardMeasurement] = ()) -> FinalOut:
+              board: Sequence[BoardMeasurement] = (), by_final: bool = False) -> FinalOut:
     """The API view of a final model of ``candidate`` in a search shipping ``precision``; its TFLite figures from
-    its metrics (``metrics["tflite"]``)."""
+    its metrics (``metrics["tflite"]``); its files linked by its own id when ``by_final`` (:func:`file_link`)."""
+    link = file_link(search_id, row, by_final)
     done = row.status == FinalStatus.SUCCEEDED
     tflite: dict[str, Any] = (row.metrics or {}).get("tflite") or {} if done else {}
     exported = tflite.get("status") == TFLiteStatus.EXPORTED
     measured = Measured.model_validate(tflite["measured"]) if exported else None
     profile = device.profile()
     return FinalOut(
+        id=row.id,
         status=row.status,
         candidate=row.candidate_id,
         metrics=row.metrics if done else None,
-        artifacts=artifact_urls(search_id, row.run_id, set(TFLITE_ARTIFACTS.values()) if exported else None)
-        if done else None,
+        artifacts=artifact_urls(link, set(TFLITE_ARTIFACTS.values()) if exported else None) if done else None,
         tflite_status=TFLiteStatus(tflite["status"]) if tflite.get("status") else None,
         tflite_error=tflite.get("error") or tflite.get("reason"),
         measured=measured,
         predicted=PredictedFigures.model_validate(tflite["predicted"]) if exported else None,
         fits_device=FinalFits(**{p: fits_device(getattr(measured, p).arena_bytes, getattr(measured, p).flash_bytes,
                                                 profile) for p in TFLITE_ARTIFACTS}) if measured is not None else None,
-        deliverable=deliverable_out(search_id, row.run_id, precision, profile, candidate, measured),
+        deliverable=deliverable_out(link, precision, profile, candidate, measured),
         board=[board_measurement_out(b) for b in board],
         progress=progress(row.progress_epoch, row.progress_loss) if row.status == FinalStatus.RUNNING else None,
         error=row.error,
@@ -151,14 +168,15 @@ def run_out(
     device: DeviceProfileRow,
     best: Candidate | None,
     counts: dict[str, int],
-    final: FinalOut | None,
+    finals: Sequence[FinalOut],
     device_names: Mapping[int, str],
 ) -> RunOut:
+    """A run; ``finals`` its final models, the best-ranked first (its ``final``)."""
     return RunOut(
         id=row.id, multiplier=row.multiplier, flops_threshold=row.flops_threshold,
         predicted_latency_budget_s=device.profile().predicted_latency_s(row.flops_threshold), status=row.status,
         generation=row.generation, best=candidate_out(best, device_names) if best is not None else None,
-        candidate_counts=counts, final=final,
+        candidate_counts=counts, final=finals[0] if finals else None, finals=list(finals),
         error=row.error, created_at=row.created_at, started_at=row.started_at, finished_at=row.finished_at,
     )
 
@@ -170,6 +188,8 @@ def search_summary(row: Search, dataset_name: str, device_name: str, progress: S
         id=row.id, status=row.status,
         status_reason=row.status_reason, dataset=dataset_name, dataset_snapshot=row.dataset_snapshot,
         measure_on_board=row.measure_on_board, precision=row.precision, constraints=list(row.constraints),
+        objective=row.objective, final_front=(row.strategy_params or {}).get(FINAL_FRONT.name)
+        if FINAL_FRONT in objective_of(row).parameters else None,
         strategy=row.strategy,
         mutation=row.mutation_reach, fidelity=row.fidelity,
         eta=eta_of(row) if row.fidelity == HALVING else None, rung_epochs=list(rungs_of(row)),
@@ -212,4 +232,31 @@ def candidate_detail(
         parent_canonical=parent_genome.canonical(),
         history=[EpochRecord.model_validate(record) for record in row.history or []],
         network=network_out(genome), device=device_out(device),
+    )
+
+
+def objective_point(objectives: Objectives) -> ObjectivePoint:
+    return ObjectivePoint(validation_error=objectives.error, predicted_latency_s=objectives.predicted_latency_s,
+                          predicted_arena_bytes=objectives.predicted_arena_bytes)
+
+
+def front_out(search: Search, run: Run, device: DeviceProfileRow, trained: Sequence[Candidate],
+              finals: Mapping[int, FinalOut], device_names: Mapping[int, str]) -> FrontOut:
+    """The front of a pareto search's ``run``: of its fully ``trained`` candidates, the non-dominated ones (each with
+    its position in the run's selection order and its final model, by candidate id in ``finals``), and the
+    hypervolume of all of them by generation in the run's objective space."""
+    profile = device.profile()
+    space = ObjectiveSpace.for_run(profile, run.flops_threshold)
+    ranked_by = contenders(trained, profile, search.precision)
+    position = {candidate_id: i for i, candidate_id in enumerate(objective_of(search).ranked(ranked_by))}
+    points = [c.objectives.point for c in ranked_by]
+    members = [(trained[i], ranked_by[i]) for i in non_dominated(points)]
+    members.sort(key=lambda m: (m[1].objectives.predicted_latency_s, position[m[0].id]))
+    return FrontOut(
+        search_id=search.id, objectives=list(FRONT_OBJECTIVES), reference_point=objective_point(space.reference),
+        ideal_point=objective_point(space.ideal),
+        members=[FrontMember.model_construct(**dict(candidate_out(row, device_names)), rank_position=position[row.id],
+                                             final=finals.get(row.id)) for row, _ in members],
+        hypervolume=[HypervolumeAt(generation=g, hypervolume=v) for g, v in space.hypervolume_by_generation(
+            (row.generation, c.objectives) for row, c in zip(trained, ranked_by, strict=True))],
     )

@@ -17,17 +17,21 @@ from core.states import FinalStatus, MeasurementStatus
 
 
 class FinalModel(Base):
-    """The final training of a run's best architecture: its test metrics; its files are :class:`FinalArtifact` rows.
+    """The final training of one of a run's architectures: its test metrics; its files are :class:`FinalArtifact` rows.
+
+    A threshold run has one, of its best candidate A*; a pareto run up to ``final_front``, one per chosen member of
+    its front (inserted best-ranked first, so the lowest id is the run's best-ranked finalist). Its job's target is
+    its own id (``affnas-final-<id>-a<attempt>``, since migration 0012).
 
     The ``*_path`` columns are the files of final models recorded before the store kept
     artifacts (migration 0005), on the disk of the host that trained them; new rows leave them empty.
     """
 
     __tablename__ = "final_models"
-    __table_args__ = (status_check(FinalStatus),)
+    __table_args__ = (status_check(FinalStatus), UniqueConstraint("run_id", "candidate_id"))
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
-    run_id: Mapped[int] = mapped_column(ForeignKey("runs.id", ondelete="CASCADE"), unique=True)
+    run_id: Mapped[int] = mapped_column(ForeignKey("runs.id", ondelete="CASCADE"))
     candidate_id: Mapped[int] = mapped_column(ForeignKey("candidates.id"))
     status: Mapped[FinalStatus] = mapped_column(StatusType(FinalStatus), default=FinalStatus.QUEUED)
     job_id: Mapped[str | None] = mapped_column(Text, default=None)

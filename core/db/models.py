@@ -5,10 +5,11 @@ Tables: ``teams`` and ``api_keys`` (only a sha256 of each key is stored), ``data
 built-in boards, and each team's own profiles), ``searches``,
 ``runs`` (one per Flops multiplier), ``generations``, ``candidates`` (every child ever
 proposed, trained, cached or rejected), ``candidate_checkpoints`` (a halving or inheriting
-child's training state) and ``final_models`` (one per run), ``final_artifacts`` and ``board_measurements``.
+child's training state) and ``final_models`` (one per run under objective threshold, up to ``final_front`` under
+pareto; one per candidate of a run), ``final_artifacts`` and ``board_measurements``.
 
 Statuses are short strings checked by a constraint built from the enums of
-:mod:`core.states`, and read back as members of those enums; a search's strategy, mutation
+:mod:`core.states`, and read back as members of those enums; a search's objective, strategy, mutation
 reach, fidelity and precision are names of the registries of :mod:`search_space.registry`, their form
 checked by a constraint (:mod:`core.db.base`). The declarative base is :mod:`core.db.base`;
 the final models' tables are :mod:`core.db.finals`. Every timestamp is
@@ -49,6 +50,7 @@ from core.states import CandidateStatus, GenerationStatus, RunStatus, SearchStat
 from search_space.constraints import DEFAULT_CONSTRAINTS
 from search_space.devices import DeviceProfile
 from search_space.fidelity import FIDELITIES
+from search_space.objectives import OBJECTIVES
 from search_space.precisions import PRECISIONS
 from search_space.reaches import REACHES
 from search_space.registry import MAX_NAME_LENGTH
@@ -137,6 +139,7 @@ class Search(Base):
         name_check("mutation_reach"),
         name_check("fidelity"),
         name_check("precision"),
+        name_check("objective"),
         Index(None, "team_id", "created_at"),
     )
 
@@ -159,9 +162,14 @@ class Search(Base):
     """The dataset's fingerprint at submission (:mod:`core.datasets.snapshot`); every worker checks its copy
     against it before it trains. NULL: not recorded (a search older than migration 0006, or the API could not
     list the dataset's files), so not checked."""
+    objective: Mapped[str] = mapped_column(String(MAX_NAME_LENGTH), default=OBJECTIVES.default,
+                                           server_default=OBJECTIVES.default)
+    """What it optimises, and so how its runs are laid out, ranked and finally trained: a name of
+    :data:`search_space.objectives.OBJECTIVES` (a search older than migration 0012: ``threshold``)."""
     strategy: Mapped[str] = mapped_column(String(MAX_NAME_LENGTH), default=STRATEGIES.default,
                                           server_default=STRATEGIES.default)
-    """How a run proposes children: a name of :data:`search_space.strategies.STRATEGIES` (its form checked here)."""
+    """How a run proposes children: a name of :data:`search_space.strategies.STRATEGIES`, or the objective's own
+    (``nsga2`` of ``pareto``; :data:`search_space.concepts.ALL_STRATEGIES`) (its form checked here)."""
     mutation_reach: Mapped[str] = mapped_column(String(MAX_NAME_LENGTH), default=REACHES.default,
                                                 server_default=REACHES.default)
     """How far a mutation moves: a name of :data:`search_space.reaches.REACHES`."""
@@ -170,7 +178,8 @@ class Search(Base):
     """How long children train: a name of :data:`search_space.fidelity.FIDELITIES`."""
     inherit: Mapped[bool] = mapped_column(Boolean, default=False, server_default=false())
     strategy_params: Mapped[dict[str, Any] | None] = mapped_column(default=None)
-    """The strategy's parameters (aging: ``population``, ``sample_size``); NULL for the others."""
+    """The strategy's, fidelity's and objective's parameters (aging: ``population``, ``sample_size``; halving:
+    ``eta``; pareto: nsga2's ``population`` and ``final_front``); NULL when they have none."""
     measure_on_board: Mapped[bool] = mapped_column(Boolean, default=False, server_default=false())
     """Whether each final model's ``.tflite`` files are measured by a board agent (:class:`BoardMeasurement`)."""
     precision: Mapped[str] = mapped_column(String(MAX_NAME_LENGTH), default=PRECISIONS.default)

@@ -26,6 +26,7 @@ from sqlalchemy.orm import Session
 from core.db.models import RESULT_COLUMNS, Candidate, Dataset, DeviceProfileRow, FinalModel, Generation, Run, Search
 from core.db.types import utcnow
 from core.jobs import Job, JobKind, job_id_for
+from core.planner.objectives import candidate_objectives, search_strategy, trained_candidates
 from core.planner.rungs import drop_checkpoints, first_rung, next_rung
 from core.planner.runs import fail_run
 from core.recipe import Recipe
@@ -38,7 +39,7 @@ from search_space.genome import Genome
 from search_space.mutation import ChildGenerationError, Offspring, Rejected
 from search_space.registry import resolve_parameters
 from search_space.space import SearchSpace
-from search_space.strategies import STRATEGIES, Member, Proposing
+from search_space.strategies import Member, Proposing
 
 _NO_SLOT = 1 << 30
 
@@ -135,10 +136,10 @@ def _spawn_generation(
     limits = run_limits(search, run, device)
     rng = run_rng(search.seed, run.multiplier, index)
     now = utcnow()
-    one_parent = STRATEGIES.get(search.strategy).one_parent  # one parent for the whole generation (evolution)
+    one_parent = search_strategy(search).one_parent  # one parent for the whole generation (evolution)
     mutated_from = parent_id if one_parent else None
     try:
-        offspring = _propose(session, search, run, parent, space, limits, rng)
+        offspring = _propose(session, search, run, parent, space, limits, rng, device)
     except ChildGenerationError as exc:
         # Record what was tried, in a generation that closes at once, then say why the run stops.
         generation = Generation(run_id=run.id, index=index, parent_candidate_id=mutated_from,
@@ -229,18 +230,24 @@ def _add_rejected(
 
 @dataclass(frozen=True, slots=True)
 class _History:
-    """A run's history as its strategy asks for it (:class:`search_space.strategies.RunHistory`), queried on demand."""
+    """A run's history as its strategy asks for it (:class:`search_space.strategies.RunHistory`), queried on demand.
+
+    ``objectives``: the device and precision a multi-objective strategy's members are judged on (their error,
+    latency and arena, :func:`core.planner.objectives.candidate_objectives`); ``None``: the others', without.
+    """
 
     session: Session
     run_id: int
+    objectives: tuple[DeviceProfile, str] | None = None
 
     def members(self) -> list[Member]:
-        ranked = self.session.scalars(
-            select(Candidate).where(Candidate.run_id == self.run_id, Candidate.status.in_(RANKED),
-                                    Candidate.penalty.is_not(None), Candidate.fully_trained.is_(True))
-            .order_by(Candidate.generation, Candidate.slot, Candidate.id)
-        ).all()
-        return [Member(id=c.id, genome=Genome.from_dict(c.genome), penalty=float(c.penalty or 0.0), order=i)
+        ranked = trained_candidates(self.session, self.run_id)
+        if self.objectives is None:
+            return [Member(id=c.id, genome=Genome.from_dict(c.genome), penalty=float(c.penalty or 0.0), order=i)
+                    for i, c in enumerate(ranked)]
+        device, precision = self.objectives
+        return [Member(id=c.id, genome=Genome.from_dict(c.genome), penalty=float(c.penalty or 0.0), order=i,
+                       generation=c.generation, objectives=candidate_objectives(c, device, precision))
                 for i, c in enumerate(ranked)]
 
     def seen(self) -> frozenset[str]:
@@ -248,13 +255,14 @@ class _History:
 
 
 def _propose(session: Session, search: Search, run: Run, parent: Genome, space: SearchSpace, limits: Limits,
-             rng: random.Random) -> Offspring:
+             rng: random.Random, device: DeviceProfile) -> Offspring:
     """The next generation's children as the search's strategy proposes them (:mod:`search_space.strategies`)."""
-    strategy = STRATEGIES.get(search.strategy)
+    strategy = search_strategy(search)
     params = resolve_parameters(strategy.parameters, search.strategy_params or {}, search.children)
+    judged = (device, search.precision) if strategy.multi_objective else None
     return strategy.propose(Proposing(space=space, children=search.children, limits=limits, rng=rng,
                                       mutation=search.mutation_reach, params=params, parent=parent,
-                                      history=_History(session, run.id)))
+                                      history=_History(session, run.id, judged)))
 
 
 def _candidate_row(

@@ -17,13 +17,15 @@ from core.planner.generations import advance
 from core.recipe import Recipe
 from core.states import ACTIVE, CandidateStatus, FinalStatus, RunStatus, SearchStatus
 from core.transitions import transition
+from search_space.concepts import strategy_of
 from search_space.constraints import CONSTRAINTS, DEFAULT_CONSTRAINTS, constraints_problem, in_order
-from search_space.devices import DeviceProfile, flops_threshold
+from search_space.devices import DeviceProfile
 from search_space.fidelity import FIDELITIES, FULL
+from search_space.objectives import OBJECTIVES
 from search_space.precisions import PRECISIONS
 from search_space.reaches import REACHES, STEP
 from search_space.space import SearchSpace, minimal_parent
-from search_space.strategies import EVOLUTION, STRATEGIES
+from search_space.strategies import EVOLUTION
 
 CANCELLED_BEFORE_TRAINING = "cancelled before training"
 """The error of a child that was still queued when its search was cancelled."""
@@ -52,15 +54,19 @@ class NewSearch:
     """The dataset's fingerprint as the API saw it (:mod:`core.datasets.snapshot`); ``None``: not checked."""
     measure_on_board: bool = False
     """Whether each final model's ``.tflite`` files are measured by a board agent."""
+    objective: str = OBJECTIVES.default
+    """What the search optimises: a name of :data:`search_space.objectives.OBJECTIVES`; it lays out the runs."""
     strategy: str = EVOLUTION
-    """How runs propose children: a name of :data:`search_space.strategies.STRATEGIES`."""
+    """How runs propose children: a name of :data:`search_space.strategies.STRATEGIES`, or the objective's own
+    (:meth:`~search_space.objectives.Objective.strategy_for` must accept it)."""
     mutation_reach: str = STEP
     """How far a mutation moves: a name of :data:`search_space.reaches.REACHES`."""
     fidelity: str = FULL
     """How long children train: a name of :data:`search_space.fidelity.FIDELITIES`."""
     inherit: bool = False
     strategy_params: dict[str, Any] | None = None
-    """The strategy's parameters (aging: ``population`` and ``sample_size``)."""
+    """The strategy's, fidelity's and objective's parameters (aging: ``population`` and ``sample_size``; pareto:
+    ``final_front``)."""
     precision: str = PRECISIONS.default
     """The format the team ships, which children's predicted memory is of: a name of
     :data:`search_space.precisions.PRECISIONS`."""
@@ -70,14 +76,16 @@ class NewSearch:
 
 
 def create_search(session: Session, new: NewSearch) -> int:
-    """Insert the search (``queued``) and one run per multiplier; the search id.
+    """Insert the search (``queued``) and its runs as its objective lays them out (threshold: one per multiplier;
+    pareto: one under the largest); the search id.
 
     The dataset row is a snapshot of the catalog entry, upserted by name; the device is the
-    team's own profile row, or the snapshot of a built-in (see :func:`_device_id`). The strategy,
-    mutation reach, fidelity, precision and constraints must be registered (``ValueError`` naming
-    the registered ones): the database checks only the form of the first four.
+    team's own profile row, or the snapshot of a built-in (see :func:`_device_id`). The objective, strategy,
+    mutation reach, fidelity, precision and constraints must be registered, and the strategy go with the
+    objective (``ValueError`` naming the registered ones): the database checks only the form of the first five.
     """
-    STRATEGIES.get(new.strategy), REACHES.get(new.mutation_reach), FIDELITIES.get(new.fidelity)
+    objective = OBJECTIVES.get(new.objective)
+    strategy_of(new.objective, new.strategy), REACHES.get(new.mutation_reach), FIDELITIES.get(new.fidelity)
     PRECISIONS.get(new.precision)
     problem = constraints_problem(new.constraints)
     if problem is not None:
@@ -97,6 +105,7 @@ def create_search(session: Session, new: NewSearch) -> int:
         search_space=new.space.to_dict(),
         request=new.request,
         measure_on_board=new.measure_on_board,
+        objective=new.objective,
         strategy=new.strategy,
         mutation_reach=new.mutation_reach,
         fidelity=new.fidelity,
@@ -109,9 +118,9 @@ def create_search(session: Session, new: NewSearch) -> int:
     session.add(search)
     session.flush()
     session.add_all(
-        Run(search_id=search.id, multiplier=m, flops_threshold=flops_threshold(m, new.base_flops),
+        Run(search_id=search.id, multiplier=plan.multiplier, flops_threshold=plan.flops_threshold,
             status=RunStatus.QUEUED)
-        for m in new.flops_multipliers
+        for plan in objective.runs(new.flops_multipliers, new.base_flops)
     )
     return search.id
 

@@ -34,7 +34,8 @@ MAX_POPULATION = 10_000
 AGING_POPULATION_PER_CHILD = 4
 """An aging search's default population: this many children per generation (its first generations sample it)."""
 POPULATION = Parameter(
-    "population", f"aging only: the population P (default {AGING_POPULATION_PER_CHILD} × children)",
+    "population", f"aging, and objective pareto (nsga2): the population P (default {AGING_POPULATION_PER_CHILD} × "
+    "children)",
     2, MAX_POPULATION, lambda children, params: max(2, AGING_POPULATION_PER_CHILD * children))
 """The population P, a request field: aging's, and the one the pareto objective's NSGA-II shares (one field, one
 set of bounds and default)."""

@@ -4,12 +4,23 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
-from server.api import artifacts, candidates, datasets, devices, health, measurements, reports, searches, team
+from server.api import (
+    artifacts,
+    candidates,
+    datasets,
+    devices,
+    front,
+    health,
+    measurements,
+    reports,
+    searches,
+    team,
+)
 from server.urls import API_PREFIX
 
 
 def api_router() -> APIRouter:
     router = APIRouter(prefix=API_PREFIX)
-    for module in (health, team, datasets, devices, searches, candidates, artifacts, measurements, reports):
+    for module in (health, team, datasets, devices, searches, front, candidates, artifacts, measurements, reports):
         router.include_router(module.router)
     return router

@@ -15,5 +15,6 @@ from core.db.models import ID_MAX
 
 SearchId = Annotated[int, Path(ge=1, le=ID_MAX, description="Search id")]
 RunId = Annotated[int, Path(ge=1, le=ID_MAX, description="Run id")]
+FinalId = Annotated[int, Path(ge=1, le=ID_MAX, description="Final model id")]
 CandidateId = Annotated[int, Path(ge=1, le=ID_MAX, description="Candidate id")]
 Offset = Annotated[int, Query(ge=0, le=ID_MAX, description="Items to skip")]

@@ -93,8 +93,10 @@ class Deliverable(Out):
 
 
 class FinalOut(Out):
-    """Final training of the run's best network; metrics and artifacts only once succeeded."""
+    """Final training of one of the run's networks (threshold: its best; pareto: a member of its front); metrics
+    and artifacts only once succeeded."""
 
+    id: int = Field(description="Final model id (its files are also at /searches/{id}/finals/{final_id}/...)")
     status: FinalStatus = Field(description=spelled(FinalStatus))
     candidate: int = Field(description="Id of the candidate trained in full")
     metrics: dict[str, Any] | None = Field(description="Test metrics (per-class accuracy, F^w_β, grasp descriptors)")
@@ -128,9 +130,14 @@ class RunOut(Out):
     predicted_latency_budget_s: float = Field(description="Predicted latency of a network at the threshold, seconds")
     status: RunStatus = Field(description=spelled(RunStatus))
     generation: int = Field(description="Generations completed")
-    best: CandidateOut | None = Field(description="The succeeded or cached candidate with the lowest penalty")
+    best: CandidateOut | None = Field(description="The succeeded or cached candidate with the lowest penalty "
+                                      "(pareto: the first by Pareto rank, then crowding distance)")
     candidate_counts: dict[str, int] = Field(description="Candidates per status")
-    final: FinalOut | None = Field(description="Final training of the best network (null before it is queued)")
+    final: FinalOut | None = Field(description="Final training of the best network (pareto: of the best-ranked "
+                                   "front member finally trained; null before it is queued)")
+    finals: list[FinalOut] = Field(description="Every final training of the run, the best-ranked first: one "
+                                   "(threshold), up to final_front members of the front spread along latency "
+                                   "(pareto); empty before they are queued")
     error: str | None = Field(description="Why the run failed")
     created_at: datetime = Field(description="UTC")
     started_at: datetime | None = Field(description="UTC")

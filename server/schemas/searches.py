@@ -9,7 +9,17 @@ from __future__ import annotations
 from datetime import datetime
 from typing import TYPE_CHECKING, Annotated, Any
 
-from pydantic import BaseModel, ConfigDict, Field, StrictBool, create_model, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictBool,
+    ValidationError,
+    create_model,
+    field_validator,
+    model_validator,
+)
+from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from core.recipe import (
     DEFAULT_RECIPE,
@@ -23,9 +33,9 @@ from core.recipe import (
     Recipe,
     Seed,
 )
-from core.request_fields import CHOICES_FROM
+from core.request_fields import CHOICES_FROM, PARAMETER_OF
 from core.states import SearchStatus, spelled
-from search_space.concepts import FIDELITIES, PRECISIONS, REACHES, STRATEGIES
+from search_space.concepts import FIDELITIES, OBJECTIVES, PRECISIONS, REACHES, STRATEGIES
 from search_space.constraints import DEFAULT_CONSTRAINTS, constraints_problem, in_order
 from search_space.devices import (
     BASE_FLOPS,
@@ -44,6 +54,8 @@ from server.concepts import (
     ConstraintOut,
     FidelityName,
     FidelityOut,
+    ObjectiveName,
+    ObjectiveOut,
     PrecisionName,
     PrecisionOut,
     ReachName,
@@ -53,6 +65,8 @@ from server.concepts import (
     concept_params,
     concept_problems,
     parameter_fields,
+    run_strategy,
+    strategy_owners,
 )
 from server.schemas.common import FLOPS_TEXT, Out, Page, StrictIn, document_factory_defaults
 from server.schemas.devices import DeviceOut
@@ -124,7 +138,8 @@ class SearchSpaceOverrides(StrictIn):
 
 
 class _SearchRequestFields(BaseModel):
-    """A search to submit: one run per Flops multiplier, each a (1, λ) evolution under its threshold."""
+    """A search to submit: under objective threshold one run per Flops multiplier, each evolving under its threshold
+    (the paper's); under pareto one run that evolves the error–latency–arena front."""
 
     model_config = ConfigDict(extra="forbid", json_schema_extra=document_factory_defaults)
 
@@ -161,8 +176,10 @@ class _SearchRequestFields(BaseModel):
     patience: Patience = DEFAULT_RECIPE.patience
     penalty: PenaltyName = DEFAULT_RECIPE.penalty
     final_epochs: FinalEpochs = DEFAULT_RECIPE.final_epochs
-    strategy: StrategyName = STRATEGIES.default
-    """Described in OpenAPI by the registry (:mod:`server.concepts`)."""
+    objective: ObjectiveName = OBJECTIVES.default
+    """Described in OpenAPI by the registry (:mod:`server.concepts`); before ``strategy``, which goes with it."""
+    strategy: StrategyName = Field(default=STRATEGIES.default, json_schema_extra={PARAMETER_OF: strategy_owners()})
+    """Described in OpenAPI by the registry; offered with the objectives under which a request chooses it."""
     mutation: ReachName = REACHES.default
     fidelity: FidelityName = FIDELITIES.default
     inherit: bool = Field(
@@ -190,14 +207,29 @@ class _SearchRequestFields(BaseModel):
 
     @model_validator(mode="after")
     def _strategy_parameters(self) -> _SearchRequestFields:
-        problem = concept_problems(self.model_dump())
-        if problem is not None:
-            raise ValueError(problem)
-        return self
+        problem = concept_problems(self.model_dump(), self.strategy_given)
+        if problem is None:
+            return self
+        loc, message = problem
+        if not loc:
+            raise ValueError(message)
+        raise ValidationError.from_exception_data(type(self).__name__, [InitErrorDetails(  # the field it is of
+            type=PydanticCustomError("value_error", "Value error, {reason}", {"reason": message}), loc=loc,
+            input=getattr(self, str(loc[0]), None))])
+
+    @property
+    def strategy_given(self) -> bool:
+        """Whether the request names its strategy (else its objective's default is the one it runs)."""
+        return "strategy" in self.model_fields_set
+
+    def run_strategy(self) -> str:
+        """The strategy the search's runs propose children by: the request's, or its objective's default."""
+        return run_strategy(self.model_dump(), self.strategy_given)
 
     def strategy_params(self) -> dict[str, int] | None:
-        """What the search records of its strategy's and fidelity's parameters (``None``: they have none)."""
-        return concept_params(self.model_dump())
+        """What the search records of its strategy's, fidelity's and objective's parameters (``None``: they have
+        none): ``final_front`` of a pareto search among them."""
+        return concept_params(self.model_dump(), self.strategy_given)
 
     @field_validator("flops_multipliers")
     @classmethod
@@ -237,7 +269,8 @@ class SearchProgress(Out):
     children_done: int = Field(description="Children of every run that are trained, cached or failed")
     children_planned: int = Field(description="Children the search trains at most: runs × generations × children")
     finals_done: int = Field(description="Final trainings that have ended (succeeded, failed or cancelled)")
-    finals_planned: int = Field(description="Final trainings the search holds: one per run")
+    finals_planned: int = Field(description="Final trainings the search holds: one per run (threshold), or "
+                                "final_front, or as many as the front had members once they are queued (pareto)")
 
 
 class TrainingBudget(Out):
@@ -254,6 +287,9 @@ class SearchSummary(Out):
     status: SearchStatus = Field(description=spelled(SearchStatus))
     status_reason: str | None = Field(description="Why the search ended as it did")
     dataset: str = Field(description="Dataset name")
+    objective: ObjectiveOut
+    final_front: int | None = Field(description="pareto: how many front members get a final training, spread along "
+                                    "latency (null under threshold)")
     strategy: StrategyOut
     mutation: ReachOut
     fidelity: FidelityOut
@@ -261,7 +297,8 @@ class SearchSummary(Out):
     rung_epochs: list[int] = Field(description="The epochs each rung trains a child up to (one rung, the recipe's "
                                    "epochs, under full fidelity)")
     inherit: bool = Field(description="Whether children start from their parent's trained weights")
-    population: int | None = Field(description="aging: the population P (the most recent trained children)")
+    population: int | None = Field(description="aging: the population P (the most recent trained children); nsga2: "
+                                   "the population kept by non-dominated sorting")
     sample_size: int | None = Field(description="aging: the tournament sample S")
     budget: TrainingBudget = Field(description="The training its children have cost so far")
     measure_on_board: bool = Field(description="Whether final models are measured on the team's board")
@@ -294,7 +331,8 @@ class SearchSummary(Out):
 
 class SearchOut(SearchSummary):
     device_profile: DeviceOut = Field(description="The device profile the search's latencies and limits are of")
-    runs: list[RunOut] = Field(description="One per multiplier, in the order submitted")
+    runs: list[RunOut] = Field(description="One per multiplier, in the order submitted (threshold), or the one run "
+                               "under the largest multiplier (pareto)")
 
 
 SearchPage = Page[SearchSummary]

@@ -15,12 +15,13 @@ from sqlalchemy import text
 
 from server.store.artifacts import ArtifactStore
 from server.store.candidates import CandidateStore
+from server.store.front import FrontStore
 from server.store.measurements import MeasurementStore
 from server.store.searches import SearchStore
 from server.store.teams import TeamStore
 
 
-class Store(TeamStore, SearchStore, CandidateStore, ArtifactStore, MeasurementStore):
+class Store(TeamStore, SearchStore, CandidateStore, FrontStore, ArtifactStore, MeasurementStore):
     """The SQL store as the API sees it."""
 
     def ping(self) -> None:

@@ -1,10 +1,10 @@
-"""The files of a run's final model, as the API serves them."""
+"""The files of final models, as the API serves them: by run (its best-ranked final model), or by final model."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from sqlalchemy import select
+from sqlalchemy import ColumnElement, select
 
 from core.db.models import FinalArtifact, FinalModel, Run, Search
 from core.states import FinalStatus
@@ -29,12 +29,20 @@ class ArtifactStore(SessionStore):
     """Final models' files."""
 
     def final_file(self, team_id: int, search_id: int, run_id: int, kind: str) -> FinalFile | None:
-        """File ``kind`` of the final model of the team's run (None when there is no such run or no final model)."""
+        """File ``kind`` of the final model of the team's run, its best-ranked one when it has several (None when
+        there is no such run or no final model)."""
+        return self._file(team_id, search_id, kind, Run.id == run_id)
+
+    def final_model_file(self, team_id: int, search_id: int, final_id: int, kind: str) -> FinalFile | None:
+        """File ``kind`` of final model ``final_id`` of the team's search (None when there is no such final model)."""
+        return self._file(team_id, search_id, kind, FinalModel.id == final_id)
+
+    def _file(self, team_id: int, search_id: int, kind: str, which: ColumnElement[bool]) -> FinalFile | None:
         with self.session_factory() as session:
-            row = session.scalar(
+            row = session.scalars(
                 select(FinalModel).join(Run, FinalModel.run_id == Run.id).join(Search, Run.search_id == Search.id)
-                .where(Run.id == run_id, Search.id == search_id, Search.team_id == team_id)
-            )
+                .where(which, Search.id == search_id, Search.team_id == team_id).order_by(FinalModel.id).limit(1)
+            ).first()
             if row is None:
                 return None
             stored = session.execute(

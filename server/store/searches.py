@@ -12,9 +12,12 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from core.db.models import BoardMeasurement, Candidate, DeviceProfileRow, FinalModel, Run, Search
+from core.planner.objectives import objective_of
 from core.states import BARRIER_DONE, FINISHED, RANKED, CandidateStatus, SearchStatus
 from search_space.devices import DeviceProfile
+from search_space.objectives import FINAL_FRONT
 from server import views
+from server.schemas.runs import FinalOut
 from server.schemas.searches import SearchOut, SearchPage, SearchProgress, TrainingBudget
 from server.store.common import SessionStore, device_names, search_select
 
@@ -52,23 +55,12 @@ class SearchStore(SessionStore):
             search, dataset, device = row
             runs = session.scalars(select(Run).where(Run.search_id == search_id).order_by(Run.id)).all()
             counts = _candidate_counts(session, search_id)
-            finals = {f.run_id: f for f in session.scalars(
-                select(FinalModel).join(Run, FinalModel.run_id == Run.id).where(Run.search_id == search_id)
-            )}
+            finals = final_views(session, search, device)
             bests = _best_candidates(session, runs)
             names = device_names(session, list(bests.values()))
-            board: dict[int, list[BoardMeasurement]] = {}
-            for measurement in session.scalars(select(BoardMeasurement).where(
-                    BoardMeasurement.search_id == search_id).order_by(BoardMeasurement.id)):
-                board.setdefault(measurement.run_id, []).append(measurement)
-            trained = {c.id: c for c in session.scalars(
-                select(Candidate).where(Candidate.id.in_([f.candidate_id for f in finals.values()])))}
-            final_views = {run_id: views.final_out(final, search_id, device, search.precision,
-                                                   trained[final.candidate_id], board.get(run_id, []))
-                           for run_id, final in finals.items()}
             run_views = [
                 views.run_out(run, device, bests.get(run.id), counts.get(run.id, _zero_counts()),
-                              final_views.get(run.id), names)
+                              finals.get(run.id, []), names)
                 for run in runs
             ]
             summary = views.search_summary(search, dataset, device.name, _progress(session, [search])[search.id],
@@ -81,6 +73,26 @@ class SearchStore(SessionStore):
             device = session.scalars(select(DeviceProfileRow).join(Search, Search.device_id == DeviceProfileRow.id)
                                      .where(Search.id == search_id, Search.team_id == team_id)).first()
             return device.profile() if device is not None else None
+
+
+def final_views(session: Session, search: Search, device: DeviceProfileRow) -> dict[int, list[FinalOut]]:
+    """Every final model of the search by run id, each run's best-ranked first (they are inserted in that order);
+    a pareto search's files linked by final model (:func:`server.views.file_link`)."""
+    finals = session.scalars(select(FinalModel).join(Run, FinalModel.run_id == Run.id)
+                             .where(Run.search_id == search.id).order_by(FinalModel.id)).all()
+    board: dict[int, list[BoardMeasurement]] = {}
+    for measurement in session.scalars(select(BoardMeasurement).where(
+            BoardMeasurement.search_id == search.id).order_by(BoardMeasurement.id)):
+        board.setdefault(measurement.final_model_id, []).append(measurement)
+    trained = {c.id: c for c in session.scalars(
+        select(Candidate).where(Candidate.id.in_([f.candidate_id for f in finals])))}
+    by_final = objective_of(search).multi_objective
+    out: dict[int, list[FinalOut]] = {}
+    for final in finals:
+        out.setdefault(final.run_id, []).append(views.final_out(
+            final, search.id, device, search.precision, trained[final.candidate_id], board.get(final.id, []),
+            by_final=by_final))
+    return out
 
 
 def _zero_counts() -> dict[str, int]:
@@ -110,10 +122,29 @@ def _progress(session: Session, searches: Sequence[Search]) -> dict[int, SearchP
         select(Run.search_id, func.count()).join(FinalModel, FinalModel.run_id == Run.id)
         .where(Run.search_id.in_(ids), FinalModel.status.in_(FINISHED)).group_by(Run.search_id)
     )}
-    return {s.id: SearchProgress(children_done=done.get(s.id, 0),
-                                 children_planned=len(s.flops_multipliers) * s.generations * s.children,
-                                 finals_done=finals.get(s.id, 0), finals_planned=len(s.flops_multipliers))
-            for s in searches}
+    queued: dict[int, int] = {}  # finals per run, of the runs that have queued theirs
+    runs: dict[int, list[int]] = {}
+    for search_id, run_id, n in session.execute(
+        select(Run.search_id, Run.id, func.count(FinalModel.id)).outerjoin(FinalModel, FinalModel.run_id == Run.id)
+        .where(Run.search_id.in_(ids)).group_by(Run.search_id, Run.id)
+    ):
+        runs.setdefault(search_id, []).append(run_id)
+        queued[run_id] = n
+    progress = {}
+    for s in searches:
+        per_run = planned_finals(s)
+        search_runs = runs.get(s.id, [])
+        progress[s.id] = SearchProgress(
+            children_done=done.get(s.id, 0), children_planned=len(search_runs) * s.generations * s.children,
+            finals_done=finals.get(s.id, 0), finals_planned=sum(queued[r] or per_run for r in search_runs))
+    return progress
+
+
+def planned_finals(search: Search) -> int:
+    """The final trainings one run of ``search`` plans before it queues them: one (threshold), ``final_front``
+    (pareto; fewer when its front is smaller)."""
+    params = search.strategy_params or {}
+    return int(params.get(FINAL_FRONT.name, 1)) if FINAL_FRONT in objective_of(search).parameters else 1
 
 
 def _budgets(session: Session, ids: Sequence[int]) -> dict[int, TrainingBudget]:

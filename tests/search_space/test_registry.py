@@ -9,7 +9,16 @@ import pytest
 
 from core.artifacts import TFLITE_ARTIFACTS, Precision
 from search_space.arena import ARENA_ELEMENT_BYTES, TAIL_FIT, ArenaPrecision
-from search_space.concepts import CONSTRAINTS, FIDELITIES, PRECISIONS, REACHES, STRATEGIES, parameters
+from search_space.concepts import (
+    ALL_STRATEGIES,
+    CONSTRAINTS,
+    FIDELITIES,
+    PRECISIONS,
+    REACHES,
+    STRATEGIES,
+    choosing_objectives,
+    parameters,
+)
 from search_space.constraints import DEFAULT_CONSTRAINTS, constraints_problem, in_order
 from search_space.registry import Registry, resolve_parameters, spoken
 
@@ -26,7 +35,10 @@ def test_the_built_in_names_in_order_the_first_the_default() -> None:
     assert (PRECISIONS.names(), PRECISIONS.default) == (("int8", "fp32"), "int8")
     assert CONSTRAINTS.names() == DEFAULT_CONSTRAINTS == ("latency", "sram", "flash")
     assert [(o.concept, o.owner, o.parameter.name) for o in parameters()] == [
-        ("strategy", "aging", "population"), ("strategy", "aging", "sample_size"), ("fidelity", "halving", "eta")]
+        ("strategy", "aging", "population"), ("strategy", "aging", "sample_size"), ("fidelity", "halving", "eta"),
+        ("objective", "pareto", "population"), ("objective", "pareto", "final_front")]
+    assert ALL_STRATEGIES.names() == ("evolution", "random", "aging", "nsga2") and ALL_STRATEGIES.default == "evolution"
+    assert choosing_objectives() == ("threshold",)
 
 
 def test_a_name_is_registered_once_and_of_the_database_form() -> None:

@@ -41,7 +41,7 @@ def _tables(url):
 def test_upgrade_matches_the_orm_and_downgrade_empties(empty_url):
     assert current_revision(empty_url) is None
     upgrade(empty_url)
-    assert current_revision(empty_url) == head_revision() == "0011"
+    assert current_revision(empty_url) == head_revision() == "0012"
     assert _tables(empty_url) == set(Base.metadata.tables) | {"alembic_version"}
     assert _diff(empty_url) == []
     downgrade(empty_url, "base")
@@ -225,5 +225,58 @@ def test_0011_judges_existing_searches_as_they_were_judged(empty_url):
             assert _references(c) == before
             assert "precision" not in {col["name"] for col in inspect(c).get_columns("searches")}
             assert "predicted_arena_bytes" not in {col["name"] for col in inspect(c).get_columns("candidates")}
+    finally:
+        engine.dispose()
+
+
+def test_0012_gives_existing_searches_the_threshold_objective_and_runs_room_for_several_finals(empty_url):
+    """A search recorded before 0012 is a threshold search; an unfinished final training's job is renamed by the
+    final model's id (a finished one's is kept); the objective's form is checked; a run may then hold one final
+    model per candidate, not two of one candidate; downgrading refuses while a pareto search or a run with two
+    final models exists, then restores 0011 with the jobs named by their run again."""
+    from sqlalchemy import text
+    from sqlalchemy.exc import IntegrityError
+
+    upgrade(empty_url, "0003")
+    engine = make_engine(empty_url)
+    try:
+        with engine.begin() as c:
+            _seed_0003(c)
+            c.execute(text("UPDATE final_models SET id = 7, status = 'running', attempts = 1, "
+                           "job_id = 'affnas-final-1-a1'"))
+            before = _references(c)
+        upgrade(empty_url, "0011")
+        upgrade(empty_url)
+        assert _diff(empty_url) == []
+        with engine.begin() as c:
+            assert _references(c) == before
+            assert c.execute(text("SELECT objective FROM searches")).scalar() == "threshold"
+            assert c.execute(text("SELECT job_id FROM final_models")).scalar() == "affnas-final-7-a1"
+        with pytest.raises(IntegrityError), engine.begin() as c:
+            c.execute(text("UPDATE searches SET objective = 'Pareto front'"))
+        with pytest.raises(IntegrityError), engine.begin() as c:  # one final model per candidate of a run
+            c.execute(text("INSERT INTO final_models (id, run_id, candidate_id, status, attempts, created_at) "
+                           "VALUES (8, 1, 1, 'queued', 0, CURRENT_TIMESTAMP)"))
+        with engine.begin() as c:
+            c.execute(text("INSERT INTO final_models (id, run_id, candidate_id, status, attempts, job_id, "
+                           "created_at) VALUES (8, 1, 2, 'succeeded', 0, 'affnas-final-8-a0', CURRENT_TIMESTAMP)"))
+            c.execute(text("UPDATE searches SET objective = 'pareto'"))
+        with pytest.raises(RuntimeError, match=r"1 search.* and 1 run"):
+            downgrade(empty_url, "0011")
+        with engine.begin() as c:
+            c.execute(text("UPDATE searches SET objective = 'threshold'"))
+        with pytest.raises(RuntimeError, match=r"0 search.* and 1 run"):
+            downgrade(empty_url, "0011")
+        assert current_revision(empty_url) == "0012"
+        with engine.begin() as c:
+            c.execute(text("DELETE FROM final_models WHERE id = 8"))
+        downgrade(empty_url, "0011")
+        with engine.begin() as c:
+            assert _references(c) == before
+            assert "objective" not in {col["name"] for col in inspect(c).get_columns("searches")}
+            assert c.execute(text("SELECT job_id FROM final_models")).scalar() == "affnas-final-1-a1"
+        with pytest.raises(IntegrityError), engine.begin() as c:  # one final model per run again
+            c.execute(text("INSERT INTO final_models (id, run_id, candidate_id, status, attempts, created_at) "
+                           "VALUES (9, 1, 2, 'queued', 0, CURRENT_TIMESTAMP)"))
     finally:
         engine.dispose()

@@ -13,6 +13,9 @@ ROUTES = {
     ("get", "/searches/{search_id}/runs/{run_id}/weights.pt"),
     ("get", "/searches/{search_id}/runs/{run_id}/model.tflite"),
     ("get", "/searches/{search_id}/runs/{run_id}/model_int8.tflite"),
+    *(("get", f"/searches/{{search_id}}/finals/{{final_id}}/{name}") for name in (
+        "model.onnx", "overlay.png", "metrics.json", "weights.pt", "model.tflite", "model_int8.tflite")),
+    ("get", "/searches/{search_id}/front"),
     ("get", "/searches/{search_id}/measurements"), ("post", "/searches/{search_id}/calibrate"),
     ("get", "/searches/{search_id}/columns"), ("get", "/searches/{search_id}/candidates/{candidate_id}"),
     ("get", "/searches/{search_id}/report.html"), ("get", "/team"),
