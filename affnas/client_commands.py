@@ -227,9 +227,10 @@ def _help(field: RequestField, fields: Sequence[RequestField]) -> str:
     if field.has_default and field.default is not None:
         notes.append(f"default: {_text(field.default)}")
     by_name = {f.name: f for f in fields}
-    for name, values in field.parameter_of.items():
-        flag = flags_of(by_name[name])[0] if name in by_name else name
-        notes.append("with " + spoken([f"{flag} {_text(v)}" for v in values]))
+    owners = [f"{flags_of(by_name[name])[0] if name in by_name else name} {_text(v)}"
+              for name, values in field.parameter_of.items() for v in values]
+    if owners:  # offered while any one of them is chosen
+        notes.append("with " + spoken(owners))
     text = field.description + (f" [{'; '.join(notes)}]" if notes else "")
     return text.replace("%", "%%")
 

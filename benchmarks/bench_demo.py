@@ -92,7 +92,9 @@ def runs(db: sqlite3.Connection, data_dir: Path) -> list[dict[str, Any]]:
         "FROM runs r LEFT JOIN candidates c ON c.id = r.best_candidate_id ORDER BY r.multiplier").fetchall()
     out = []
     for run_id, search_id, multiplier, status, canonical, generation, flops, peak_ram in rows:
-        path = data_dir / "artifacts" / f"search-{search_id}" / f"run-{run_id}" / "metrics.json"
+        found = sorted((data_dir / "artifacts" / f"search-{search_id}" / f"run-{run_id}").glob("final-*/metrics.json"),
+                       key=lambda p: int(p.parent.name.removeprefix("final-")))  # the run's best-ranked final first
+        path = found[0] if found else data_dir / "artifacts" / f"search-{search_id}" / f"run-{run_id}" / "metrics.json"
         metrics = json.loads(path.read_text()) if path.exists() else {}
         tflite = metrics.get("tflite") or {}
         out.append({

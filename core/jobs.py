@@ -1,7 +1,7 @@
 """Units of queued work, as the planner hands them out and the worker receives them.
 
 A :class:`Job` names one piece of work: training a child (target: the candidate id), a
-run's final training (target: the run id) or measuring a final model on a team's board
+final training of one of a run's networks (target: the final model id) or measuring a final model on a team's board
 (target: the ``board_measurements`` row id), under a job id that is fresh for every
 attempt, so a stale job of an earlier attempt can never claim or finish the row.
 """
@@ -23,7 +23,7 @@ class JobKind(StrEnum):
     TRAIN = "train"
     """Train one child of a generation (target: candidate id)."""
     FINAL = "final"
-    """Train a run's best architecture in full (target: run id)."""
+    """Train one of a run's architectures in full (target: final model id; a threshold run has one, its best)."""
     MEASURE = "measure"
     """Measure a final model's ``.tflite`` on a board, by ``affnas board-agent`` (target: measurement id)."""
 
@@ -32,7 +32,7 @@ _JOB_ID_PREFIX: dict[JobKind, str] = {JobKind.TRAIN: "cand", JobKind.FINAL: "fin
 
 
 def job_id_for(kind: JobKind, target_id: int, attempt: int, rung: int = 0) -> str:
-    """The RQ job id of one attempt: ``affnas-cand-<id>-a<n>``, ``affnas-final-<run>-a<n>`` or
+    """The RQ job id of one attempt: ``affnas-cand-<id>-a<n>``, ``affnas-final-<final model id>-a<n>`` or
     ``affnas-measure-<id>-a<n>``; a child's later rung of successive halving is ``affnas-cand-<id>-r<k>-a<n>``."""
     rung_part = f"-r{rung}" if rung else ""
     return f"affnas-{_JOB_ID_PREFIX[kind]}-{target_id}{rung_part}-a{attempt}"
@@ -77,6 +77,8 @@ class TrainingTask:
     """Under weight inheritance, the trained parent to start from (``None``: fresh weights)."""
     keep_checkpoint: bool = False
     """Whether the result carries the checkpoint after the last epoch (halving, inheritance)."""
+    final_id: int | None = None
+    """A final training's final model id (``None`` for a child)."""
 
 
 @dataclass(frozen=True, slots=True)

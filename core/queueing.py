@@ -36,7 +36,7 @@ class JobFunction:
 
 JOB_FUNCTIONS: dict[JobKind, JobFunction] = {
     JobKind.TRAIN: JobFunction("worker.tasks.train_candidate", 3600, "train candidate {target}"),
-    JobKind.FINAL: JobFunction("worker.tasks.final_train", 6 * 3600, "final training of run {target}"),
+    JobKind.FINAL: JobFunction("worker.tasks.final_train", 6 * 3600, "final training {target}"),
     JobKind.MEASURE: JobFunction("board_agent.agent.measure_model", 3 * 3600, "board measurement {target}",
                                  measure=True),
 }

@@ -1,6 +1,6 @@
 """The RQ job functions of the training queue. Arguments are ids; everything else is read from SQL by the planner.
 
-``train_candidate(candidate_id)`` and ``final_train(run_id)`` both run :func:`run_job`: the
+``train_candidate(candidate_id)`` and ``final_train(final_id)`` both run :func:`run_job`: the
 shared claim → work → finish loop (:func:`core.job_runner.run_job`) with
 :class:`TrainingWork`, which trains while a heartbeat thread keeps the row alive and watches
 for a cancel; the planner moves the generation (or the run) on in the same transaction as the
@@ -40,9 +40,9 @@ def train_candidate(candidate_id: int) -> str:
     return run_job(get_context(), Job(JobKind.TRAIN, candidate_id, _current_job_id()))
 
 
-def final_train(run_id: int) -> str:
-    """Final training of a run's best architecture A*: its test metrics and artifacts."""
-    return run_job(get_context(), Job(JobKind.FINAL, run_id, _current_job_id()))
+def final_train(final_id: int) -> str:
+    """Final training of one of a run's architectures (threshold: its best A*): its test metrics and artifacts."""
+    return run_job(get_context(), Job(JobKind.FINAL, final_id, _current_job_id()))
 
 
 def run_job(ctx: WorkerContext, job: Job) -> str:
@@ -87,8 +87,9 @@ class TrainingWork:
 
 
 def artifacts_dir(ctx: WorkerContext, task: TrainingTask) -> Path:
-    """Where a run's final model is written: ``<data dir>/artifacts/search-<id>/run-<id>``."""
-    return ctx.settings.artifacts_dir / f"search-{task.search_id}" / f"run-{task.run_id}"
+    """Where a final model is written: ``<data dir>/artifacts/search-<id>/run-<id>/final-<id>`` (a pareto run's
+    several final trainings may run at once on one machine)."""
+    return ctx.settings.artifacts_dir / f"search-{task.search_id}" / f"run-{task.run_id}" / f"final-{task.final_id}"
 
 
 def _train(ctx: WorkerContext, task: TrainingTask, heartbeat: Heartbeat) -> EvaluationResult | FinalTrainingResult:

@@ -26,7 +26,13 @@ from sqlalchemy.orm import Session
 from core.db.models import RESULT_COLUMNS, Candidate, Dataset, DeviceProfileRow, FinalModel, Generation, Run, Search
 from core.db.types import utcnow
 from core.jobs import Job, JobKind, job_id_for
-from core.planner.objectives import candidate_objectives, search_strategy, trained_candidates
+from core.planner.objectives import (
+    candidate_objectives,
+    contenders,
+    objective_of,
+    search_strategy,
+    trained_candidates,
+)
 from core.planner.rungs import drop_checkpoints, first_rung, next_rung
 from core.planner.runs import fail_run
 from core.recipe import Recipe
@@ -37,6 +43,7 @@ from search_space.cost import genome_cost
 from search_space.devices import DeviceProfile
 from search_space.genome import Genome
 from search_space.mutation import ChildGenerationError, Offspring, Rejected
+from search_space.objectives import Objective
 from search_space.registry import resolve_parameters
 from search_space.space import SearchSpace
 from search_space.strategies import Member, Proposing
@@ -101,7 +108,7 @@ def advance(session: Session, search: Search, run: Run, index: int, parent: Geno
         if selected is None:
             return []
         parent, parent_id, index = selected.parent, selected.parent_id, selected.next_index
-    return _queue_final(session, run)
+    return _queue_final(session, search, run)
 
 
 def settle_generation(session: Session, generation: Generation) -> list[Job]:
@@ -297,7 +304,9 @@ def _close_generation(session: Session, search: Search, run: Run, generation: Ge
     children = session.scalars(
         select(Candidate).where(Candidate.generation_id == generation.id, Candidate.slot.is_not(None))
     ).all()
-    best = select_best(children)
+    objective = objective_of(search)
+    device = session.get_one(DeviceProfileRow, search.device_id).profile()
+    best = _first_ranked(objective, _ranked_children(children), device, search.precision)
     if best is None:
         errors = "; ".join(sorted({c.error or c.status for c in children if c.status not in RANKED}))[:500]
         stopped = sum(c.status in RANKED and not c.fully_trained for c in children)
@@ -309,20 +318,57 @@ def _close_generation(session: Session, search: Search, run: Run, generation: Ge
     drop_checkpoints(session, search, generation)
     run.generation = generation.index
     run.parent_candidate_id = best.id
-    current_best = session.get(Candidate, run.best_candidate_id) if run.best_candidate_id else None
-    if current_best is None or current_best.penalty is None or (best.penalty or 0.0) < current_best.penalty:
-        run.best_candidate_id = best.id
+    if objective.multi_objective:  # the best of the whole run so far: the first by rank, then crowding
+        leader = _first_ranked(objective, trained_candidates(session, run.id), device, search.precision)
+        run.best_candidate_id = leader.id if leader is not None else best.id
+    else:
+        current_best = session.get(Candidate, run.best_candidate_id) if run.best_candidate_id else None
+        if current_best is None or current_best.penalty is None or (best.penalty or 0.0) < current_best.penalty:
+            run.best_candidate_id = best.id
     return Selected(parent=Genome.from_dict(best.genome), parent_id=best.id, next_index=generation.index + 1)
 
 
-def _queue_final(session: Session, run: Run) -> list[Job]:
-    """Insert the run's final-training row (once) on its best candidate A*; its job."""
+def _ranked_children(children: Sequence[Candidate]) -> list[Candidate]:
+    """The ranked, fully trained children of a generation, as :func:`select_best` takes them."""
+    return [c for c in children if c.status in RANKED and c.penalty is not None and c.fully_trained]
+
+
+def _first_ranked(objective: Objective, candidates: Sequence[Candidate], device: DeviceProfile,
+                  precision: str) -> Candidate | None:
+    """The first of ``candidates`` as ``objective`` ranks them (threshold: A_b of eq. 3, the lowest penalty; ties:
+    the lower slot, then id), ``None`` for none."""
+    if not candidates:
+        return None
+    by_id = {c.id: c for c in candidates}
+    return by_id[objective.ranked(contenders(candidates, device, precision))[0]]
+
+
+def _queue_final(session: Session, search: Search, run: Run) -> list[Job]:
+    """Insert the run's final-training rows (once) on its objective's finalists, the best-ranked first; their jobs.
+
+    Threshold: the one best candidate A*. Pareto: ``final_front`` members of the run's front spread along latency
+    (:meth:`search_space.objectives.Objective.finalists`).
+    """
     existing = session.scalars(select(FinalModel).where(FinalModel.run_id == run.id)).first()
     if existing is not None:
         return []
     if run.best_candidate_id is None:
         raise RuntimeError(f"run {run.id} finished its generations without a best candidate")  # a closed one sets it
-    job = Job(JobKind.FINAL, run.id, job_id_for(JobKind.FINAL, run.id, 0))
-    session.add(FinalModel(run_id=run.id, candidate_id=run.best_candidate_id, status=FinalStatus.QUEUED, attempts=0,
-                           job_id=job.job_id, created_at=utcnow()))
-    return [job]
+    objective = objective_of(search)
+    device = session.get_one(DeviceProfileRow, search.device_id).profile()
+    field = contenders(trained_candidates(session, run.id), device, search.precision)
+    params = resolve_parameters(objective.parameters, search.strategy_params or {}, search.children)
+    position = {candidate_id: i for i, candidate_id in enumerate(objective.ranked(field))}
+    chosen = sorted(objective.finalists(field, params), key=position.__getitem__)
+    if not chosen:
+        raise RuntimeError(f"run {run.id} finished its generations without a candidate to train in full")
+    now = utcnow()
+    finals = [FinalModel(run_id=run.id, candidate_id=candidate_id, status=FinalStatus.QUEUED, attempts=0,
+                         created_at=now) for candidate_id in chosen]
+    for final in finals:  # one at a time: the best-ranked gets the lowest id (the run's ``final``)
+        session.add(final)
+        session.flush()
+    jobs = [Job(JobKind.FINAL, final.id, job_id_for(JobKind.FINAL, final.id, 0)) for final in finals]
+    for final, job in zip(finals, jobs, strict=True):
+        final.job_id = job.job_id
+    return jobs

@@ -25,15 +25,14 @@ from core.states import MeasurementStatus
 from core.transitions import transition
 
 
-def queue_measurements(session: Session, search: Search, run: Run) -> list[Job]:
-    """One queued measurement (and its job) per ``.tflite`` of the run's succeeded final model.
+def queue_measurements(session: Session, search: Search, run: Run, final: FinalModel) -> list[Job]:
+    """One queued measurement (and its job) per ``.tflite`` of ``final``, a succeeded final model of ``run``.
 
     Nothing unless the search asked for board measurements and the final model has its
     TFLite files (a worker without ``affnas[tflite]`` records why it has none).
     """
     if not search.measure_on_board:
         return []
-    final = session.scalars(select(FinalModel).where(FinalModel.run_id == run.id)).one()
     kinds = set(session.scalars(select(FinalArtifact.kind).where(FinalArtifact.final_model_id == final.id)))
     flops = session.scalars(select(Candidate.flops).where(Candidate.id == final.candidate_id)).one()
     jobs: list[Job] = []

@@ -3,8 +3,8 @@ the contenders it ranks, promotes and finally trains (:mod:`search_space.objecti
 
 A contender's objectives are :func:`search_space.pareto.genome_objectives` of its candidate: its
 penalty (at its rung under halving), the predicted latency of its genome on the search's device
-and its predicted TFLM arena at the search's precision. A threshold search ranks by the penalty
-alone, so its contenders carry the same figures and nothing it did before changes.
+and its predicted TFLM arena at the search's precision (as its row recorded them). A threshold
+search ranks by the penalty alone (ties: the lower slot, then id), as it always has.
 """
 
 from __future__ import annotations
@@ -39,9 +39,16 @@ def search_strategy(search: Search) -> Strategy:
 
 
 def candidate_objectives(candidate: Candidate, device: DeviceProfile, precision: str) -> Objectives:
-    """A trained candidate's error (its penalty), predicted latency on ``device`` and arena at ``precision``."""
-    return genome_objectives(float(candidate.penalty if candidate.penalty is not None else float("nan")),
-                             Genome.from_dict(candidate.genome), device, cast(ArenaPrecision, precision))
+    """A trained candidate's error (its penalty), predicted latency on ``device`` and arena at ``precision``.
+
+    The latency and arena are those its row recorded when it was spawned (on its search's device, at its
+    precision: the very figures :func:`~search_space.pareto.genome_objectives` works out); a row recorded before
+    migration 0011 has no arena, and is worked out.
+    """
+    penalty = float(candidate.penalty) if candidate.penalty is not None else float("nan")
+    if candidate.predicted_arena_bytes is not None:
+        return Objectives(penalty, candidate.predicted_latency_s, candidate.predicted_arena_bytes)
+    return genome_objectives(penalty, Genome.from_dict(candidate.genome), device, cast(ArenaPrecision, precision))
 
 
 def contender(candidate: Candidate, device: DeviceProfile, precision: str) -> Contender:

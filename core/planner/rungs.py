@@ -3,8 +3,10 @@
 Under ``fidelity: halving`` a generation's children are spawned at rung 0 with the first
 rung's epochs (:func:`search_space.fidelity.rung_epochs`). When the last of them is done,
 :func:`next_rung` re-queues the best ``1/eta`` that are not yet fully trained, at the next
-rung, from their checkpoints; the generation closes when no child goes on. Under ``full``
-every child trains to the recipe's epochs at once, and nothing here changes it.
+rung, from their checkpoints (best as the search's objective ranks them: the lowest penalties
+under threshold; Pareto rank on the rung's error, latency and arena, then crowding, under
+pareto: multi-objective successive halving); the generation closes when no child goes on.
+Under ``full`` every child trains to the recipe's epochs at once, and nothing here changes it.
 """
 
 from __future__ import annotations
@@ -15,13 +17,14 @@ from sqlalchemy import delete, select, update
 from sqlalchemy.orm import Session
 
 from core.artifacts import sha256_hex
-from core.db.models import Candidate, CandidateCheckpoint, Generation, Search
+from core.db.models import Candidate, CandidateCheckpoint, DeviceProfileRow, Generation, Search
 from core.db.types import utcnow
 from core.jobs import Job, JobKind, ParentWeights, job_id_for
+from core.planner.objectives import contender, objective_of
 from core.recipe import Recipe
 from core.states import CandidateStatus
 from core.transitions import transition, updated
-from search_space.fidelity import DEFAULT_ETA, FIDELITIES, RungResult, fully_trained, promoted
+from search_space.fidelity import DEFAULT_ETA, FIDELITIES, fully_trained
 from search_space.genome import Genome
 from search_space.registry import resolve_parameters
 
@@ -80,14 +83,16 @@ def next_rung(session: Session, search: Search, generation: Generation) -> list[
         Candidate.generation_id == generation.id, Candidate.slot.is_not(None), Candidate.rung == generation.rung,
         Candidate.status.in_((CandidateStatus.SUCCEEDED, CandidateStatus.FAILED)),
     )).all()
-    contenders = [RungResult(c.id, float(c.penalty), c.slot or 0) for c in at_rung
-                  if c.status == CandidateStatus.SUCCEEDED and not c.fully_trained and c.penalty is not None]
-    if not contenders:
+    going_on = [c for c in at_rung
+                if c.status == CandidateStatus.SUCCEEDED and not c.fully_trained and c.penalty is not None]
+    if not going_on:
         return []
     rung = generation.rung + 1
     now = utcnow()
     jobs = []
-    for candidate_id in promoted(contenders, len(at_rung), eta_of(search)):
+    device = session.get_one(DeviceProfileRow, search.device_id).profile()
+    field = [contender(c, device, search.precision) for c in going_on]
+    for candidate_id in objective_of(search).promoted(field, len(at_rung), eta_of(search)):
         job = Job(JobKind.TRAIN, candidate_id, job_id_for(JobKind.TRAIN, candidate_id, 0, rung=rung))
         if transition(session, Candidate, CandidateStatus.QUEUED, Candidate.id == candidate_id,
                       Candidate.rung == generation.rung, sources=[CandidateStatus.SUCCEEDED], rung=rung,

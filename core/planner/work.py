@@ -44,7 +44,7 @@ class _WorkTable:
 
 _TABLES: dict[JobKind, _WorkTable] = {
     JobKind.TRAIN: _WorkTable(Candidate, Candidate.id, CandidateStatus.QUEUED, CandidateStatus.RUNNING),
-    JobKind.FINAL: _WorkTable(FinalModel, FinalModel.run_id, FinalStatus.QUEUED, FinalStatus.RUNNING),
+    JobKind.FINAL: _WorkTable(FinalModel, FinalModel.id, FinalStatus.QUEUED, FinalStatus.RUNNING),
 }
 
 
@@ -70,7 +70,7 @@ def claim(session: Session, job: Job, worker: str) -> TrainingTask | None:
     if job.kind is JobKind.TRAIN:
         candidate = session.get_one(Candidate, job.target_id)
     else:
-        final = session.scalars(select(FinalModel).where(FinalModel.run_id == job.target_id)).one()
+        final = session.get_one(FinalModel, job.target_id)
         candidate = session.get_one(Candidate, final.candidate_id)
     mark_started(session, candidate.run_id)
     search = session.get_one(Search, candidate.search_id)
@@ -78,7 +78,7 @@ def claim(session: Session, job: Job, worker: str) -> TrainingTask | None:
         job=job, search_id=search.id, run_id=candidate.run_id, genome=Genome.from_dict(candidate.genome),
         dataset=session.get_one(Dataset, search.dataset_id).spec(), recipe=Recipe.model_validate(search.recipe),
         dataset_snapshot=search.dataset_snapshot,
-        **(child_inputs(session, search, candidate) if job.kind is JobKind.TRAIN else {}),
+        **(child_inputs(session, search, candidate) if job.kind is JobKind.TRAIN else {"final_id": job.target_id}),
     )
 
 
@@ -122,8 +122,15 @@ def finish_candidate(session: Session, job: Job, outcome: TrainingOutcome) -> li
 
 
 def finish_final(session: Session, job: Job, outcome: FinalOutcome) -> list[Job]:
-    """running → succeeded (metrics and artifacts) or failed for the job that owns it; then the run."""
-    run = session.get_one(Run, job.target_id, with_for_update=True)
+    """running → succeeded (metrics and artifacts) or failed for the job that owns it; then its run settles.
+
+    The run ends once none of its final trainings is queued or running (a threshold run has one): ``succeeded``
+    when every one succeeded, else ``failed`` naming the failed ones.
+    """
+    run_id = session.scalar(select(FinalModel.run_id).where(FinalModel.id == job.target_id))
+    if run_id is None:
+        return []
+    run = session.get_one(Run, run_id, with_for_update=True)  # the run's finals settle it one at a time
     search = session.get_one(Search, run.search_id, with_for_update=True)
     values: dict[str, Any] = {"finished_at": utcnow(), "heartbeat_at": None}
     if isinstance(outcome, FinalTrainingResult):
@@ -133,17 +140,33 @@ def finish_final(session: Session, job: Job, outcome: FinalOutcome) -> list[Job]
         to, values["error"] = FinalStatus.FAILED, outcome.error
     if not transition(session, FinalModel, to, *_owned_by(job), **values) or run.status not in ACTIVE:
         return []
+    jobs: list[Job] = []
+    final = session.get_one(FinalModel, job.target_id)
     if isinstance(outcome, FinalTrainingResult):
-        _store_artifacts(session, run.id, outcome)
+        _store_artifacts(session, final.id, outcome)
+        jobs = queue_measurements(session, search, run, final)
+    _settle_finals(session, search, run)
+    return jobs
+
+
+def _settle_finals(session: Session, search: Search, run: Run) -> None:
+    """The run succeeds or fails once every one of its final trainings has ended."""
+    session.flush()
+    if _finals_pending(session, run.id):
+        return
+    finals = session.scalars(select(FinalModel).where(FinalModel.run_id == run.id).order_by(FinalModel.id)).all()
+    failed = [f for f in finals if f.status != FinalStatus.SUCCEEDED]
+    if not failed:
         succeed_run(session, search, run)
-        return queue_measurements(session, search, run)
-    fail_run(session, search, run, f"final training: {outcome.error}")
-    return []
+    elif len(finals) == 1:
+        fail_run(session, search, run, f"final training: {failed[0].error}")
+    else:
+        fail_run(session, search, run, "final training: " + "; ".join(
+            f"of candidate {f.candidate_id}: {f.error}" for f in failed)[:2000])
 
 
-def _store_artifacts(session: Session, run_id: int, outcome: FinalTrainingResult) -> None:
+def _store_artifacts(session: Session, final_id: int, outcome: FinalTrainingResult) -> None:
     """The final model's files, in the same transaction as its success (any earlier attempt's replaced)."""
-    final_id = session.scalars(select(FinalModel.id).where(FinalModel.run_id == run_id)).one()
     session.execute(delete(FinalArtifact).where(FinalArtifact.final_model_id == final_id))
     session.add_all(FinalArtifact(final_model_id=final_id, kind=kind, size_bytes=len(content),
                                   sha256=sha256_hex(content), content=content)
@@ -155,18 +178,28 @@ def fail_job(session: Session, job: Job, reason: str) -> list[Job]:
 
     The row is marked ``failed`` with ``reason`` without settling its generation (settling is
     what failed), and the run stops with the same reason; the search goes on with its other
-    runs. Nothing when the row is no longer the job's.
+    runs. A final training of a run whose other final trainings go on leaves the run to the last
+    of them to settle. Nothing when the row is no longer the job's.
     """
     table = _TABLES[job.kind]
     failed = CandidateStatus.FAILED if job.kind is JobKind.TRAIN else FinalStatus.FAILED
     if not transition(session, table.model, failed, *_owned_by(job), error=reason, finished_at=utcnow(),
                       heartbeat_at=None):
         return []
-    run_id = job.target_id if job.kind is JobKind.FINAL else session.get_one(Candidate, job.target_id).run_id
+    run_id = (session.get_one(FinalModel, job.target_id).run_id if job.kind is JobKind.FINAL
+              else session.get_one(Candidate, job.target_id).run_id)
     run = session.get_one(Run, run_id, with_for_update=True)
+    if job.kind is JobKind.FINAL and _finals_pending(session, run_id):
+        return []  # the run's other final trainings go on; the last to end settles it, naming this one
     if run.status in ACTIVE:
         fail_run(session, session.get_one(Search, run.search_id), run, reason)
     return []
+
+
+def _finals_pending(session: Session, run_id: int) -> bool:
+    """Whether a final training of the run is still queued or running."""
+    return session.scalar(select(exists().where(
+        FinalModel.run_id == run_id, FinalModel.status.in_((FinalStatus.QUEUED, FinalStatus.RUNNING))))) or False
 
 
 def finish(session: Session, job: Job, outcome: TrainingOutcome | FinalOutcome) -> list[Job]:
@@ -202,12 +235,12 @@ def waiting_jobs(session: Session, queued_before: datetime) -> list[Job]:
                func.coalesce(Candidate.heartbeat_at, Candidate.created_at) < queued_before)
     ).all()
     finals = session.execute(
-        select(FinalModel.run_id, FinalModel.job_id)
+        select(FinalModel.id, FinalModel.job_id)
         .where(FinalModel.status == FinalStatus.QUEUED,
                func.coalesce(FinalModel.heartbeat_at, FinalModel.created_at) < queued_before)
     ).all()
     return ([Job(JobKind.TRAIN, cid, job_id) for cid, job_id in children if job_id]
-            + [Job(JobKind.FINAL, rid, job_id) for rid, job_id in finals if job_id]
+            + [Job(JobKind.FINAL, fid, job_id) for fid, job_id in finals if job_id]
             + waiting_measurements(session, queued_before))
 
 
@@ -218,7 +251,7 @@ def stale_jobs(session: Session, heartbeat_before: datetime) -> list[StaleJob]:
         .where(Candidate.status == CandidateStatus.RUNNING, Candidate.heartbeat_at < heartbeat_before)
     ).all()
     finals = session.execute(
-        select(FinalModel.run_id, FinalModel.job_id, FinalModel.attempts, FinalModel.worker, Run.search_id)
+        select(FinalModel.id, FinalModel.job_id, FinalModel.attempts, FinalModel.worker, Run.search_id)
         .join(Run, Run.id == FinalModel.run_id)
         .where(FinalModel.status == FinalStatus.RUNNING, FinalModel.heartbeat_at < heartbeat_before)
     ).all()

@@ -11,7 +11,7 @@ from typing import Any
 from core.request_fields import FieldKind, request_fields
 from core.states import ACTIVE, FINISHED, PENDING, RANKED, CandidateStatus, SearchStatus, TFLiteStatus
 from search_space.classes import ACCURACY_KEYS, CLASS_LABELS, CLASS_NAMES, CLASS_SHORT_LABELS
-from search_space.concepts import FIDELITIES, PRECISIONS, STRATEGIES
+from search_space.concepts import ALL_STRATEGIES, FIDELITIES, OBJECTIVES, PRECISIONS
 from search_space.registry import Parameter
 from server.urls import API_PREFIX
 
@@ -26,13 +26,16 @@ def _parameters(parameters: tuple[Parameter, ...]) -> list[dict[str, str]]:
 
 
 def concepts() -> dict[str, Any]:
-    """Each registered strategy's name, title, parameters and whether it mutates; each fidelity's parameters and
-    whether it trains in rungs; the precisions a final model's files are of (lists in registration order: the
-    scripts find one by its name)."""
+    """Each strategy's name, title, parameters and whether it mutates (the registered ones, then the objectives'
+    own, nsga2); each fidelity's parameters and whether it trains in rungs; each objective's title, parameters and
+    whether it is multi-objective (it has a front); the precisions a final model's files are of (lists in
+    registration order: the scripts find one by its name)."""
     return {
         "precisions": PRECISIONS.names(),
         "strategies": [{"name": s.name, "title": s.title, "mutates": s.mutates, "parameters": _parameters(s.parameters)}
-                       for s in STRATEGIES],
+                       for s in ALL_STRATEGIES],
+        "objectives": [{"name": o.name, "title": o.title, "multi_objective": o.multi_objective,
+                        "parameters": _parameters(o.parameters)} for o in OBJECTIVES],
         "fidelities": [{"name": f.name, "in_rungs": f.in_rungs, "parameters": _parameters(f.parameters)}
                        for f in FIDELITIES],
     }

@@ -174,7 +174,10 @@ def test_submit_help_lists_every_field_of_the_servers_document(capsys, base):
     flat = " ".join(out.split())  # as argparse wrapped it, unwrapped
     assert "Children (λ) per generation [required; 1–256]" in flat
     assert f"[default: {DEFAULT_DEVICE}]" in flat
-    assert "[2–10,000; with --strategy aging]" in flat  # --population
+    assert "[2–10,000; with --objective pareto or --strategy aging]" in flat  # --population
+    assert "[1–20; with --objective pareto]" in flat  # --final-front
+    assert "[default: evolution; with --objective threshold]" in flat  # --strategy
+    assert "[default: threshold]" in flat  # --objective
     assert "--inherit, --no-inherit" in flat
 
 

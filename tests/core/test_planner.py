@@ -110,7 +110,7 @@ def test_last_finisher_selects_the_lowest_penalty_and_spawns_the_next_generation
         final = s.scalars(select(FinalModel).where(FinalModel.run_id == run.id)).one()
         assert run.generation == 2 and final.candidate_id == run.best_candidate_id
         assert s.get_one(Candidate, run.best_candidate_id).penalty == pytest.approx(0.1)
-    assert final_jobs[0].target_id == run.id
+    assert final_jobs[0].target_id == final.id and final_jobs[0].job_id == f"affnas-final-{final.id}-a0"
     run_final(factory, final_jobs[0])
     with factory() as s:
         assert s.get_one(Search, sid).status == "succeeded"

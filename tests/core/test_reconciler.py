@@ -133,7 +133,7 @@ def test_a_dead_workers_final_training_is_retried_then_the_run_fails(store: Stor
         age_final(store, STALE_S + 5)
         report = reconciler.run_once()
         with factory() as s:
-            final = s.scalars(select(FinalModel).where(FinalModel.run_id == job.target_id)).one()
+            final = s.get_one(FinalModel, job.target_id)
         if attempt < MAX_ATTEMPTS:
             assert report.retried == [job.job_id]
             assert (final.status, final.attempts, final.job_id) == ("queued", attempt,
@@ -144,7 +144,7 @@ def test_a_dead_workers_final_training_is_retried_then_the_run_fails(store: Stor
             assert report.gave_up == [job.job_id]
             assert final.status == "failed" and (final.error or "").startswith("gave up:")
     with factory() as s:
-        run = s.get_one(Run, job.target_id)
+        run = s.get_one(Run, s.get_one(FinalModel, job.target_id).run_id)
         search = s.get_one(Search, sid)
     assert run.status == "failed" and (run.error or "").startswith("final training: gave up:")
     assert search.status == "failed"

@@ -33,7 +33,7 @@ def test_a_strategy_of_one_module_is_accepted_documented_run_and_stored(throwawa
                                                                         store: Store) -> None:
     schemas = api_client.get("/openapi.json").json()["components"]["schemas"]
     assert schemas["SearchRequest"]["properties"]["strategy"]["enum"] == ["evolution", "random", "aging",
-                                                                          "throwaway"]
+                                                                          "throwaway", "nsga2"]
     assert "throwaway" in schemas["SearchRequest"]["properties"]["strategy"]["description"]
 
     refused = api_client.post(f"{API}/searches", headers=auth, json={**BODY, "strategy": "throwaway",
@@ -53,17 +53,18 @@ def test_a_strategy_of_one_module_is_accepted_documented_run_and_stored(throwawa
                                                      Candidate.slot.is_not(None))).all()
         assert len(children) == 2 * 2 and {c.mutation for c in children} == {throwaway_strategy.ACTION}
     assert api_client.get(f"{API}/searches/{created['id']}", headers=auth).json()["strategy"] == "throwaway"
-    assert vocabulary()["strategies"][-1] == {"name": "throwaway", "title": throwaway_strategy.Throwaway.title,
-                                              "mutates": False, "parameters": []}  # the dashboard's
+    strategies = {s["name"]: s for s in vocabulary()["strategies"]}  # the dashboard's
+    assert strategies["throwaway"] == {"name": "throwaway", "title": throwaway_strategy.Throwaway.title,
+                                       "mutates": False, "parameters": []}
 
 
 def test_without_its_module_the_name_is_refused(api_client, auth) -> None:
     response = api_client.post(f"{API}/searches", headers=auth, json={**BODY, "strategy": "throwaway"})
     assert response.status_code == 422
-    assert response.json()["detail"][0]["msg"] == "Input should be 'evolution', 'random' or 'aging'"
+    assert response.json()["detail"][0]["msg"] == "Input should be 'evolution', 'random', 'aging' or 'nsga2'"
     enum = api_client.get("/openapi.json").json()["components"]["schemas"]["SearchRequest"]["properties"][
         "strategy"]["enum"]
-    assert enum == ["evolution", "random", "aging"]
+    assert enum == ["evolution", "random", "aging", "nsga2"]
 
 
 def test_the_database_checks_the_form_of_a_name_not_the_list(throwaway, api_client, auth, store: Store) -> None:

@@ -274,10 +274,12 @@ def test_a_worker_with_no_shared_filesystem_delivers_its_final_models_through_th
     search = stack.wait(stack.submit()["id"])
     assert search["status"] == "succeeded", search
     assert not (stack.data_dir / "artifacts").exists()  # nothing reached the API's disk
-    assert sorted(p.name for p in (elsewhere / "artifacts").glob("search-*/run-*/model.onnx")) == ["model.onnx"] * 2
+    assert sorted(p.name for p in (elsewhere / "artifacts").glob("search-*/run-*/final-*/model.onnx")) == [
+        "model.onnx"] * 2
     for run in search["runs"]:
         with stack.client as c:
             onnx = c.get(run["final"]["artifacts"]["onnx"].removeprefix("/api/v1"))
         assert onnx.status_code == 200
-        worker_copy = elsewhere / "artifacts" / f"search-{search['id']}" / f"run-{run['id']}" / "model.onnx"
+        worker_copy = (elsewhere / "artifacts" / f"search-{search['id']}" / f"run-{run['id']}"
+                       / f"final-{run['final']['id']}" / "model.onnx")
         assert onnx.content == worker_copy.read_bytes()

@@ -170,7 +170,7 @@ def test_the_final_training_job_records_its_artifacts_in_the_store(ctx, store, s
     with store.session_factory() as s:
         final = s.scalars(select(FinalModel)).one()
         assert final.status == "queued" and final.job_id
-    assert tasks.run_job(ctx, Job(JobKind.FINAL, final.run_id, final.job_id)) == tasks.RECORDED_RESULT
+    assert tasks.run_job(ctx, Job(JobKind.FINAL, final.id, final.job_id)) == tasks.RECORDED_RESULT
     with store.session_factory() as s:
         final = s.scalars(select(FinalModel)).one()
         assert s.get_one(Search, search_id).status == "succeeded"
@@ -258,7 +258,7 @@ def test_a_final_model_file_larger_than_the_store_keeps_fails_the_final_training
             tasks.run_job(ctx, job)
     with store.session_factory() as s:
         final = s.scalars(select(FinalModel)).one()
-    assert tasks.run_job(ctx, Job(JobKind.FINAL, final.run_id, final.job_id)) == tasks.RECORDED_ERROR
+    assert tasks.run_job(ctx, Job(JobKind.FINAL, final.id, final.job_id)) == tasks.RECORDED_ERROR
     with store.session_factory() as s:
         final = s.scalars(select(FinalModel)).one()
         assert final.status == "failed" and s.scalars(select(FinalArtifact)).all() == []

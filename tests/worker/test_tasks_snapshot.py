@@ -76,7 +76,7 @@ def queued(store: Store, search_id: int) -> list[Job]:
         finals = s.scalars(select(FinalModel).join(Run, FinalModel.run_id == Run.id)
                            .where(Run.search_id == search_id, FinalModel.status == "queued")).all()
         return ([Job(JobKind.TRAIN, c.id, c.job_id) for c in children if c.job_id]
-                + [Job(JobKind.FINAL, f.run_id, f.job_id) for f in finals if f.job_id])
+                + [Job(JobKind.FINAL, f.id, f.job_id) for f in finals if f.job_id])
 
 
 def run_all(ctx: WorkerContext, store: Store, search_id: int) -> list[str]:

@@ -76,7 +76,6 @@ def test_the_hypervolume_is_given_per_generation_and_never_decreases(api_client,
     assert values == sorted(values)
 
 
-@pytest.mark.xfail(strict=True, reason="foundation: the planner queues final_front finals in the next commit")
 def test_the_final_models_are_front_members_spread_along_latency(api_client, auth, pareto_search):
     front = api_client.get(f"{API}/searches/{pareto_search}/front", headers=auth).json()
     finals = [m for m in front["members"] if m["final"] is not None]
