@@ -1,4 +1,4 @@
-"""A small typed client of the HTTP API (CONTRACT §4), for ``affnas submit|status|results|cancel|report``.
+"""A small typed client of the HTTP API (CONTRACT §4), for ``affnas submit|status|results|front|cancel|report``.
 
 It speaks only HTTP (``httpx``), so it works against a remote server: no database, no
 server code. Answers are checked against the few fields the commands read
@@ -103,6 +103,7 @@ class Deliverable(TypedDict):
 
 
 class Final(TypedDict):
+    id: NotRequired[int]  # a server older than several final models per run leaves it out
     status: str
     candidate: int
     metrics: dict[str, Any] | None
@@ -121,6 +122,7 @@ class Run(TypedDict):
     best: Candidate | None
     candidate_counts: dict[str, int]
     final: Final | None
+    finals: NotRequired[list[Final]]  # every final model of the run (a pareto run's several), best-ranked first
     error: str | None
 
 
@@ -145,12 +147,40 @@ class Search(TypedDict):
     base_flops: int
     precision: str
     constraints: list[str]
+    objective: NotRequired[str]  # a server older than objectives leaves it out: threshold
+    final_front: NotRequired[int | None]
     progress: SearchProgress
     runs: list[Run]
 
 
+class FrontMember(Candidate):
+    """A non-dominated trained candidate of a pareto search, with its rank and final model."""
+
+    penalty: float | None
+    predicted_arena_bytes: int | None
+    rank_position: int
+    final: Final | None
+
+
+class HypervolumeAt(TypedDict):
+    generation: int
+    hypervolume: float
+
+
+class Front(TypedDict):
+    """``GET /searches/{id}/front``."""
+
+    search_id: int
+    objectives: list[str]
+    reference_point: dict[str, float | int]
+    ideal_point: dict[str, float | int]
+    members: list[FrontMember]
+    hypervolume: list[HypervolumeAt]
+
+
 T = TypeVar("T")
 _SEARCH = TypeAdapter(Search)
+_FRONT = TypeAdapter(Front)
 
 
 # -- configuration -------------------------------------------------------------------------
@@ -306,6 +336,15 @@ class Client:
     def search(self, search_id: int) -> Search:
         """``GET /searches/{id}``: the search with its runs."""
         return self._parse(self._request("GET", f"/searches/{search_id}", search_id=search_id), _SEARCH)
+
+    def front(self, search_id: int) -> Front:
+        """``GET /searches/{id}/front``: a pareto search's front (409, as an :class:`ApiError`, for a threshold one)."""
+        return self.front_answer(search_id)[0]
+
+    def front_answer(self, search_id: int) -> tuple[Front, Any]:
+        """:meth:`front`, and the whole answer as the server gave it (every field, JSON)."""
+        response = self._request("GET", f"/searches/{search_id}/front", search_id=search_id)
+        return self._parse(response, _FRONT), response.json()
 
     def cancel(self, search_id: int) -> Search:
         """``POST /searches/{id}/cancel``: the search after cancelling (409, as an :class:`ApiError`, if finished)."""

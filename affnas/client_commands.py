@@ -1,4 +1,5 @@
-"""The command-line client: ``affnas submit|status|results|cancel|report`` (CONTRACT §5), over :mod:`affnas.client`.
+"""The command-line client: ``affnas submit|status|results|front|cancel|report`` (CONTRACT §5), over
+:mod:`affnas.client`.
 
 The server and key come from ``--url``/``--key``, else ``AFFNAS_URL``/``AFFNAS_KEY``
 (default URL :data:`affnas.client.DEFAULT_URL`). Exit status: 0 done; 2 for what the user
@@ -33,7 +34,17 @@ from affnas.client import (
     openapi_document,
 )
 from affnas.errors import CommandError
-from affnas.results_table import CLASSES, CSV_FIELDS, RESULT_FIELDS, as_csv, as_table, result_rows, search_line
+from affnas.results_table import (
+    CLASSES,
+    CSV_FIELDS,
+    RESULT_FIELDS,
+    as_csv,
+    as_table,
+    front_table,
+    has_front,
+    result_rows,
+    search_line,
+)
 from core.request_fields import FieldKind, RequestField, SchemaError, request_fields
 from core.states import BARRIER_DONE, CandidateStatus, SearchStatus
 from search_space.registry import spoken
@@ -42,6 +53,7 @@ __all__ = ["CLASSES", "CSV_FIELDS", "RESULT_FIELDS", "add_parser", "bar", "multi
            "submit_parser"]
 
 FORMATS = ("table", "csv", "json")
+FRONT_FORMATS = ("table", "json")
 DEFAULT_INTERVAL_S = 2.0
 BAR_WIDTH = 24
 
@@ -136,10 +148,21 @@ def add_parser(sub: Any) -> None:
 
     results = sub.add_parser("results", parents=[server], help="the best network of each run (Table I)",
                              description="The best candidate of each run: genome, cost, fit and per-class "
-                             "validation accuracy, and the final model's test accuracy once trained.")
+                             "validation accuracy, and the final model's test accuracy once trained. A pareto "
+                             "search: a row per member of its front, fastest first, with its rank and its final "
+                             "model's figures where it has one.")
     results.add_argument("id", type=search_id, metavar="ID", help="search id")
     results.add_argument("--format", choices=FORMATS, default="table", help="output format (default: %(default)s)")
     results.set_defaults(handler=run_results)
+
+    front = sub.add_parser("front", parents=[server], help="a pareto search's front and its hypervolume",
+                           description="The non-dominated trained candidates of a pareto search (fastest first: "
+                           "rank, error, latency, arena, final training, genome) and the front's hypervolume by "
+                           "generation; a threshold search has none (exit status 2).")
+    front.add_argument("id", type=search_id, metavar="ID", help="search id")
+    front.add_argument("--format", choices=FRONT_FORMATS, default="table",
+                       help="output format (default: %(default)s; json: the API's answer)")
+    front.set_defaults(handler=run_front)
 
     cancel = sub.add_parser("cancel", parents=[server], help="cancel a search; prints its status")
     cancel.add_argument("id", type=search_id, metavar="ID", help="search id")
@@ -314,13 +337,19 @@ def run_lines(run: Run, search: Search) -> list[str]:
                  f"{accuracy['mean']:.3f} mean val accuracy (candidate {best['id']})" if accuracy else
                  f"candidate {best['id']} (no validation accuracy)")
     final = run["final"]
+    finals = run.get("finals") or []
     final_text = final["status"] if final else "not started"
+    if len(finals) > 1:  # a pareto run's members of the front
+        tally: dict[str, int] = {}
+        for each in finals:
+            tally[each["status"]] = tally.get(each["status"], 0) + 1
+        final_text = f"{len(finals)} front members: " + ", ".join(f"{n} {s}" for s, n in tally.items())
     lines = [
         f"  run {run['id']} x{run['multiplier']:g}: {run['status']}, threshold {run['flops_threshold'] / 1e6:.2f} "
         f"MFlops, generation {run['generation']} of {search['generations']} {bar(done, planned)}",
         f"      children: {by_status}; best: {best_text}; final training: {final_text}",
     ]
-    for error in (run["error"], final["error"] if final else None):
+    for error in (run["error"], *(f["error"] for f in (finals or ([final] if final else [])))):
         if error:
             lines.append(f"      error: {error}")
     return lines
@@ -396,13 +425,21 @@ def run_status(args: argparse.Namespace) -> int:
 def run_results(args: argparse.Namespace) -> int:
     with client_of(args) as client:
         search = client.search(args.id)
-    rows = result_rows(search)
+        front = client.front(args.id) if has_front(search) else None
+    rows = result_rows(search, front)
     if args.format == "json":
         sys.stdout.write(json.dumps(rows, indent=2) + "\n")
     elif args.format == "csv":
         sys.stdout.write(as_csv(rows))
     else:
         sys.stdout.write(search_line(search) + "\n" + as_table(rows))
+    return 0
+
+
+def run_front(args: argparse.Namespace) -> int:
+    with client_of(args) as client:
+        front, answer = client.front_answer(args.id)
+    sys.stdout.write(json.dumps(answer, indent=2) + "\n" if args.format == "json" else front_table(front))
     return 0
 
 

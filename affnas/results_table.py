@@ -1,4 +1,5 @@
-"""The rows of ``affnas results``: a run's best candidate as Table I lists it, as JSON, csv or an aligned table."""
+"""The rows of ``affnas results``: a run's best candidate as Table I lists it (a pareto search: a row per member of
+its front), as JSON, csv or an aligned table; and ``affnas front``'s table."""
 
 from __future__ import annotations
 
@@ -7,8 +8,9 @@ import io
 from collections.abc import Callable
 from typing import Any
 
-from affnas.client import Final, Run, Search
+from affnas.client import Final, Front, Run, Search
 from search_space.classes import ACCURACY_KEYS
+from search_space.objectives import OBJECTIVES
 from search_space.precisions import PRECISIONS
 
 CLASSES = ACCURACY_KEYS
@@ -18,12 +20,13 @@ RESULT_FIELDS = ("run", "multiplier", "flops_threshold", "run_status", "candidat
                  "params", "predicted_latency_s", "peak_ram_bytes", "flash_bytes", "fits_device", "val_accuracy",
                  "final_status", "test_accuracy", "precision", "delivered_fits_device", "delivered_arena_bytes",
                  "delivered_flash_bytes", "delivered_test_accuracy", "other_precision", "other_fits_device",
-                 "other_arena_bytes", "other_flash_bytes", "other_test_accuracy", "contradictions")
+                 "other_arena_bytes", "other_flash_bytes", "other_test_accuracy", "contradictions", "rank_position")
 """The keys of a ``results`` row (``--format json``); the ``*_accuracy`` ones are per-class objects. ``fits_device``
 is the best candidate's, on its predicted figures. ``delivered_*`` are of the final model's ``.tflite`` at the
 search's ``precision`` (the file the team ships), ``other_*`` of the one at ``other_precision``, as TensorFlow Lite
 Micro measured them (None without its TFLite files: a file not measured is not known to fit); ``contradictions``
-says where the delivered file's measured figures contradict the prediction, both figures each (None: nowhere)."""
+says where the delivered file's measured figures contradict the prediction, both figures each (None: nowhere).
+``rank_position`` is a front member's position in its run's selection order (None for a threshold search's run)."""
 CSV_FIELDS = tuple(f"{name}_{c}" if name.endswith("_accuracy") else name
                    for name in RESULT_FIELDS for c in (CLASSES if name.endswith("_accuracy") else ("",)))
 """The csv columns: a row's keys with each accuracy spread over ``<split>_accuracy_<class>``."""
@@ -76,8 +79,25 @@ def search_line(search: Search) -> str:
             f"constraints {', '.join(search['constraints'])}")
 
 
-def result_rows(search: Search) -> list[dict[str, Any]]:
-    return [result_row(run, search.get("precision", PRECISIONS.default)) for run in search["runs"]]
+def has_front(search: Search) -> bool:
+    """Whether ``search``'s objective optimises a front (pareto), so its results are the front's members."""
+    name = search.get("objective", OBJECTIVES.default)
+    return name in OBJECTIVES and OBJECTIVES.get(name).multi_objective
+
+
+def result_rows(search: Search, front: Front | None = None) -> list[dict[str, Any]]:
+    """A row per run; with a pareto search's ``front``, a row per member of it (fastest first), each with the
+    member's final model's figures where it has one."""
+    precision = search.get("precision", PRECISIONS.default)
+    if front is None:
+        return [result_row(run, precision) for run in search["runs"]]
+    [run] = search["runs"]
+    rows = []
+    for member in front["members"]:
+        row = result_row(Run(**{**run, "best": member, "final": member["final"]}), precision)
+        row["rank_position"] = member["rank_position"]
+        rows.append(row)
+    return rows
 
 
 def flat(row: dict[str, Any]) -> dict[str, Any]:
@@ -139,20 +159,50 @@ def _four(acc: dict[str, float | None] | None) -> str:
     return " ".join("-" if acc.get(k) is None else f"{acc[k]:.3f}" for k in CLASSES)
 
 
+FRONT_COLUMNS = (("rank", lambda r: str(r["rank_position"])), ("final", lambda r: str(r["final_status"] or "-")))
+"""A front member's row leads with its rank in the run's selection order and its final training's status."""
+
+
 def as_table(rows: list[dict[str, Any]]) -> str:
-    """Aligned columns: numbers to the right, the genome (last, the widest) to the left."""
-    header = [name for name, _ in TABLE_COLUMNS]
+    """Aligned columns: numbers to the right, the genome (last, the widest) to the left; a front's rows lead with
+    each member's rank and final training."""
+    front = any(row["rank_position"] is not None for row in rows)
+    columns = (*FRONT_COLUMNS, *TABLE_COLUMNS) if front else TABLE_COLUMNS
+    header = [name for name, _ in columns]
     cells = []
     for row in rows:
         if row["candidate"] is None:
             cells.append([str(row["run"]), f"{row['multiplier']:g}", f"{row['flops_threshold'] / 1e6:.2f}",
-                          *["-"] * (len(TABLE_COLUMNS) - 4), f"(no result: run {row['run_status']})"])
+                          *["-"] * (len(columns) - 4), f"(no result: run {row['run_status']})"])
         else:
-            cells.append([cell(row) for _, cell in TABLE_COLUMNS])
+            cells.append([cell(row) for _, cell in columns])
     widths = [max(len(line[i]) for line in [header, *cells]) for i in range(len(header))]
     last = len(header) - 1
     lines = ["  ".join(text.ljust(widths[i]) if i == last else text.rjust(widths[i]) for i, text in enumerate(line))
              for line in [header, *cells]]
-    notes = [f"run {row['run']}: the measured figures contradict the prediction: {row['contradictions']}"
+    notes = [f"{_who(row)}: the measured figures contradict the prediction: {row['contradictions']}"
              for row in rows if row["contradictions"]]
     return "\n".join([*(line.rstrip() for line in lines), *notes]) + "\n"
+
+
+def _who(row: dict[str, Any]) -> str:
+    return f"run {row['run']}" if row["rank_position"] is None else f"candidate {row['candidate']}"
+
+
+def front_table(front: Front) -> str:
+    """``affnas front``: a line per member of the front (fastest first), then the hypervolume by generation."""
+    header = ["rank", "candidate", "error", "latency s", "arena KiB", "final", "genome"]
+    cells = [[str(m["rank_position"]), str(m["id"]), "-" if m["penalty"] is None else f"{m['penalty']:.4f}",
+              f"{m['predicted_latency_s']:.3f}",
+              "-" if m["predicted_arena_bytes"] is None else f"{m['predicted_arena_bytes'] / 1024:.1f}",
+              m["final"]["status"] if m["final"] else "-", m["canonical"]] for m in front["members"]]
+    widths = [max(len(line[i]) for line in [header, *cells]) for i in range(len(header))]
+    last = len(header) - 1
+    lines = ["  ".join(t.ljust(widths[i]) if i == last else t.rjust(widths[i]) for i, t in enumerate(line)).rstrip()
+             for line in [header, *cells]]
+    ref = front["reference_point"]
+    lines.append(f"hypervolume (reference: error {ref['validation_error']:g}, latency "
+                 f"{ref['predicted_latency_s']:.3f} s, arena {ref['predicted_arena_bytes'] / 1024:.1f} KiB): "
+                 + (", ".join(f"generation {h['generation']} {h['hypervolume']:.4f}" for h in front["hypervolume"])
+                    or "none yet"))
+    return "\n".join(lines) + "\n"
