@@ -143,7 +143,8 @@ class Stack:
             search = seen["search"] = self.search(search_id)
             finals_done = all(
                 run["status"] in ("failed", "cancelled")
-                or (run.get("final") or {}).get("status") in ("succeeded", "failed", "cancelled")
+                or ((run.get("final") or {}).get("status") in ("succeeded", "failed", "cancelled")
+                and all(f["status"] in ("succeeded", "failed", "cancelled") for f in run.get("finals") or []))
                 for run in search["runs"]
             )
             return search if search["status"] in until and (finals_done or search["status"] == "cancelled") else None

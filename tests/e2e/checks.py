@@ -3,8 +3,9 @@
 :func:`assert_consistent`: each generation holds exactly ``children`` slotted candidates,
 none left queued or running; trained candidates are under their run's Flops threshold,
 rejected ones over it; the predicted latency follows eq. 4; ``best`` is the run's lowest
-penalty. :func:`assert_nothing_lost`: no candidate is duplicated in its slot, left queued or
-running, or claimed by a job that no longer names it.
+penalty (a pareto search's: a member of its front, non-dominated in error, latency and arena).
+:func:`assert_nothing_lost`: no candidate is duplicated in its slot, left queued or running,
+or claimed by a job that no longer names it; no final training is left queued or running.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from typing import Any
 import psycopg
 import pytest
 
+from search_space.pareto import dominates
 from testkit.stack import Stack
 from testkit.waiting import wait_until
 
@@ -40,12 +42,23 @@ def assert_consistent(stack: Stack, search: dict[str, Any], *, children: int, ge
                 assert c["flops"] <= threshold
             assert c["predicted_latency_s"] == pytest.approx(c["flops"] / 1e6 * 0.054 + 0.2648, rel=1e-9)
         ranked = [c for c in rows if c["status"] in ("succeeded", "cached") and c["fully_trained"]]
-        best = min(ranked, key=lambda c: c["penalty"])
         assert run["best"] is not None
-        assert run["best"]["penalty"] == pytest.approx(best["penalty"])
+        if search.get("objective") == "pareto":  # the first by Pareto rank: on the front
+            assert run["best"]["id"] in {c["id"] for c in front_of(ranked)}
+        else:
+            best = min(ranked, key=lambda c: c["penalty"])
+            assert run["best"]["penalty"] == pytest.approx(best["penalty"])
         assert run["generation"] == generations
     assert not [c for c in candidates if c["status"] in ("queued", "running")]
     return candidates
+
+
+def front_of(candidates: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The candidates no other one dominates in (penalty, predicted latency, predicted arena)."""
+    def point(c: dict[str, Any]) -> tuple[float, float, float]:
+        return (c["penalty"], c["predicted_latency_s"], c["predicted_arena_bytes"])
+
+    return [c for c in candidates if not any(dominates(point(o), point(c)) for o in candidates)]
 
 
 def db_rows(stack: Stack, sql: str) -> list[tuple[Any, ...]]:
