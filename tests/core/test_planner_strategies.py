@@ -169,3 +169,23 @@ def test_admission_follows_the_strategy(api_client, auth) -> None:
     many = {"dataset": "synthetic", "flops_multipliers": [6.0], "generations": 1, "epochs": 1, "children": 40}
     assert api_client.post("/api/v1/searches", headers=auth, json=many).status_code == 422  # 14 step mutations
     assert api_client.post("/api/v1/searches", headers=auth, json={**many, "mutation": "resample"}).status_code == 201
+
+
+def test_admission_of_a_pareto_search_judges_its_one_run(api_client, auth, settings) -> None:
+    """Its one run is the largest multiplier's, named at that multiplier's place; its size is of one run."""
+    body = {"dataset": "synthetic", "objective": "pareto", "flops_multipliers": [0.5, 1.0], "base_flops": 100_000,
+            "generations": 1, "epochs": 1, "children": 2}
+    refused = api_client.post("/api/v1/searches", headers=auth, json=body)
+    assert refused.status_code == 422, refused.text
+    [error] = refused.json()["detail"]
+    assert error["loc"] == ["body", "flops_multipliers", 1]  # the run is under 1.0's threshold, 100,000 flops
+    assert "multiplier 1.0: no network of this search space fits under its threshold of 100,000 flops" in error["msg"]
+    children = 200  # a generation of the one run is within the cap, one of a run per multiplier is not
+    assert 3 * children > settings.max_generation_children >= children
+    wide = {**body, "flops_multipliers": [0.5, 1.0, 2.0], "children": children}
+    del wide["base_flops"]
+    assert api_client.post("/api/v1/searches", headers=auth, json={**wide, "objective": "threshold"}
+                           ).status_code == 422
+    accepted = api_client.post("/api/v1/searches", headers=auth, json=wide)
+    assert accepted.status_code == 201, accepted.text
+    assert [run["multiplier"] for run in accepted.json()["runs"]] == [2.0]
