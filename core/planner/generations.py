@@ -26,6 +26,13 @@ from sqlalchemy.orm import Session
 from core.db.models import RESULT_COLUMNS, Candidate, Dataset, DeviceProfileRow, FinalModel, Generation, Run, Search
 from core.db.types import utcnow
 from core.jobs import Job, JobKind, job_id_for
+from core.planner.objectives import (
+    candidate_objectives,
+    contenders,
+    objective_of,
+    search_strategy,
+    trained_candidates,
+)
 from core.planner.rungs import drop_checkpoints, first_rung, next_rung
 from core.planner.runs import fail_run
 from core.recipe import Recipe
@@ -36,9 +43,10 @@ from search_space.cost import genome_cost
 from search_space.devices import DeviceProfile
 from search_space.genome import Genome
 from search_space.mutation import ChildGenerationError, Offspring, Rejected
+from search_space.objectives import Objective
 from search_space.registry import resolve_parameters
 from search_space.space import SearchSpace
-from search_space.strategies import STRATEGIES, Member, Proposing
+from search_space.strategies import Member, Proposing
 
 _NO_SLOT = 1 << 30
 
@@ -100,7 +108,7 @@ def advance(session: Session, search: Search, run: Run, index: int, parent: Geno
         if selected is None:
             return []
         parent, parent_id, index = selected.parent, selected.parent_id, selected.next_index
-    return _queue_final(session, run)
+    return _queue_final(session, search, run)
 
 
 def settle_generation(session: Session, generation: Generation) -> list[Job]:
@@ -135,10 +143,10 @@ def _spawn_generation(
     limits = run_limits(search, run, device)
     rng = run_rng(search.seed, run.multiplier, index)
     now = utcnow()
-    one_parent = STRATEGIES.get(search.strategy).one_parent  # one parent for the whole generation (evolution)
+    one_parent = search_strategy(search).one_parent  # one parent for the whole generation (evolution)
     mutated_from = parent_id if one_parent else None
     try:
-        offspring = _propose(session, search, run, parent, space, limits, rng)
+        offspring = _propose(session, search, run, parent, space, limits, rng, device)
     except ChildGenerationError as exc:
         # Record what was tried, in a generation that closes at once, then say why the run stops.
         generation = Generation(run_id=run.id, index=index, parent_candidate_id=mutated_from,
@@ -229,18 +237,24 @@ def _add_rejected(
 
 @dataclass(frozen=True, slots=True)
 class _History:
-    """A run's history as its strategy asks for it (:class:`search_space.strategies.RunHistory`), queried on demand."""
+    """A run's history as its strategy asks for it (:class:`search_space.strategies.RunHistory`), queried on demand.
+
+    ``objectives``: the device and precision a multi-objective strategy's members are judged on (their error,
+    latency and arena, :func:`core.planner.objectives.candidate_objectives`); ``None``: the others', without.
+    """
 
     session: Session
     run_id: int
+    objectives: tuple[DeviceProfile, str] | None = None
 
     def members(self) -> list[Member]:
-        ranked = self.session.scalars(
-            select(Candidate).where(Candidate.run_id == self.run_id, Candidate.status.in_(RANKED),
-                                    Candidate.penalty.is_not(None), Candidate.fully_trained.is_(True))
-            .order_by(Candidate.generation, Candidate.slot, Candidate.id)
-        ).all()
-        return [Member(id=c.id, genome=Genome.from_dict(c.genome), penalty=float(c.penalty or 0.0), order=i)
+        ranked = trained_candidates(self.session, self.run_id)
+        if self.objectives is None:
+            return [Member(id=c.id, genome=Genome.from_dict(c.genome), penalty=float(c.penalty or 0.0), order=i)
+                    for i, c in enumerate(ranked)]
+        device, precision = self.objectives
+        return [Member(id=c.id, genome=Genome.from_dict(c.genome), penalty=float(c.penalty or 0.0), order=i,
+                       generation=c.generation, objectives=candidate_objectives(c, device, precision))
                 for i, c in enumerate(ranked)]
 
     def seen(self) -> frozenset[str]:
@@ -248,13 +262,14 @@ class _History:
 
 
 def _propose(session: Session, search: Search, run: Run, parent: Genome, space: SearchSpace, limits: Limits,
-             rng: random.Random) -> Offspring:
+             rng: random.Random, device: DeviceProfile) -> Offspring:
     """The next generation's children as the search's strategy proposes them (:mod:`search_space.strategies`)."""
-    strategy = STRATEGIES.get(search.strategy)
+    strategy = search_strategy(search)
     params = resolve_parameters(strategy.parameters, search.strategy_params or {}, search.children)
+    judged = (device, search.precision) if strategy.multi_objective else None
     return strategy.propose(Proposing(space=space, children=search.children, limits=limits, rng=rng,
                                       mutation=search.mutation_reach, params=params, parent=parent,
-                                      history=_History(session, run.id)))
+                                      history=_History(session, run.id, judged)))
 
 
 def _candidate_row(
@@ -289,7 +304,9 @@ def _close_generation(session: Session, search: Search, run: Run, generation: Ge
     children = session.scalars(
         select(Candidate).where(Candidate.generation_id == generation.id, Candidate.slot.is_not(None))
     ).all()
-    best = select_best(children)
+    objective = objective_of(search)
+    device = session.get_one(DeviceProfileRow, search.device_id).profile()
+    best = _first_ranked(objective, _ranked_children(children), device, search.precision)
     if best is None:
         errors = "; ".join(sorted({c.error or c.status for c in children if c.status not in RANKED}))[:500]
         stopped = sum(c.status in RANKED and not c.fully_trained for c in children)
@@ -301,20 +318,57 @@ def _close_generation(session: Session, search: Search, run: Run, generation: Ge
     drop_checkpoints(session, search, generation)
     run.generation = generation.index
     run.parent_candidate_id = best.id
-    current_best = session.get(Candidate, run.best_candidate_id) if run.best_candidate_id else None
-    if current_best is None or current_best.penalty is None or (best.penalty or 0.0) < current_best.penalty:
-        run.best_candidate_id = best.id
+    if objective.multi_objective:  # the best of the whole run so far: the first by rank, then crowding
+        leader = _first_ranked(objective, trained_candidates(session, run.id), device, search.precision)
+        run.best_candidate_id = leader.id if leader is not None else best.id
+    else:
+        current_best = session.get(Candidate, run.best_candidate_id) if run.best_candidate_id else None
+        if current_best is None or current_best.penalty is None or (best.penalty or 0.0) < current_best.penalty:
+            run.best_candidate_id = best.id
     return Selected(parent=Genome.from_dict(best.genome), parent_id=best.id, next_index=generation.index + 1)
 
 
-def _queue_final(session: Session, run: Run) -> list[Job]:
-    """Insert the run's final-training row (once) on its best candidate A*; its job."""
+def _ranked_children(children: Sequence[Candidate]) -> list[Candidate]:
+    """The ranked, fully trained children of a generation, as :func:`select_best` takes them."""
+    return [c for c in children if c.status in RANKED and c.penalty is not None and c.fully_trained]
+
+
+def _first_ranked(objective: Objective, candidates: Sequence[Candidate], device: DeviceProfile,
+                  precision: str) -> Candidate | None:
+    """The first of ``candidates`` as ``objective`` ranks them (threshold: A_b of eq. 3, the lowest penalty; ties:
+    the lower slot, then id), ``None`` for none."""
+    if not candidates:
+        return None
+    by_id = {c.id: c for c in candidates}
+    return by_id[objective.ranked(contenders(candidates, device, precision))[0]]
+
+
+def _queue_final(session: Session, search: Search, run: Run) -> list[Job]:
+    """Insert the run's final-training rows (once) on its objective's finalists, the best-ranked first; their jobs.
+
+    Threshold: the one best candidate A*. Pareto: ``final_front`` members of the run's front spread along latency
+    (:meth:`search_space.objectives.Objective.finalists`).
+    """
     existing = session.scalars(select(FinalModel).where(FinalModel.run_id == run.id)).first()
     if existing is not None:
         return []
     if run.best_candidate_id is None:
         raise RuntimeError(f"run {run.id} finished its generations without a best candidate")  # a closed one sets it
-    job = Job(JobKind.FINAL, run.id, job_id_for(JobKind.FINAL, run.id, 0))
-    session.add(FinalModel(run_id=run.id, candidate_id=run.best_candidate_id, status=FinalStatus.QUEUED, attempts=0,
-                           job_id=job.job_id, created_at=utcnow()))
-    return [job]
+    objective = objective_of(search)
+    device = session.get_one(DeviceProfileRow, search.device_id).profile()
+    field = contenders(trained_candidates(session, run.id), device, search.precision)
+    params = resolve_parameters(objective.parameters, search.strategy_params or {}, search.children)
+    position = {candidate_id: i for i, candidate_id in enumerate(objective.ranked(field))}
+    chosen = sorted(objective.finalists(field, params), key=position.__getitem__)
+    if not chosen:
+        raise RuntimeError(f"run {run.id} finished its generations without a candidate to train in full")
+    now = utcnow()
+    finals = [FinalModel(run_id=run.id, candidate_id=candidate_id, status=FinalStatus.QUEUED, attempts=0,
+                         created_at=now) for candidate_id in chosen]
+    for final in finals:  # one at a time: the best-ranked gets the lowest id (the run's ``final``)
+        session.add(final)
+        session.flush()
+    jobs = [Job(JobKind.FINAL, final.id, job_id_for(JobKind.FINAL, final.id, 0)) for final in finals]
+    for final, job in zip(finals, jobs, strict=True):
+        final.job_id = job.job_id
+    return jobs

@@ -127,10 +127,19 @@ def test_the_budget_counts_trained_children_only(store: Store, api_client, auth)
     ({"strategy": "random", "inherit": True}, None, "a random sample has no parent to inherit from"),
     ({"fidelity": "sometimes"}, "fidelity", "Input should be 'full' or 'halving'"),
     ({"inherit": "yes"}, "inherit", "Input should be a valid boolean"),
-    ({"strategy": "annealing"}, "strategy", "Input should be 'evolution', 'random' or 'aging'"),
+    ({"strategy": "annealing"}, "strategy", "Input should be 'evolution', 'random', 'aging' or 'nsga2'"),
     ({"mutation": "leap"}, "mutation", "Input should be 'step' or 'resample'"),
     ({"population": 8}, None, "population and sample_size are parameters of the aging strategy"),
     ({"strategy": "aging", "population": 4, "sample_size": 5}, None, "sample_size: at most population (4)"),
+    ({"objective": "front"}, "objective", "Input should be 'threshold' or 'pareto'"),
+    ({"final_front": 3}, "final_front", "final_front is a parameter of objective 'pareto', not of 'threshold'"),
+    ({"objective": "pareto", "final_front": 21}, "final_front", "less than or equal to 20"),
+    ({"objective": "pareto", "final_front": 0}, "final_front", "greater than or equal to 1"),
+    ({"objective": "pareto", "strategy": "aging"}, "strategy",
+     "objective pareto evolves its population by NSGA-II (strategy nsga2); got 'aging'"),
+    ({"objective": "pareto", "strategy": "evolution"}, "strategy", "got 'evolution'"),
+    ({"strategy": "nsga2"}, "strategy", "nsga2 is objective pareto's own strategy; under objective threshold choose"),
+    ({"objective": "pareto", "sample_size": 2}, None, "are parameters of the aging strategy, not of 'nsga2'"),
 ])
 def test_strategy_fields_are_checked(api_client, auth, store: Store, changes, field, message) -> None:
     body = {"dataset": "synthetic", "flops_multipliers": [1.0], "generations": 2, "children": 2, "epochs": 1,
@@ -160,3 +169,23 @@ def test_admission_follows_the_strategy(api_client, auth) -> None:
     many = {"dataset": "synthetic", "flops_multipliers": [6.0], "generations": 1, "epochs": 1, "children": 40}
     assert api_client.post("/api/v1/searches", headers=auth, json=many).status_code == 422  # 14 step mutations
     assert api_client.post("/api/v1/searches", headers=auth, json={**many, "mutation": "resample"}).status_code == 201
+
+
+def test_admission_of_a_pareto_search_judges_its_one_run(api_client, auth, settings) -> None:
+    """Its one run is the largest multiplier's, named at that multiplier's place; its size is of one run."""
+    body = {"dataset": "synthetic", "objective": "pareto", "flops_multipliers": [0.5, 1.0], "base_flops": 100_000,
+            "generations": 1, "epochs": 1, "children": 2}
+    refused = api_client.post("/api/v1/searches", headers=auth, json=body)
+    assert refused.status_code == 422, refused.text
+    [error] = refused.json()["detail"]
+    assert error["loc"] == ["body", "flops_multipliers", 1]  # the run is under 1.0's threshold, 100,000 flops
+    assert "multiplier 1.0: no network of this search space fits under its threshold of 100,000 flops" in error["msg"]
+    children = 200  # a generation of the one run is within the cap, one of a run per multiplier is not
+    assert 3 * children > settings.max_generation_children >= children
+    wide = {**body, "flops_multipliers": [0.5, 1.0, 2.0], "children": children}
+    del wide["base_flops"]
+    assert api_client.post("/api/v1/searches", headers=auth, json={**wide, "objective": "threshold"}
+                           ).status_code == 422
+    accepted = api_client.post("/api/v1/searches", headers=auth, json=wide)
+    assert accepted.status_code == 201, accepted.text
+    assert [run["multiplier"] for run in accepted.json()["runs"]] == [2.0]
