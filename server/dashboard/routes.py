@@ -43,6 +43,11 @@ def dashboard_router() -> APIRouter:
     def final_page(search_id: PageId, run_id: PageId) -> HTMLResponse:
         return _page("final", search_id=search_id, run_id=run_id)
 
+    @router.get("/searches/{search_id}/finals/{final_id}", response_class=HTMLResponse)
+    def final_model_page(search_id: PageId, final_id: PageId) -> HTMLResponse:
+        # one of a run's final models by its own id (a pareto run's front member), drawn by the final page
+        return _page("final", search_id=search_id, final_id=final_id)
+
     @router.get("/static/{name}")
     def static_asset(name: str) -> FileResponse:
         path = asset_path(name)

@@ -154,7 +154,8 @@
 
   function ids() {
     const data = document.body.dataset;
-    return {search: Number(data.searchId), candidate: Number(data.candidateId), run: Number(data.runId)};
+    return {search: Number(data.searchId), candidate: Number(data.candidateId), run: Number(data.runId),
+            final: Number(data.finalId)};
   }
 
   Object.assign(affnas, {api: {get, post, call, download, imageUrl, key, signIn, signOut, ApiError}, page, poll, ids});

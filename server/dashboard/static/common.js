@@ -110,6 +110,7 @@ window.affnas = (function () {
     search: (id) => `/searches/${id}`,
     candidate: (searchId, id) => `/searches/${searchId}/candidates/${id}`,
     final: (searchId, runId) => `/searches/${searchId}/runs/${runId}`,
+    finalModel: (searchId, finalId) => `/searches/${searchId}/finals/${finalId}`,
   };
 
   /** Shown in place of a page that cannot be drawn (`extra`: nodes after the message, e.g. a way back). */

@@ -1,4 +1,5 @@
-/* affnas dashboard, page "Final model": a run's best network trained in full: test metrics per class,
+/* affnas dashboard, page "Final model": a run's best network (/searches/{id}/runs/{run_id}) or one final model
+ * of a run (/searches/{id}/finals/{final_id}: a pareto run's front member) trained in full: test metrics per class,
  * grasp-descriptor errors, its learning curve, example overlays, its figures on the microcontroller
  * (TensorFlow Lite Micro's arena and flash of the delivered .tflite, the search's precision, then of the other,
  * and board measurements) and its files. */
@@ -99,10 +100,12 @@
         + `predicted; orientation is scored for elongated grasp masks only (variance ratio ≥ ${descriptors.elongation_min}).`));
   }
 
-  async function draw(main, search, run) {
-    const final = run.final;
+  /** The page of `final`, one of `run`'s final models (null: none queued yet); `network` its candidate, if known;
+   *  `prefix` names its downloaded files. */
+  async function draw(main, search, run, final, network, prefix) {
     const title = h("div", {class: "title-row"},
-      h("h1", {}, `Final model of run ${fmt.multiplier(run.multiplier)} `, final ? affnas.badge(final.status) : null));
+      h("h1", {}, ids().final ? `Final model #${final.id} of front member #${final.candidate} `
+        : `Final model of run ${fmt.multiplier(run.multiplier)} `, final ? affnas.badge(final.status) : null));
     const back = h("p", {}, h("a", {href: affnas.links.search(search.id)}, `← search #${search.id}`));
     if (!final) {
       affnas.clear(main, title, back, h("p", {class: "muted"}, "The final training is queued once the run's "
@@ -112,10 +115,10 @@
     const metrics = final.metrics;
     const entries = [
       ["Network", h("span", {}, h("a", {href: affnas.links.candidate(search.id, final.candidate)}, `#${final.candidate}`),
-        run.best ? h("code", {class: "small"}, " " + run.best.canonical) : null)],
+        network ? h("code", {class: "small"}, " " + network.canonical) : null)],
       ["Threshold", `${fmt.mflops(run.flops_threshold)} (${fmt.seconds(run.predicted_latency_budget_s)})`],
     ];
-    if (run.best) entries.push(["Predicted latency", fmt.seconds(run.best.predicted_latency_s)]);
+    if (network) entries.push(["Predicted latency", fmt.seconds(network.predicted_latency_s)]);
     if (final.progress) entries.push(["Progress", `epoch ${final.progress.epoch}, loss ${fmt.num(final.progress.loss, 4)}`]);
     if (final.error) entries.push(["Error", h("span", {class: "error"}, final.error)]);
     if (metrics) {
@@ -132,7 +135,7 @@
     const files = [...DOWNLOADS.filter(([kind]) => kind === delivered), ...DOWNLOADS.filter(([kind]) => kind !== delivered)];
     const downloads = h("p", {class: "downloads"}, files.filter(([kind]) => final.artifacts[kind]).map(
       ([kind, label, name]) => h("button", {type: "button", class: "download", dataset: {kind}, onclick: () =>
-        api.download(final.artifacts[kind].replace(/^\/api\/v1/, ""), `run-${run.id}-${name}`)},
+        api.download(final.artifacts[kind].replace(/^\/api\/v1/, ""), `${prefix}-${name}`)},
       kind === delivered ? `${label} (delivered)` : label)));
     main.append(
       h("section", {class: "card"}, h("h2", {}, "Test metrics per class"), metricsTable(metrics)),
@@ -150,15 +153,35 @@
     await Promise.all(plots);
   }
 
+  const ids = affnas.ids;
+
+  /** The run and final model the page is of: by the run's id (its best-ranked final), or by the final's own. */
+  function located(search) {
+    const wanted = ids();
+    if (wanted.final) {
+      const run = search.runs.find((r) => r.finals.some((f) => f.id === wanted.final));
+      if (!run) throw new Error(`search ${wanted.search} has no final model ${wanted.final}`);
+      return {run, final: run.finals.find((f) => f.id === wanted.final), prefix: `final-${wanted.final}`};
+    }
+    const run = search.runs.find((r) => r.id === wanted.run);
+    if (!run) throw new Error(`search ${wanted.search} has no run ${wanted.run}`);
+    return {run, final: run.final, prefix: `run-${run.id}`};
+  }
+
   affnas.page(async (main) => {
-    const ids = affnas.ids();
+    const searchId = ids().search;
+    let network = null;
     const load = async () => {
-      const search = await api.get(`/searches/${ids.search}`);
-      const run = search.runs.find((r) => r.id === ids.run);
-      if (!run) throw new Error(`search ${ids.search} has no run ${ids.run}`);
-      document.title = `Final model, run ×${run.multiplier} · affnas`;
-      await draw(main, search, run);
-      return affnas.isActive(run.status) || Boolean(run.final && affnas.isActive(run.final.status));
+      const search = await api.get(`/searches/${searchId}`);
+      const {run, final, prefix} = located(search);
+      document.title = final && ids().final ? `Final model #${final.id} · affnas`
+        : `Final model, run ×${run.multiplier} · affnas`;
+      if (final && run.best && run.best.id === final.candidate) network = run.best;
+      else if (final && (!network || network.id !== final.candidate)) {
+        network = await api.get(`/searches/${searchId}/candidates/${final.candidate}`);
+      }
+      await draw(main, search, run, final, network, prefix);
+      return affnas.isActive(run.status) || Boolean(final && affnas.isActive(final.status));
     };
     if (await load()) affnas.poll(load, POLL_MS);
   });

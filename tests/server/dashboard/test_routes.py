@@ -43,6 +43,15 @@ def test_page_ids_reach_the_scripts_as_data_attributes(api_client):
     assert 'data-search-id="3"' in body and 'data-candidate-id="7"' in body
 
 
+def test_a_final_model_by_its_own_id_is_the_final_page(api_client):
+    response = api_client.get("/searches/3/finals/5")  # a pareto run's front member's final model
+    assert response.status_code == 200
+    body = response.text
+    assert 'data-page="final"' in body and 'data-search-id="3"' in body and 'data-final-id="5"' in body
+    assert SCRIPT_SRC.findall(body)[2:] == [f"/static/{name}" for name in PAGES["final"].scripts]
+    assert api_client.get("/searches/3/finals/0").status_code == 422
+
+
 @pytest.mark.parametrize("path", ["/searches/0", "/searches/abc", "/searches/99999999999", "/searches/1/runs/-1"])
 def test_a_page_path_with_a_bad_id_is_a_json_422(api_client, path):
     response = api_client.get(path)
