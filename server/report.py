@@ -21,7 +21,7 @@ from server.dashboard.vocabulary import script_json, vocabulary
 from server.schemas.candidates import CandidateColumns
 from server.schemas.searches import SearchOut
 
-REPORT_SCRIPTS = (PLOTLY_JS, "common.js", "charts.js", "searchview.js", "report.js")
+REPORT_SCRIPTS = (PLOTLY_JS, "common.js", "charts.js", "front.js", "searchview.js", "report.js")
 _SCRIPT_END = re.compile(r"</(script)", re.IGNORECASE)
 
 

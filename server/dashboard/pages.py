@@ -44,7 +44,7 @@ class Page:
 PAGES: dict[str, Page] = {
     "signin": Page("Sign in", ("signin.js",)),
     "searches": Page("Searches", ("searches.js",)),
-    "search": Page("Search", (*CHART_SCRIPTS, "searchview.js", "search.js")),
+    "search": Page("Search", (*CHART_SCRIPTS, "front.js", "searchview.js", "search.js")),
     "candidate": Page("Candidate", (*CHART_SCRIPTS, "candidate.js")),
     "final": Page("Final model", (*CHART_SCRIPTS, "final.js")),
 }

@@ -58,7 +58,7 @@ def test_the_report_holds_each_deliverable_and_where_its_figures_contradict_the_
         assert (deliverable["precision"], deliverable["fits_device"]) == (INT8, True)
         assert [c["message"] for c in deliverable["contradictions"]] == [
             f"sram: measured {measured['arena_bytes']:,}-byte int8 arena <= {sram:,} bytes, predicted {sram + 1:,}"]
-    assert "run.final.deliverable.contradictions" in html  # drawn by the search view (the browser test sees it)
+    assert "final.deliverable.contradictions" in html  # drawn by the search view (the browser test sees it)
 
 
 def test_the_reports_only_addresses_are_the_servers(api_client, store, tmp_path):

@@ -17,8 +17,9 @@
     return PALETTE[index % PALETTE.length];
   }
 
+  /** "×0.25", or the label a run stands under (a pareto search's front member: affnas.front.asRuns). */
   function runLabel(run) {
-    return `×${run.multiplier}`;
+    return run.label || `×${run.multiplier}`;
   }
 
   function baseLayout(extra) {
@@ -56,9 +57,11 @@
   /**
    * Mean validation accuracy against predicted latency: one trace of trained candidates per run,
    * the rejected ones (never trained) along the bottom at their predicted latency, the Pareto
-   * front, and each run's threshold as a vertical line. customdata is the candidate id.
+   * front, and each run's threshold as a vertical line. customdata is the candidate id. With a pareto
+   * search's `front` (GET /searches/{id}/front), the front drawn is its members (affnas.front), not the
+   * candidates no other beats on these two axes.
    */
-  function scatter(search, columns) {
+  function scatter(search, columns, front) {
     const runs = search.runs;
     const trained = indicesByRun(columns, [V.candidate.succeeded]);
     const data = runs.map((run, r) => {
@@ -95,12 +98,12 @@
         }
       }
     }
-    const front = paretoFront(points);
-    data.push({
+    const line = front ? [] : paretoFront(points);
+    data.push(...(front ? affnas.front.scatterTraces(front) : [{
       type: "scatter", mode: "lines", name: "Pareto front", meta: {kind: "pareto"}, line: {shape: "hv", color: "#333",
-        width: 1.5, dash: "dot"}, x: front.map((p) => p.x), y: front.map((p) => p.y),
-      customdata: front.map((p) => p.id), hoverinfo: "skip",
-    });
+        width: 1.5, dash: "dot"}, x: line.map((p) => p.x), y: line.map((p) => p.y),
+      customdata: line.map((p) => p.id), hoverinfo: "skip",
+    }]));
     const shapes = runs.map((run, r) => ({
       type: "line", xref: "x", yref: "paper", x0: run.predicted_latency_budget_s, x1: run.predicted_latency_budget_s,
       y0: 0, y1: 1, line: {color: runColour(r), width: 1, dash: "dash"},

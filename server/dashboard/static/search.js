@@ -1,18 +1,30 @@
-/* affnas dashboard, page "Search": runs, plots and tables of one search; live while it runs; cancel; report. */
+/* affnas dashboard, page "Search": runs, plots and tables of one search (and a pareto search's front); live while
+ * it runs; cancel; report. */
 "use strict";
 
 (function (affnas) {
   const {h, api} = affnas;
   const POLL_MS = 2500;
 
-  /** Whether anything of the search may still change (the search itself, or a run's final training). */
+  /** Whether anything of the search may still change (the search itself, or one of its final trainings). */
   function live(search) {
-    return affnas.isActive(search.status) || search.runs.some((run) => run.final && affnas.isActive(run.final.status));
+    return affnas.isActive(search.status)
+      || search.runs.some((run) => run.finals.some((final) => affnas.isActive(final.status)));
   }
 
   /** What changes when candidates do: the columns are fetched again only then. */
   function signature(search) {
     return JSON.stringify(search.runs.map((run) => [run.generation, run.candidate_counts]));
+  }
+
+  /** What the front shows besides the candidates: its members' final trainings. */
+  function finalsSignature(search) {
+    return JSON.stringify(search.runs.map((run) => run.finals.map((final) => final.status)));
+  }
+
+  /** A pareto search's front (GET /searches/{id}/front); null for a search without one. */
+  function frontOf(search) {
+    return affnas.front.hasFront(search) ? api.get(`/searches/${search.id}/front`) : Promise.resolve(null);
   }
 
   affnas.page(async (main) => {
@@ -24,16 +36,18 @@
       h("button", {type: "button", id: "cancel-no"}, "No"));
     const report = h("button", {type: "button", id: "download-report"}, "Download report (HTML)");
     const controls = h("div", {class: "controls"}, status, report, cancel, confirm);
-    const update = affnas.searchView(main, {controls, open: (path) => location.assign(path)});
+    const download = (url, filename) => api.download(url.replace(/^\/api\/v1/, ""), filename);
+    const update = affnas.searchView(main, {controls, download, open: (path) => location.assign(path)});
 
     let search = await api.get(`/searches/${id}`);
-    let columns = await api.get(`/searches/${id}/columns`);
+    let [columns, front] = await Promise.all([api.get(`/searches/${id}/columns`), frontOf(search)]);
     let seen = signature(search);
+    let seenFinals = finalsSignature(search);
     const draw = async () => {
       cancel.hidden = !affnas.isActive(search.status);
       if (cancel.hidden) confirm.hidden = true;
       document.title = `Search #${search.id} (${search.status}) · affnas`;
-      await update(search, columns);
+      await update(search, columns, front);
       status.textContent = live(search) ? `updated ${new Date().toLocaleTimeString()}` : "";
     };
     await draw();
@@ -70,10 +84,11 @@
       affnas.poll(async () => {
         search = await api.get(`/searches/${id}`);
         const now = signature(search);
-        if (now !== seen) {
-          columns = await api.get(`/searches/${id}/columns`);
-          seen = now;
-        }
+        const finalsNow = finalsSignature(search);
+        if (now !== seen) columns = await api.get(`/searches/${id}/columns`);
+        if (now !== seen || finalsNow !== seenFinals) front = await frontOf(search);
+        seen = now;
+        seenFinals = finalsNow;
         await draw();
         return live(search);
       }, POLL_MS);

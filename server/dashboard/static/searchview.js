@@ -1,15 +1,18 @@
 /* affnas dashboard and report: the body of a search page (what the report also holds).
  *
- * affnas.searchView(main, options) builds the sections once and returns update(search, columns),
- * which redraws them in place (charts keep the reader's zoom). options:
+ * affnas.searchView(main, options) builds the sections once and returns update(search, columns, front),
+ * which redraws them in place (charts keep the reader's zoom); `front` is a pareto search's
+ * GET /searches/{id}/front (null for a threshold search: no front is drawn, no hypervolume shown). options:
  *   href(path)  → the URL of a dashboard page (the report makes them absolute links to the server);
  *   open(path)  → opens one (a click on a scatter point);
+ *   download(url, filename) → saves one of the API's files (the dashboard's; the report has none);
  *   controls    → a node put beside the title (the dashboard's cancel and report buttons).
  */
 "use strict";
 
 (function (affnas) {
   const {h, fmt, charts} = affnas;
+  const frontView = affnas.front;
   const V = affnas.vocabulary;
   const C = V.candidate;
   const COUNT_ORDER = [C.succeeded, C.cached, C.failed, C.running, C.queued, C.rejected];
@@ -93,10 +96,19 @@
       run.best ? h("td", {}, fmt.acc(run.best.val_accuracy && run.best.val_accuracy.mean), " ",
         candidateLink(search, run.best, href)) : fmt.DASH,
       run.final ? h("td", {}, h("a", {href: href(affnas.links.final(search.id, run.id)), class: "final-link"},
-        run.final.status)) : fmt.DASH,
+        run.final.status), finalsText(search, run)) : fmt.DASH,
     ]);
     return affnas.table(["Threshold", "Status", "Generation", "Children by status", "Best so far (mean accuracy)",
                          "Final model"], rows, {id: "runs", class: "data"});
+  }
+
+  /** A pareto run's final models (of members of its front): how many, by status. */
+  function finalsText(search, run) {
+    if (!frontView.hasFront(search)) return null;
+    const counts = new Map();
+    for (const final of run.finals) counts.set(final.status, (counts.get(final.status) || 0) + 1);
+    return h("div", {class: "small muted finals-count"}, `best-ranked of ${run.finals.length} final models: `
+      + [...counts].map(([status, n]) => `${n} ${status}`).join(", "));
   }
 
   function accuracyCells(accuracy) {
@@ -141,8 +153,9 @@
 
   /** One line per contradiction of a final model's measured figures with the prediction, both figures in words. */
   function contradictions(search) {
-    const items = search.runs.flatMap((run) => (run.final ? run.final.deliverable.contradictions : []).map((c) =>
-      h("li", {}, `${fmt.multiplier(run.multiplier)}: ${c.message}`)));
+    const items = search.runs.flatMap((run) => run.finals.flatMap((final) => final.deliverable.contradictions.map((c) =>
+      h("li", {}, `${frontView.hasFront(search) ? `front member #${final.candidate}` : fmt.multiplier(run.multiplier)}: `
+        + c.message))));
     if (!items.length) return [];
     return [h("p", {}, "The measured figures of these final models contradict the prediction the search judged "
       + "them by:"), h("ul", {}, items)];
@@ -161,18 +174,20 @@
       fig6: chart("fig6"), fig7: chart("fig7"), finalNote: h("p", {class: "muted"}),
       bestNote: h("p", {class: "muted"}), hardwareNote: h("p", {class: "muted"}),
       contradictions: h("div", {id: "contradictions", class: "reason", hidden: true}),
+      scatterNote: h("p", {class: "muted small", id: "scatter-note"}), hypervolume: chart("hypervolume"),
+      hypervolumeNote: h("p", {class: "muted"}), reference: h("p", {class: "muted small", id: "hypervolume-reference"}),
     };
+    nodes.hypervolumeSection = section("hypervolume", "Hypervolume of the front, by generation", nodes.hypervolumeNote,
+      nodes.hypervolume, nodes.reference);
+    nodes.tableSection = section("table-1", "", h("div", {class: "scroll"}, nodes.table), nodes.contradictions);
     affnas.clear(main,
       h("div", {class: "title-row"}, nodes.title, options.controls || null),
       nodes.summary,
       section("runs", "Runs", nodes.runs),
-      section("scatter", "Accuracy against predicted latency",
-        h("p", {class: "muted small"}, "Every trained child (open circles do not fit the device), rejected children "
-          + "along the bottom at their predicted latency, each run's threshold as a dashed line and the Pareto "
-          + "front. Click a point to open its candidate."), nodes.scatter),
+      section("scatter", "Accuracy against predicted latency", nodes.scatterNote, nodes.scatter),
       section("best-so-far", "Best so far, by generation", nodes.bestNote, nodes.bestSoFar),
-      section("table-1", "Best network per threshold (as the paper's Table I)", h("div", {class: "scroll"}, nodes.table),
-        nodes.contradictions),
+      nodes.hypervolumeSection,
+      nodes.tableSection,
       section("finals", "Final models: test accuracy and grasp descriptors (as the paper's Figs. 3 and 4)",
         nodes.finalNote, nodes.fig3, nodes.fig4),
       section("hardware", "Hardware of the best networks (as the paper's Figs. 6 and 7, predicted)",
@@ -185,7 +200,7 @@
       nodes.scatter.on("plotly_click", (event) => {
         const point = event.points && event.points[0];
         const kind = point && point.data.meta && point.data.meta.kind;
-        if (point && (kind === "trained" || kind === C.rejected)) {
+        if (point && ["trained", C.rejected, "front", "front_final"].includes(kind)) {
           options.open(affnas.links.candidate(searchId, point.customdata));
         }
       });
@@ -204,11 +219,20 @@
       drawnFrom.set(div, inputs);
       return !last || last.length !== inputs.length || last.some((value, i) => value !== inputs[i]);
     };
-    return async function update(search, columns) {
+    return async function update(search, columns, front) {
       affnas.clear(nodes.title, `Search #${search.id} `, affnas.badge(search.status));
       affnas.clear(nodes.summary, ...summary(search));
       affnas.clear(nodes.runs, runsTable(search, href));
-      affnas.clear(nodes.table, tableI(search, href));
+      nodes.scatterNote.textContent = "Every trained child (open circles do not fit the device), rejected children "
+        + "along the bottom at their predicted latency, each run's threshold as a dashed line and "
+        + (front ? "the front: the non-dominated candidates in validation error, predicted latency and predicted "
+          + "arena (diamonds joined along latency; a ring marks one with a final model)"
+          : "the Pareto front") + ". Click a point to open its candidate.";
+      nodes.tableSection.querySelector("h2").textContent = front
+        ? "The front, a member per row (the paper's Table I of one search)"
+        : "Best network per threshold (as the paper's Table I)";
+      affnas.clear(nodes.table, front ? frontView.table(search, front, {href, download: options.download})
+        : tableI(search, href));
       const contradicted = contradictions(search);
       affnas.clear(nodes.contradictions, ...contradicted);
       nodes.contradictions.hidden = !contradicted.length;
@@ -216,9 +240,19 @@
       // seconds, and replotting thousands of points each time would keep the browser busy for nothing.
       const runsState = JSON.stringify(search.runs.map((run) => [run.status, run.generation, run.best, run.final]));
       const plots = [];
-      if (changed(nodes.scatter, [columns, runsState])) {
-        plots.push(affnas.plot(nodes.scatter, charts.scatter(search, columns)));
+      if (changed(nodes.scatter, [columns, runsState, front])) {
+        plots.push(affnas.plot(nodes.scatter, charts.scatter(search, columns, front)));
       }
+      nodes.hypervolumeSection.hidden = !front;
+      if (front && changed(nodes.hypervolume, [front])) {
+        affnas.clear(nodes.reference, frontView.referenceText(front));
+        if (show(front.hypervolume.length > 0, nodes.hypervolumeNote, "This appears once a child has been trained "
+                 + "in full.", nodes.hypervolume)) {
+          plots.push(affnas.plot(nodes.hypervolume, frontView.hypervolume(front)));
+        }
+      }
+      // a pareto search's figures of "each run's network" are of each member of its front
+      const shown = front ? frontView.asRuns(search, front) : search;
       if (changed(nodes.bestSoFar, [columns, runsState])) {
         const best = charts.bestSoFar(search, columns);
         if (show(best.data.some((trace) => trace.y.some((y) => y !== null)), nodes.bestNote,
@@ -226,16 +260,16 @@
           plots.push(affnas.plot(nodes.bestSoFar, best));
         }
       }
-      if (changed(nodes.fig3, [runsState]) && show(charts.finishedRuns(search).length > 0, nodes.finalNote,
-                                                    "These appear once a run's final training has succeeded.",
-                                                    nodes.fig3, nodes.fig4)) {
-        plots.push(affnas.plot(nodes.fig3, charts.fig3(search)), affnas.plot(nodes.fig4, charts.fig4(search)));
+      if (changed(nodes.fig3, [runsState, front]) && show(charts.finishedRuns(shown).length > 0, nodes.finalNote,
+                                                           "These appear once a final training has succeeded.",
+                                                           nodes.fig3, nodes.fig4)) {
+        plots.push(affnas.plot(nodes.fig3, charts.fig3(shown)), affnas.plot(nodes.fig4, charts.fig4(shown)));
       }
-      if (changed(nodes.fig6, [runsState]) && show(search.runs.some((run) => run.best), nodes.hardwareNote,
-                                                    "These appear once a run has a trained network.",
-                                                    nodes.fig6, nodes.fig7)) {
-        plots.push(affnas.plot(nodes.fig6, charts.fig6(search, search.device_profile)),
-                   affnas.plot(nodes.fig7, charts.fig7(search)));
+      if (changed(nodes.fig6, [runsState, front]) && show(shown.runs.some((run) => run.best), nodes.hardwareNote,
+                                                           "These appear once a run has a trained network.",
+                                                           nodes.fig6, nodes.fig7)) {
+        plots.push(affnas.plot(nodes.fig6, charts.fig6(shown, search.device_profile)),
+                   affnas.plot(nodes.fig7, charts.fig7(shown)));
       }
       await Promise.all(plots);
       bindClicks(search.id);

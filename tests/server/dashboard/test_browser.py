@@ -416,3 +416,132 @@ def test_a_measurement_that_contradicts_the_prediction_is_shown_on_every_page(ne
     assert tab.page.locator("#contradictions li").count() == 2
     assert messages[1] in tab.page.inner_text("#contradictions")
     tab.assert_clean()
+
+
+# -- a pareto search: its front on the scatter, its hypervolume, Table I by member ------------------------------
+PARETO = {"objective": "pareto", "final_front": 2, "population": 4, "constraints": ["latency"]}
+TRACES_OF = """kind => document.getElementById('scatter').data.filter(t => t.meta && t.meta.kind === kind)"""
+SVG_TRACE = """([plot, kind]) => {
+    const group = [...document.querySelectorAll(`#${plot} .scatterlayer .trace`)].find((node) => node.__data__
+      && node.__data__[0] && node.__data__[0].trace.meta && node.__data__[0].trace.meta.kind === kind);
+    return group ? {points: group.querySelectorAll('.points path').length,
+                    lines: group.querySelectorAll('path.js-line').length} : null;
+  }"""
+
+
+@pytest.fixture(scope="module")
+def pareto(live: Live, tmp_path_factory: pytest.TempPathFactory) -> Any:
+    """A finished pareto search of a team of its own (the shared threshold search stays as it is)."""
+    return finished_search(live.store, tmp_path_factory.mktemp("pareto") / "artifacts", **PARETO)
+
+
+def _svg_trace(tab: Tab, plot: str, kind: str) -> dict[str, int]:
+    """The points and lines plotly drew as SVG for the trace of ``kind`` (its group holds the trace as its datum)."""
+    drawn = tab.page.evaluate(SVG_TRACE, [plot, kind])
+    assert drawn is not None, kind
+    return drawn
+
+
+def _legend(tab: Tab, plot: str) -> list[str]:
+    return tab.page.eval_on_selector_all(f"#{plot} .legend .legendtext", "nodes => nodes.map(n => n.textContent)")
+
+
+def test_a_pareto_search_page_draws_its_front_its_hypervolume_and_a_row_per_member(new_tab, live, pareto):
+    search = live.get(f"/searches/{pareto.search_id}", pareto.team_key)
+    front = live.get(f"/searches/{pareto.search_id}/front", pareto.team_key)
+    members = front["members"]
+    with_final = [m for m in members if m["final"]]
+    [run] = search["runs"]
+    assert len(members) >= 2 and len(with_final) == len(run["finals"]) == 2
+    tab = _signed_in(new_tab, live, pareto.team_key)
+    tab.open(f"/searches/{pareto.search_id}")
+
+    # the scatter: the members as diamonds joined along latency, a ring on each with a final model, in the legend
+    [drawn] = tab.page.evaluate(TRACES_OF, "front")
+    assert drawn["customdata"] == [m["id"] for m in members]  # fastest first, as the API lists them
+    assert drawn["x"] == [m["predicted_latency_s"] for m in members]
+    assert drawn["y"] == [m["val_accuracy"]["mean"] for m in members]
+    assert (drawn["mode"], drawn["line"]["shape"], drawn["marker"]["symbol"]) == ("lines+markers", "hv", "diamond")
+    assert [t["customdata"] for t in tab.page.evaluate(TRACES_OF, "front_final")] == [[m["id"] for m in with_final]]
+    assert tab.page.evaluate(TRACES_OF, "pareto") == []  # the front is the API's, not the two axes' own
+    assert _svg_trace(tab, "scatter", "front") == {"points": len(members), "lines": 1}
+    assert _svg_trace(tab, "scatter", "front_final") == {"points": len(with_final), "lines": 0}
+    legend = _legend(tab, "scatter")
+    assert f"front ({len(members)} non-dominated in error, latency and arena)" in legend
+    assert "front member with a final model" in legend
+    assert tab.page.evaluate(TRAINED_POINTS) == len(_succeeded_ids(live, pareto.search_id, pareto.team_key))
+
+    # the hypervolume: a point per generation, its axes labelled, the reference point under it as the API gives it
+    volumes = front["hypervolume"]
+    assert [v["generation"] for v in volumes] == [1, 2, 3]
+    assert tab.page.is_visible("#hypervolume-section")
+    [line] = tab.page.evaluate("document.getElementById('hypervolume').data")
+    assert (line["x"], line["y"]) == ([v["generation"] for v in volumes], [v["hypervolume"] for v in volumes])
+    assert _svg_trace(tab, "hypervolume", "hypervolume") == {"points": len(volumes), "lines": 1}
+    assert tab.page.text_content("#hypervolume .xtitle") == "generation"
+    assert (tab.page.text_content("#hypervolume .ytitle") or "").startswith("hypervolume")
+    reference, ideal = front["reference_point"], front["ideal_point"]
+    latency = float(f"{reference['predicted_latency_s']:.4g}")
+    caption = tab.page.inner_text("#hypervolume-reference")
+    assert (f"Reference point (the worst corner): validation error {reference['validation_error']:g}, predicted "
+            f"latency {latency:g} s, predicted arena "
+            f"{reference['predicted_arena_bytes']:,} bytes; ideal point: validation error "
+            f"{ideal['validation_error']:g}") in caption
+    assert reference["predicted_arena_bytes"] == search["device_profile"]["sram_bytes"]
+
+    # Table I: a row per member, fastest first, with its rank and, where it has one, its final model
+    rows = tab.page.locator("#table-1 tbody tr")
+    assert rows.count() == len(members)
+    assert tab.page.eval_on_selector_all("#table-1 tbody tr", "rows => rows.map(r => Number(r.dataset.candidate))") == [
+        m["id"] for m in members]
+    for i, member in enumerate(members):
+        cells = rows.nth(i).locator("td")
+        assert cells.nth(0).inner_text() == str(member["rank_position"])
+        assert member["canonical"] in cells.nth(1).inner_text()
+        links = rows.nth(i).locator("a.final-link")
+        if member["final"]:
+            assert links.get_attribute("href") == f"/searches/{pareto.search_id}/finals/{member['final']['id']}"
+            assert links.inner_text() == member["final"]["status"]
+        else:
+            assert links.count() == 0 and "no final training" in rows.nth(i).inner_text()
+    assert tab.page.locator("#table-1 tbody td.yes").count() == len(with_final)  # every stand-in file fits
+    assert "The front, a member per row" in tab.page.inner_text("#table-1-section h2")
+    assert tab.page.locator("#runs .finals-count").inner_text() == "best-ranked of 2 final models: 2 succeeded"
+    text = tab.page.inner_text("main")
+    assert "null" not in text and "undefined" not in text and "NaN" not in text
+    assert tab.page.evaluate("document.getElementById('fig3').data[0].x.length") == len(with_final)
+    assert tab.page.evaluate("document.getElementById('fig6').data[0].x.length") == len(members)
+    tab.screenshot("search-pareto")
+
+    final = with_final[0]["final"]
+    with tab.page.expect_download() as download:
+        tab.page.click(f"#table-1 button.download[data-final='{final['id']}']")
+    assert download.value.suggested_filename == f"final-{final['id']}-model_int8.tflite"
+    tab.page.click(f"#table-1 a.final-link[href$='/finals/{final['id']}']")
+    tab.page.wait_for_url(re.compile(rf"/searches/{pareto.search_id}/finals/{final['id']}$"))
+    tab.wait_rendered()
+    assert tab.page.inner_text("h1").startswith(f"Final model #{final['id']} of front member #{final['candidate']}")
+    assert with_final[0]["canonical"] in tab.page.inner_text("main")
+    assert tab.page.locator("#device-figures tbody tr").count() == 2
+    with tab.page.expect_download() as download:
+        tab.page.click("button.download[data-kind=metrics]")
+    assert download.value.suggested_filename == f"final-{final['id']}-metrics.json"
+    tab.screenshot("final-pareto")
+    tab.assert_clean()
+
+
+def test_a_threshold_search_page_draws_no_front_and_asks_for_none(new_tab, live):
+    search_id = live.finished.search_id
+    tab = _signed_in(new_tab, live)
+    asked: list[str] = []
+    tab.page.on("request", lambda request: asked.append(request.url))
+    tab.open(f"/searches/{search_id}")
+    assert tab.page.evaluate(TRACES_OF, "front") == [] and tab.page.evaluate(TRACES_OF, "front_final") == []
+    assert len(tab.page.evaluate(TRACES_OF, "pareto")) == 1  # the candidates no other beats on the two axes
+    assert not any(text.startswith("front") for text in _legend(tab, "scatter"))
+    assert tab.page.is_hidden("#hypervolume-section")
+    assert tab.page.locator("#table-1 tbody tr").count() == len(live.get(f"/searches/{search_id}")["runs"])
+    assert "Best network per threshold" in tab.page.inner_text("#table-1-section h2")
+    assert tab.page.locator("#runs .finals-count").count() == 0
+    assert [url for url in asked if url.endswith("/front")] == []
+    tab.assert_clean()
