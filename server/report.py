@@ -1,6 +1,7 @@
 """The self-contained HTML report of a search: the dashboard's search-page plots and tables in one file.
 
-The file embeds its data (the search and its candidate columns, as the API answers them),
+The file embeds its data (the search and its candidate columns, and a pareto search's front, as the API
+answers them),
 plotly.js and the dashboard's own scripts and styles, so it opens without a network and
 draws exactly what the search page draws. The only URLs it spells are links back to the
 server (``server_url``): inlined scripts are written with ``:\\/\\/`` for ``://`` (the same
@@ -19,6 +20,7 @@ from importlib.metadata import PackageNotFoundError, version
 from server.dashboard.assets import PLOTLY_JS, read_asset
 from server.dashboard.vocabulary import script_json, vocabulary
 from server.schemas.candidates import CandidateColumns
+from server.schemas.front import FrontOut
 from server.schemas.searches import SearchOut
 
 REPORT_SCRIPTS = (PLOTLY_JS, "common.js", "charts.js", "front.js", "searchview.js", "report.js")
@@ -44,11 +46,13 @@ def _version() -> str:
         return "unknown"
 
 
-def render_report(search: SearchOut, columns: CandidateColumns, server_url: str) -> str:
-    """The report of ``search`` as one HTML document; its links lead to the dashboard at ``server_url``."""
+def render_report(search: SearchOut, columns: CandidateColumns, server_url: str, front: FrontOut | None = None) -> str:
+    """The report of ``search`` as one HTML document; its links lead to the dashboard at ``server_url``. A pareto
+    search's ``front`` (``GET /searches/{id}/front``) is drawn as the search page draws it (None: no front)."""
     data = {
         "search": search.model_dump(mode="json"),
         "columns": columns.model_dump(mode="json"),
+        "front": front.model_dump(mode="json") if front is not None else None,
         "server_url": server_url.rstrip("/"),
         "generated_at": datetime.now(UTC).isoformat(),
         "version": _version(),

@@ -61,6 +61,22 @@ def test_the_report_holds_each_deliverable_and_where_its_figures_contradict_the_
     assert "final.deliverable.contradictions" in html  # drawn by the search view (the browser test sees it)
 
 
+def test_a_pareto_searchs_report_embeds_its_front_and_a_threshold_searchs_none(api_client, store, tmp_path):
+    pareto = finished_search(store, tmp_path / "pareto", objective="pareto", final_front=2, population=4,
+                             constraints=["latency"])
+    threshold = finished_search(store, tmp_path / "threshold")
+    embedded = {}
+    for finished in (pareto, threshold):
+        headers = {"Authorization": f"Bearer {finished.team_key}"}
+        match = DATA.search(api_client.get(f"{API}/searches/{finished.search_id}/report.html", headers=headers).text)
+        assert match is not None
+        embedded[finished.search_id] = json.loads(match.group(1))["front"]
+    front = api_client.get(f"{API}/searches/{pareto.search_id}/front",
+                           headers={"Authorization": f"Bearer {pareto.team_key}"}).json()
+    assert front["members"] and embedded[pareto.search_id] == front  # the API's answer, drawn by front.js
+    assert embedded[threshold.search_id] is None
+
+
 def test_the_reports_only_addresses_are_the_servers(api_client, store, tmp_path):
     finished = finished_search(store, tmp_path / "artifacts")
     html = api_client.get(f"{API}/searches/{finished.search_id}/report.html",

@@ -19,7 +19,7 @@
     const body = h("div", {});
     affnas.clear(main, note, body);
     const update = affnas.searchView(body, {href, open: (path) => window.open(href(path), "_blank", "noopener")});
-    update(report.search, report.columns).then(() => {
+    update(report.search, report.columns, report.front || null).then(() => {
       document.body.dataset.rendered = "true";
     }, failed);
   } catch (error) {

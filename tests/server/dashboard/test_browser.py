@@ -545,3 +545,37 @@ def test_a_threshold_search_page_draws_no_front_and_asks_for_none(new_tab, live)
     assert tab.page.locator("#runs .finals-count").count() == 0
     assert [url for url in asked if url.endswith("/front")] == []
     tab.assert_clean()
+
+
+def test_the_report_of_a_pareto_search_draws_its_front_without_a_network(new_tab, live, pareto, tmp_path: Path):
+    with live.api(pareto.team_key) as client:
+        html = client.get(f"/searches/{pareto.search_id}/report.html").text
+    front = live.get(f"/searches/{pareto.search_id}/front", pareto.team_key)
+    report = tmp_path / "report-pareto.html"
+    report.write_text(html, encoding="utf-8")
+    tab: Tab = new_tab()
+    blocked: list[str] = []
+
+    def only_local(route: Any) -> None:
+        if route.request.url.startswith(("file:", "data:", "about:", "blob:")):
+            route.continue_()
+        else:
+            blocked.append(route.request.url)
+            route.abort()
+
+    tab.page.route("**/*", only_local)
+    tab.page.goto(report.as_uri())
+    tab.wait_rendered()
+    [drawn] = tab.page.evaluate(TRACES_OF, "front")
+    assert drawn["customdata"] == [m["id"] for m in front["members"]]
+    assert tab.page.evaluate("document.getElementById('hypervolume').data[0].x") == [
+        v["generation"] for v in front["hypervolume"]]
+    assert "Reference point (the worst corner)" in tab.page.inner_text("#hypervolume-reference")
+    assert tab.page.locator("#table-1 tbody tr").count() == len(front["members"])
+    links = tab.page.eval_on_selector_all("#table-1 a.final-link", "links => links.map(a => a.href)")
+    assert links == [f"{live.base}/searches/{pareto.search_id}/finals/{m['final']['id']}"
+                     for m in front["members"] if m["final"]]
+    assert tab.page.locator("#table-1 button.download").count() == 0  # the report holds no key to fetch files with
+    assert blocked == []
+    tab.screenshot("report-pareto")
+    tab.assert_clean()
