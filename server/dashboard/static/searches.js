@@ -138,11 +138,15 @@
           note ? h("span", {class: "notes"}, ` [${note}]`) : null),
         errors[field.name]);
     }
-    /** A strategy's or fidelity's parameter is offered while its owner is chosen. */
-    const applies = (field) => {
+    const byName = Object.fromEntries(fields.map((field) => [field.name, field]));
+    /** A strategy's or fidelity's parameter is offered while its owner is chosen, and offered itself: strategy is
+     *  one of objective threshold's, so under pareto aging's sample_size is not offered whatever strategy reads. */
+    const applies = (field, seen = new Set()) => {
       const owners = Object.entries(field.parameter_of);
+      seen.add(field.name);
       return owners.length === 0 || owners.some(([name, values]) => {
-        const chosen = inputs[name] ? inputs[name].read() : {given: false};
+        if (!inputs[name] || seen.has(name) || !applies(byName[name], new Set(seen))) return false;
+        const chosen = inputs[name].read();
         return chosen.given && values.some((value) => same(value, chosen.value));
       });
     };

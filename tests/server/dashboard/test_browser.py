@@ -579,3 +579,37 @@ def test_the_report_of_a_pareto_search_draws_its_front_without_a_network(new_tab
     assert blocked == []
     tab.screenshot("report-pareto")
     tab.assert_clean()
+
+
+def test_the_form_offers_a_pareto_searchs_parameters_and_submits_them(new_tab, live):
+    tab = _signed_in(new_tab, live)
+    tab.open("/")
+    page = tab.page
+    assert page.eval_on_selector("#field-objective", "s => [...s.options].map(o => o.text)") == ["threshold", "pareto"]
+    assert page.is_visible("#row-strategy") and page.is_hidden("#row-final_front")
+    page.select_option("#field-strategy", label="aging")  # then the objective the strategy is not offered under
+    page.wait_for_selector("#row-sample_size", state="visible")
+    page.select_option("#field-objective", label="pareto")
+    page.wait_for_selector("#row-final_front", state="visible")
+    assert page.is_hidden("#row-strategy")  # pareto's own, nsga2
+    assert page.is_visible("#row-population")  # nsga2's population
+    assert page.is_hidden("#row-sample_size")  # aging's, which is not chosen once the strategy is not offered
+    assert "1–20" in page.inner_text("#row-final_front")
+    _fill_form(tab, flops_multipliers="0.5, 1", generations="2", children="3", epochs="1", population="6",
+               final_front="3")
+    with page.expect_request(lambda r: r.method == "POST" and r.url.endswith("/api/v1/searches")) as sent:
+        page.click("#submit-search")
+    body = sent.value.post_data_json
+    assert "strategy" not in body and "sample_size" not in body
+    page.wait_for_url(re.compile(r"/searches/\d+$"))
+    tab.wait_rendered()
+    search = live.get(f"/searches/{int(page.url.rsplit('/', 1)[1])}")
+    assert {name: search[name] for name in ("objective", "strategy", "population", "final_front", "flops_multipliers")
+            } == {"objective": "pareto", "strategy": "nsga2", "population": 6, "final_front": 3,
+                  "flops_multipliers": [0.5, 1.0]}
+    assert len(search["runs"]) == 1 and search["runs"][0]["multiplier"] == 1.0
+    assert page.is_visible("#hypervolume-section")  # a queued pareto search: its front has no member yet
+    assert "appears once a child has been trained in full" in page.inner_text("#hypervolume-section")
+    assert page.locator("#table-1 tbody tr").inner_text() == "no candidate trained in full yet"
+    tab.screenshot("search-pareto-queued")
+    tab.assert_clean()
