@@ -600,7 +600,7 @@ def test_the_form_offers_a_pareto_searchs_parameters_and_submits_them(new_tab, l
     with page.expect_request(lambda r: r.method == "POST" and r.url.endswith("/api/v1/searches")) as sent:
         page.click("#submit-search")
     body = sent.value.post_data_json
-    assert "strategy" not in body and "sample_size" not in body
+    assert body is not None and "strategy" not in body and "sample_size" not in body
     page.wait_for_url(re.compile(r"/searches/\d+$"))
     tab.wait_rendered()
     search = live.get(f"/searches/{int(page.url.rsplit('/', 1)[1])}")
