@@ -10,6 +10,7 @@ from __future__ import annotations
 import random
 from typing import Any
 
+import pytest
 from sqlalchemy import select
 
 from core.datasets.catalog import BUILTIN
@@ -27,44 +28,55 @@ from server.submission import new_search
 from tests.server.api.helpers import API
 from tests.support.planning import drive, hashed_result
 
-SRAM = 50 * 1024
-"""Over the smallest network's fp32 arena (49,477 bytes), under that of many of its mutations."""
-BOARD = DeviceProfile("smallboard", seconds_per_mflop=0.054, intercept_s=0.2648, sram_bytes=SRAM,
-                      flash_bytes=1024 * 1024)
+SRAM = {"fp32": 50 * 1024, "int8": 16 * 1024}
+"""By precision: over the smallest network's arena (49,477 bytes fp32, 15,749 int8), under that of many of its
+mutations."""
+
+
+def _board(precision: str) -> DeviceProfile:
+    return DeviceProfile("smallboard", seconds_per_mflop=0.054, intercept_s=0.2648, sram_bytes=SRAM[precision],
+                         flash_bytes=1024 * 1024)
+
+
 SEARCH: dict[str, Any] = {"dataset": "synthetic", "flops_multipliers": [1.0], "generations": 3, "children": 3,
-                          "epochs": 1, "seed": 5, "device": BOARD.name, "precision": "fp32"}
+                          "epochs": 1, "seed": 5, "device": "smallboard", "precision": "fp32"}
 
 
 def _driven(store: Store, **changes: Any) -> list[Candidate]:
+    request = SearchRequest(**{**SEARCH, **changes})
+    board = _board(request.precision)
     team, _ = store.create_team(f"memory-{random.randrange(1 << 30)}")
     devices = DeviceStore(store.session_factory)
-    devices.create_device(team.id, BOARD)
-    resolved = devices.resolve(team.id, BOARD.name)
+    devices.create_device(team.id, board)
+    resolved = devices.resolve(team.id, board.name)
     assert resolved is not None
-    request = SearchRequest(**{**SEARCH, **changes})
-    search_id = create_search(store.session_factory, new_search(team.id, request, BUILTIN["synthetic"], BOARD,
+    search_id = create_search(store.session_factory, new_search(team.id, request, BUILTIN["synthetic"], board,
                                                                 request.resolved_space(), device_id=resolved.row_id))
     drive(store.session_factory, search_id, hashed_result)
     with store.session_factory() as s:
         return list(s.scalars(select(Candidate).where(Candidate.search_id == search_id).order_by(Candidate.id)))
 
 
-def test_under_the_default_constraints_no_child_over_sram_is_trained(store: Store) -> None:
-    candidates = _driven(store)
+@pytest.mark.parametrize("precision", ["fp32", "int8"])
+def test_under_the_default_constraints_no_child_over_sram_is_trained(store: Store, precision: str) -> None:
+    """At the search's precision: each precision's arena is judged against the board's SRAM, and the run's best
+    network, the one final training delivers, is predicted to fit."""
+    candidates = _driven(store, precision=precision)
+    sram, flash = SRAM[precision], _board(precision).flash_bytes
     for c in candidates:
         genome = Genome.from_dict(c.genome)
-        assert c.predicted_arena_bytes == predicted_arena_bytes(genome, "fp32")
-        assert c.predicted_tflite_bytes == predicted_tflite_bytes(genome, "fp32")
-        assert c.fits_device == (c.predicted_arena_bytes <= SRAM and c.predicted_tflite_bytes <= BOARD.flash_bytes)
+        assert c.predicted_arena_bytes == predicted_arena_bytes(genome, precision)
+        assert c.predicted_tflite_bytes == predicted_tflite_bytes(genome, precision)
+        assert c.fits_device == (c.predicted_arena_bytes <= sram and c.predicted_tflite_bytes <= flash)
     trained = [c for c in candidates if c.slot is not None]
     assert trained and all(c.status in RANKED and c.fits_device for c in trained)
     over = [c for c in candidates if c.rejection_reason and c.rejection_reason.startswith("sram: ")]
-    assert over, "some mutations of the small start genome need more than 50 KiB in fp32"
+    assert over, f"some mutations of the small start genome need more than {sram:,} bytes in {precision}"
     for c in over:
         assert c.status == CandidateStatus.REJECTED and c.slot is None
         assert (c.job_id, c.started_at, c.val_loss, c.epochs_run) == (None, None, None, None)
-        assert c.rejection_reason == f"sram: {c.predicted_arena_bytes:,} > 51,200 bytes (fp32 arena)"
-        assert c.predicted_arena_bytes is not None and c.predicted_arena_bytes > SRAM and not c.fits_device
+        assert c.rejection_reason == f"sram: {c.predicted_arena_bytes:,} > {sram:,} bytes ({precision} arena)"
+        assert c.predicted_arena_bytes is not None and c.predicted_arena_bytes > sram and not c.fits_device
     with store.session_factory() as s:
         best = s.scalars(select(Candidate).join(FinalModel, FinalModel.candidate_id == Candidate.id)
                          .join(Run, FinalModel.run_id == Run.id).where(Run.search_id == candidates[0].search_id)).all()
@@ -77,7 +89,7 @@ def test_under_latency_alone_the_same_search_trains_children_over_sram(store: St
         "flops_over_threshold: ")]
     over = [c for c in candidates if c.slot is not None and not c.fits_device]
     assert over and all(c.status in RANKED for c in over)
-    assert all(c.predicted_arena_bytes is not None and c.predicted_arena_bytes > SRAM for c in over)
+    assert all(c.predicted_arena_bytes is not None and c.predicted_arena_bytes > SRAM["fp32"] for c in over)
 
 
 def test_a_search_no_child_of_which_fits_is_refused_naming_the_constraint(api_client, auth) -> None:

@@ -2,9 +2,10 @@
 
 :func:`assert_consistent`: each generation holds exactly ``children`` slotted candidates,
 none left queued or running; trained candidates are under their run's Flops threshold,
-rejected ones over it; the predicted latency follows eq. 4; ``best`` is the run's lowest
-penalty. :func:`assert_nothing_lost`: no candidate is duplicated in its slot, left queued or
-running, or claimed by a job that no longer names it.
+rejected ones over it or (under a memory constraint) predicted not to fit the device; the
+predicted latency follows eq. 4; ``best`` is the run's lowest penalty.
+:func:`assert_nothing_lost`: no candidate is duplicated in its slot, left queued or running,
+or claimed by a job that no longer names it.
 """
 
 from __future__ import annotations
@@ -34,8 +35,8 @@ def assert_consistent(stack: Stack, search: dict[str, Any], *, children: int, ge
             assert sorted(c["slot"] for c in slotted) == list(range(children)), (run["id"], generation, slotted)
             assert {c["status"] for c in slotted} <= done, [(c["id"], c["status"], c["error"]) for c in slotted]
         for c in rows:
-            if c["status"] == "rejected":
-                assert c["flops"] > threshold and c["slot"] is None
+            if c["status"] == "rejected":  # over the threshold, or (a memory constraint) predicted not to fit
+                assert c["slot"] is None and (c["flops"] > threshold or c["fits_device"] is False), c
             else:
                 assert c["flops"] <= threshold
             assert c["predicted_latency_s"] == pytest.approx(c["flops"] / 1e6 * 0.054 + 0.2648, rel=1e-9)
