@@ -46,21 +46,15 @@ run at a time (``--processes``).
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
-import subprocess
 import sys
 import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from datetime import UTC, datetime
-from functools import partial
 from pathlib import Path
 from typing import Any
 
-ROOT = Path(__file__).resolve().parents[1]
-RESULTS = ROOT / "benchmarks" / "results"
+from benchmarks.inprocess import RESULTS, drive, open_store, provenance, write_results
 
 CONFIGS: dict[str, dict[str, Any]] = {
     "evolution/step": {"strategy": "evolution", "mutation": "step"},
@@ -183,49 +177,31 @@ def run_search(config: str, seed: int, args: dict[str, Any], work: str) -> dict[
     torch.set_num_threads(1)
     from sqlalchemy import select
 
-    from core import planner
     from core.datasets.catalog import BUILTIN
-    from core.db.migrate import upgrade
     from core.db.models import Candidate, Run
-    from core.db.session import session_factory_for
-    from core.jobs import JobKind
-    from core.orchestrator import create_search, in_transaction
+    from core.orchestrator import create_search
     from core.recipe import Recipe
-    from core.settings import Settings
     from core.states import CandidateStatus
     from search_space.classes import ACCURACY_KEYS
     from search_space.devices import STM32F746G_DISCO
     from search_space.genome import Genome
     from server.schemas.searches import SearchRequest
-    from server.store import Store
     from server.submission import new_search
     from worker.trainer import TorchTrainer
 
     data = Path(work) / f"{config.replace('/', '-')}-{seed}"
-    settings = Settings(data_dir=data, database_url=f"sqlite:///{data / 'bench.sqlite3'}", redis_url="redis://unused")
-    data.mkdir(parents=True, exist_ok=True)
-    upgrade(settings.resolved_database_url)
-    store = Store(session_factory_for(settings))
+    store, team_id = open_store(data)
     factory = store.session_factory
-    team, _ = store.create_team("bench")
     fields = {k: v for k, v in CONFIGS[config].items() if k != "budget"}
     generations = generations_for(CONFIGS[config], args["generations"], args["children"], args["epochs"])
     request = SearchRequest(dataset="synthetic", flops_multipliers=list(MULTIPLIERS), generations=generations,
                             children=args["children"], epochs=args["epochs"], seed=seed, **fields)
-    search_id = create_search(store.session_factory, new_search(team.id, request, BUILTIN["synthetic"],
+    search_id = create_search(store.session_factory, new_search(team_id, request, BUILTIN["synthetic"],
                                                                 STM32F746G_DISCO, request.resolved_space()))
     cache = Path(work) / "cache"  # the preprocessed dataset, shared by every search
     trainer = TorchTrainer(cache_dir=cache, threads=1)  # the worker's: rungs resume, children inherit
     started = time.perf_counter()
-    jobs = in_transaction(factory, lambda s: planner.start_search(s, search_id))
-    while jobs:
-        job = jobs.pop(0)
-        if job.kind is not JobKind.TRAIN:
-            continue  # final trainings are not part of the comparison
-        task = in_transaction(factory, partial(planner.claim, job=job, worker="bench"))
-        assert task is not None
-        result = trainer.train_child(task, lambda epoch, loss: None, lambda: False)
-        jobs += in_transaction(factory, partial(planner.finish, job=job, outcome=result))
+    drive(factory, search_id, trainer)  # final trainings are not part of the comparison
     search_seconds = time.perf_counter() - started
     retrain = Recipe(epochs=args["retrain_epochs"], seed=0, patience=args["retrain_epochs"])
     runs = []
@@ -253,40 +229,6 @@ def run_search(config: str, seed: int, args: dict[str, Any], work: str) -> dict[
     return {"config": config, "settings": CONFIGS[config], "seed": seed, "seconds": search_seconds, "runs": runs}
 
 
-def _clean(value: Any) -> Any:
-    """JSON-safe copy: ``nan`` and infinities become ``None``."""
-    if isinstance(value, float) and (value != value or value in (float("inf"), float("-inf"))):
-        return None
-    if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_clean(v) for v in value]
-    return value
-
-
-def _git(*args: str) -> str:
-    return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True, check=False).stdout.strip()
-
-
-def provenance() -> dict[str, Any]:
-    """The command line, the machine and the commit of this benchmark run."""
-    return {
-        "command": ["python", "-m", "benchmarks.bench_strategies", *sys.argv[1:]],
-        "started_utc": datetime.now(UTC).isoformat(timespec="seconds"),
-        "commit": _git("rev-parse", "HEAD"), "dirty": bool(_git("status", "--porcelain", "--untracked-files=no")),
-        "machine": {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version(),
-                    "load_average_at_start": list(os.getloadavg())},
-    }
-
-
-def write_results(path: Path, record: dict[str, Any]) -> None:
-    """Write ``record`` to ``path`` whole (a temporary file, then a rename: a reader never sees half of it)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(_clean(record), indent=1) + "\n", encoding="utf-8")
-    tmp.replace(path)
-
-
 def order(configs: list[str], seeds: int) -> list[tuple[str, int]]:
     """The searches to run: the first table's configurations for every seed, then the others for every seed."""
     first = [c for c in configs if c in FIRST_TABLE]
@@ -308,7 +250,7 @@ def main() -> int:
     args = {"generations": ns.generations, "children": ns.children, "epochs": ns.epochs,
             "retrain_epochs": ns.retrain_epochs}
     out = ns.out or RESULTS / f"strategies-{datetime.now(UTC):%Y%m%d-%H%M}.json"
-    record: dict[str, Any] = {"benchmark": "strategies", **provenance(),
+    record: dict[str, Any] = {"benchmark": "strategies", **provenance("benchmarks.bench_strategies"),
                               "settings": args | {"seeds": ns.seeds, "processes": ns.processes,
                                                   "multipliers": list(MULTIPLIERS), "configs": ns.configs},
                               "finished": False, "searches": []}

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import json
-
 from benchmarks import bench_strategies as bench
 
 
@@ -19,10 +17,3 @@ def test_a_halving_configuration_runs_the_generations_the_full_budget_buys():
     assert bench.generations_for(bench.CONFIGS["evolution/step"], 4, 3, 2) == 4
     assert bench.generations_for(bench.CONFIGS["evolution/halving"], 4, 3, 2) == 6  # 4 child-epochs a generation
     assert bench.generations_for(bench.CONFIGS["evolution/halving+inherit@40%"], 4, 3, 2) == 2
-
-
-def test_results_are_written_whole_and_json_safe(tmp_path):
-    path = tmp_path / "results" / "strategies-x.json"
-    bench.write_results(path, {"best": float("inf"), "curve": [[1, float("nan")]]})
-    assert json.loads(path.read_text()) == {"best": None, "curve": [[1, None]]}
-    assert [p.name for p in path.parent.iterdir()] == ["strategies-x.json"]

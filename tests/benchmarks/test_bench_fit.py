@@ -1,0 +1,31 @@
+"""The fit benchmark's plan, what it counts of a run's rejections, and the dataset it trains on."""
+
+from __future__ import annotations
+
+from benchmarks import bench_fit as bench
+from core.datasets.catalog import BUILTIN, SYNTHETIC
+from search_space.constraints import DEFAULT_CONSTRAINTS
+
+
+def test_every_constraints_setting_of_a_seed_runs_side_by_side():
+    assert bench.plan(2, ["int8"], ["default", "latency"]) == [
+        (0, "int8", "default"), (0, "int8", "latency"), (1, "int8", "default"), (1, "int8", "latency")]
+    assert bench.plan(1, ["int8", "fp32"], ["default"]) == [(0, "int8", "default"), (0, "fp32", "default")]
+
+
+def test_the_settings_compare_the_default_constraints_with_latency_alone():
+    assert bench.SETTINGS == {"default": DEFAULT_CONSTRAINTS, "latency": ("latency",)}
+    assert DEFAULT_CONSTRAINTS == ("latency", "sram", "flash")
+
+
+def test_rejections_are_counted_by_the_constraint_their_reason_names():
+    reasons = ["flops_over_threshold: 20000000 > 13400000 flops", None, "sram: 400,000 > 327,680 bytes (int8 arena)",
+               "sram: 500,000 > 327,680 bytes (int8 arena)", "flash: 2,000,000 > 1,048,576 bytes (int8 .tflite)", ""]
+    assert bench.rejected_by(reasons) == {"flash": 1, "latency": 1, "sram": 2}
+    assert bench.rejected_by([None, None]) == {}
+
+
+def test_the_dataset_is_the_builtin_synthetic_or_a_smaller_one_of_the_same_generator():
+    assert bench.dataset_spec(3000) is BUILTIN[SYNTHETIC]
+    small = bench.dataset_spec(600)
+    assert (small.name, small.kind, small.options, small.path) == ("synthetic-600", SYNTHETIC, {"n_images": 600}, None)
