@@ -38,17 +38,14 @@ from __future__ import annotations
 
 import argparse
 import sys
-import tempfile
 import time
 from collections import Counter
 from collections.abc import Iterable
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from benchmarks.inprocess import RESULTS, drive, open_store, provenance, write_results
+from benchmarks.inprocess import drive, open_store, provenance, results_path, run_searches, search_arguments
 from search_space.constraints import DEFAULT_CONSTRAINTS, LATENCY, REJECTED_OVER_THRESHOLD
 
 SETTINGS: dict[str, tuple[str, ...]] = {"default": DEFAULT_CONSTRAINTS, "latency": (LATENCY,)}
@@ -89,19 +86,18 @@ class TimedTrainer:
     trainer: Any
     seconds: dict[str, float] = field(default_factory=lambda: {"children": 0.0, "finals": 0.0})
 
-    def train_child(self, *args: Any) -> Any:
+    def _timed(self, kind: str, train: Any, *args: Any) -> Any:
         started = time.perf_counter()
         try:
-            return self.trainer.train_child(*args)
+            return train(*args)
         finally:
-            self.seconds["children"] += time.perf_counter() - started
+            self.seconds[kind] += time.perf_counter() - started
+
+    def train_child(self, *args: Any) -> Any:
+        return self._timed("children", self.trainer.train_child, *args)
 
     def train_final(self, *args: Any) -> Any:
-        started = time.perf_counter()
-        try:
-            return self.trainer.train_final(*args)
-        finally:
-            self.seconds["finals"] += time.perf_counter() - started
+        return self._timed("finals", self.trainer.train_final, *args)
 
 
 def _final(run: Any) -> dict[str, Any] | None:
@@ -170,63 +166,43 @@ def run_search(seed: int, precision: str, setting: str, args: dict[str, Any], wo
             "status": str(view.status), "seconds": seconds, "trainer_seconds": trainer.seconds, "runs": runs}
 
 
-def _summary(r: dict[str, Any]) -> str:
+def _described(r: dict[str, Any]) -> str:
     parts = []
     for run in r["runs"]:
         d = (run["final"] or {}).get("deliverable") or {}
         arena = f"{d['arena_bytes'] / 1024:,.0f} KiB" if d.get("arena_bytes") is not None else "-"
         parts.append(f"x{run['multiplier']:g} {arena} fits {d.get('fits_device')}")
-    return "; ".join(parts)
+    seconds = r["trainer_seconds"]
+    return (f"{r['precision']} {r['constraints']} seed {r['seed']}: {r['seconds']:.0f} s (children "
+            f"{seconds['children']:.0f} s, finals {seconds['finals']:.0f} s); " + "; ".join(parts))
 
 
 def main() -> int:
+    from core.datasets.catalog import SYNTHETIC_IMAGES
     from search_space.precisions import PRECISIONS
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0] if __doc__ else None)
-    parser.add_argument("--seeds", type=int, default=3)
-    parser.add_argument("--generations", type=int, default=2)
-    parser.add_argument("--children", type=int, default=3)
-    parser.add_argument("--epochs", type=int, default=1)
+    search_arguments(parser, generations=2, epochs=1, name="fit")
     parser.add_argument("--final-epochs", type=int, default=1)
-    parser.add_argument("--images", type=int, default=3000, help="images of the synthetic dataset (3000: the "
-                        "built-in synthetic)")
+    parser.add_argument("--images", type=int, default=SYNTHETIC_IMAGES,
+                        help=f"images of the synthetic dataset ({SYNTHETIC_IMAGES}: the built-in synthetic)")
     parser.add_argument("--strategy", default="random")
     parser.add_argument("--mutation", default="step")
     parser.add_argument("--multipliers", type=float, nargs="+", default=list(MULTIPLIERS))
     parser.add_argument("--precisions", nargs="+", default=[PRECISIONS.default], choices=PRECISIONS.names())
     parser.add_argument("--settings", nargs="+", default=list(SETTINGS), choices=list(SETTINGS))
-    parser.add_argument("--processes", type=int, default=2)
-    parser.add_argument("--out", type=Path, help="the results file (default: benchmarks/results/fit-<UTC>.json)")
     ns = parser.parse_args()
     args = {"generations": ns.generations, "children": ns.children, "epochs": ns.epochs,
             "final_epochs": ns.final_epochs, "images": ns.images, "strategy": ns.strategy, "mutation": ns.mutation,
             "multipliers": ns.multipliers}
-    out = ns.out or RESULTS / f"fit-{datetime.now(UTC):%Y%m%d-%H%M}.json"
-    todo = plan(ns.seeds, ns.precisions, ns.settings)
     record: dict[str, Any] = {"benchmark": "fit", **provenance("benchmarks.bench_fit"),
                               "settings": args | {"seeds": ns.seeds, "precisions": ns.precisions,
                                                   "constraints": {s: list(SETTINGS[s]) for s in ns.settings},
                                                   "processes": ns.processes},
                               "finished": False, "searches": []}
-    print(f"Final models' fit, default constraints against latency alone; results: {out}")
-    print(f"  machine: {record['machine']}; commit {record['commit']}")
-    write_results(out, record)
-    started = time.perf_counter()
-    with tempfile.TemporaryDirectory(prefix="affnas-bench-fit-") as work, \
-            ProcessPoolExecutor(max_workers=ns.processes) as pool:  # tasks start in the order submitted
-        futures = [pool.submit(run_search, seed, precision, setting, args, work) for seed, precision, setting in todo]
-        for future in as_completed(futures):
-            r = future.result()
-            record["searches"].append(r)
-            record["wall_s"] = time.perf_counter() - started
-            write_results(out, record)
-            print(f"  {len(record['searches'])}/{len(todo)} {r['precision']} {r['constraints']} seed {r['seed']}: "
-                  f"{r['seconds']:.0f} s (children {r['trainer_seconds']['children']:.0f} s, finals "
-                  f"{r['trainer_seconds']['finals']:.0f} s); {_summary(r)}", flush=True)
-    record["finished"] = True
-    record["wall_s"] = time.perf_counter() - started
-    write_results(out, record)
-    print(f"{len(record['searches'])} searches in {record['wall_s']:.0f} s; table: python -m benchmarks.tables")
+    run_searches(record, results_path(ns.out, "fit"), "Final models' fit, default constraints against latency alone",
+                 run_search, [(*search, args) for search in plan(ns.seeds, ns.precisions, ns.settings)],
+                 ns.processes, _described)
     return 0
 
 

@@ -47,14 +47,11 @@ from __future__ import annotations
 
 import argparse
 import sys
-import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from benchmarks.inprocess import RESULTS, drive, open_store, provenance, write_results
+from benchmarks.inprocess import drive, open_store, provenance, results_path, run_searches, search_arguments
 
 CONFIGS: dict[str, dict[str, Any]] = {
     "evolution/step": {"strategy": "evolution", "mutation": "step"},
@@ -236,45 +233,27 @@ def order(configs: list[str], seeds: int) -> list[tuple[str, int]]:
     return [(c, s) for group in (first, rest) for s in range(seeds) for c in group]
 
 
+def _described(r: dict[str, Any]) -> str:
+    return f"{r['config']} seed {r['seed']}: {r['seconds']:.0f} s; " + "; ".join(
+        f"x{run['multiplier']:g} {run.get('best', '-')} test mean {run['retrained']['test_accuracy']['mean']:.3f}"
+        if "retrained" in run else f"x{run['multiplier']:g} no best" for run in r["runs"])
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0] if __doc__ else None)
-    parser.add_argument("--seeds", type=int, default=3)
-    parser.add_argument("--generations", type=int, default=4)
-    parser.add_argument("--children", type=int, default=3)
-    parser.add_argument("--epochs", type=int, default=2)
+    search_arguments(parser, generations=4, epochs=2, name="strategies")
     parser.add_argument("--retrain-epochs", type=int, default=8)
-    parser.add_argument("--processes", type=int, default=2)
     parser.add_argument("--configs", nargs="+", default=list(CONFIGS), choices=list(CONFIGS))
-    parser.add_argument("--out", type=Path, help="the results file (default: benchmarks/results/strategies-<UTC>.json)")
     ns = parser.parse_args()
     args = {"generations": ns.generations, "children": ns.children, "epochs": ns.epochs,
             "retrain_epochs": ns.retrain_epochs}
-    out = ns.out or RESULTS / f"strategies-{datetime.now(UTC):%Y%m%d-%H%M}.json"
     record: dict[str, Any] = {"benchmark": "strategies", **provenance("benchmarks.bench_strategies"),
                               "settings": args | {"seeds": ns.seeds, "processes": ns.processes,
                                                   "multipliers": list(MULTIPLIERS), "configs": ns.configs},
                               "finished": False, "searches": []}
-    print(f"Search strategies at equal budget on synthetic; results: {out}")
-    print(f"  machine: {record['machine']}; commit {record['commit']}")
-    write_results(out, record)
-    started = time.perf_counter()
-    with tempfile.TemporaryDirectory(prefix="affnas-bench-strategies-") as work:
-        todo = order(ns.configs, ns.seeds)
-        with ProcessPoolExecutor(max_workers=ns.processes) as pool:  # tasks start in the order submitted
-            futures = [pool.submit(run_search, config, seed, args, work) for config, seed in todo]
-            for future in as_completed(futures):
-                r = future.result()
-                record["searches"].append(r)
-                record["wall_s"] = time.perf_counter() - started
-                write_results(out, record)
-                print(f"  {len(record['searches'])}/{len(todo)} {r['config']} seed {r['seed']}: {r['seconds']:.0f} s; "
-                      + "; ".join(f"x{run['multiplier']:g} {run.get('best', '-')} test mean "
-                                  f"{run['retrained']['test_accuracy']['mean']:.3f}" if "retrained" in run
-                                  else f"x{run['multiplier']:g} no best" for run in r["runs"]), flush=True)
-    record["finished"] = True
-    record["wall_s"] = time.perf_counter() - started
-    write_results(out, record)
-    print(f"{len(record['searches'])} searches in {record['wall_s']:.0f} s; tables: python -m benchmarks.tables")
+    run_searches(record, results_path(ns.out, "strategies"), "Search strategies at equal budget on synthetic",
+                 run_search, [(config, seed, args) for config, seed in order(ns.configs, ns.seeds)], ns.processes,
+                 _described)
     return 0
 
 

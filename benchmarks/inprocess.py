@@ -6,16 +6,23 @@ to :class:`worker.trainer.TorchTrainer` as a worker would (claim, train, finish)
 instead of through RQ: every child, and, where asked, every run's final training (the
 worker's own :meth:`~worker.trainer.TorchTrainer.train_final`: training, ONNX and TFLite
 exports, TensorFlow Lite Micro's measurement). :func:`provenance` is the command line, the
-machine and the commit; :func:`write_results` writes a record whole and JSON-safe.
+machine and the commit; :func:`write_results` writes a record whole and JSON-safe;
+:func:`run_searches` runs a benchmark's searches a few processes at a time, rewriting its results
+file after each.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import platform
 import subprocess
 import sys
+import tempfile
+import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from datetime import UTC, datetime
 from functools import partial
 from pathlib import Path
@@ -98,3 +105,42 @@ def drive(factory: Any, search_id: int, trainer: Any, finals: Path | None = None
             out_dir = finals / f"search-{task.search_id}" / f"run-{task.run_id}"
             result = trainer.train_final(task, out_dir, lambda epoch, loss: None, lambda: False)
         jobs += in_transaction(factory, partial(planner.finish, job=job, outcome=result))
+
+
+def search_arguments(parser: argparse.ArgumentParser, *, generations: int, epochs: int, name: str) -> None:
+    """The options every search benchmark takes: seeds, each run's generations × children × epochs, processes, and
+    its results file (default ``benchmarks/results/<name>-<UTC>.json``)."""
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--generations", type=int, default=generations)
+    parser.add_argument("--children", type=int, default=3)
+    parser.add_argument("--epochs", type=int, default=epochs)
+    parser.add_argument("--processes", type=int, default=2, help="searches run at a time")
+    parser.add_argument("--out", type=Path, help=f"the results file (default: benchmarks/results/{name}-<UTC>.json)")
+
+
+def results_path(out: Path | None, name: str) -> Path:
+    return out or RESULTS / f"{name}-{datetime.now(UTC):%Y%m%d-%H%M}.json"
+
+
+def run_searches(record: dict[str, Any], out: Path, title: str, run: Callable[..., dict[str, Any]],
+                 searches: list[tuple[Any, ...]], processes: int, describe: Callable[[dict[str, Any]], str]) -> None:
+    """``run(*search, work)`` for every search, ``processes`` at a time in the order given, in a scratch directory
+    ``work`` they share; each result appended to ``record["searches"]`` and ``record`` rewritten to ``out`` as it
+    comes (a run stopped early keeps its finished searches), then marked finished."""
+    print(f"{title}; results: {out}")
+    print(f"  machine: {record['machine']}; commit {record['commit']}")
+    write_results(out, record)
+    started = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix=f"affnas-bench-{record['benchmark']}-") as work, \
+            ProcessPoolExecutor(max_workers=processes) as pool:  # tasks start in the order submitted
+        futures = [pool.submit(run, *search, work) for search in searches]
+        for future in as_completed(futures):
+            r = future.result()
+            record["searches"].append(r)
+            record["wall_s"] = time.perf_counter() - started
+            write_results(out, record)
+            print(f"  {len(record['searches'])}/{len(searches)} {describe(r)}", flush=True)
+    record["finished"] = True
+    record["wall_s"] = time.perf_counter() - started
+    write_results(out, record)
+    print(f"{len(record['searches'])} searches in {record['wall_s']:.0f} s; tables: python -m benchmarks.tables")

@@ -10,7 +10,8 @@ between the two markers is replaced, nothing else is touched. The strategies and
 come from the newest ``strategies-*.json`` (``benchmarks.bench_strategies``), the demo's tables
 from the newest ``demo-*.json`` (``benchmarks/bench_demo.py``), its time table from every
 ``demo-*.json``, the board's file-size table from the newest ``tflm-*.json``
-(``benchmarks/bench_tflm.py --results``). Figures over seeds are mean ± sample sd; the seeds
+(``benchmarks/bench_tflm.py --results``), the fit table from the newest ``fit-*.json``
+(``benchmarks.bench_fit``). Figures over seeds are mean ± sample sd; the seeds
 column says how many there are.
 """
 
@@ -115,6 +116,12 @@ def strategy_source(record: dict[str, Any], name: str, configs: Iterable[str]) -
     settings = record["settings"]
     done = sum(s["config"] in wanted for s in record["searches"])
     planned = sum(c in wanted for c in settings["configs"]) * settings["seeds"]
+    return _searches_source(record, name, f"{done} of these {planned} searches done")
+
+
+def _searches_source(record: dict[str, Any], name: str, done: str) -> str:
+    """Which file, command (``python -m MODULE ...``), commit and machine a search benchmark's record is of, ``done``
+    (how many of its searches), and whether the run finished."""
     machine = record["machine"]
     load = ", ".join(f"{v:.1f}" for v in machine.get("load_average_at_start", []))
     wall = f"{record.get('wall_s', 0):,.0f} s"
@@ -122,7 +129,7 @@ def strategy_source(record: dict[str, Any], name: str, configs: Iterable[str]) -
         f"the file was written {wall} into the run, which had not finished"
     return (f"From `benchmarks/results/{name}` (`{' '.join(record['command'][2:])}`): commit "
             f"`{record['commit'][:7]}`, {machine['cpus']} CPUs ({machine['platform']}, Python {machine['python']}), "
-            f"load average {load} at the start; {done} of these {planned} searches done; {state}.")
+            f"load average {load} at the start; {done}; {state}.")
 
 
 def demo_runs(record: dict[str, Any]) -> list[str]:
@@ -227,6 +234,78 @@ def tflite_size_source(record: dict[str, Any], name: str) -> str:
             f"{failed} failed" + (f", {wall:,.0f} s." if wall is not None else "."))
 
 
+def _fit_runs(record: dict[str, Any], precision: str, setting: str, multiplier: float | None = None
+              ) -> list[tuple[int, dict[str, Any]]]:
+    """(seed, run) of a fit record's searches at ``precision`` and constraints ``setting`` (at ``multiplier``, or
+    every threshold), by seed then threshold."""
+    found = [(s["seed"], run) for s in record["searches"] if (s["precision"], s["constraints"]) == (precision, setting)
+             for run in s["runs"] if multiplier is None or run["multiplier"] == multiplier]
+    return sorted(found, key=lambda pair: (pair[0], pair[1]["multiplier"]))
+
+
+def _deliverable(run: dict[str, Any]) -> dict[str, Any]:
+    return dict((run.get("final") or {}).get("deliverable") or {})
+
+
+def _kib_range(values: list[int]) -> str:
+    if not values:
+        return "-"
+    low, high = min(values), max(values)
+    return _kib(low) if low == high else f"{low / 1024:,.1f}–{high / 1024:,.1f} KiB"
+
+
+def fit_row(precision: str, setting: str, label: str, runs: list[tuple[int, dict[str, Any]]]) -> str:
+    """One row of the fit table: the finals of ``runs`` that fit on their measured figures, their ranges."""
+    delivered = [_deliverable(run) for _, run in runs]
+    measured = [d for d in delivered if d.get("arena_bytes") is not None]
+    fits = sum(d.get("fits_device") is True for d in delivered)
+    share = f"{fits}/{len(runs)}" + (f" ({fits / len(runs):.0%})" if runs else "")
+    contradicted = sum(bool(d.get("contradictions")) for d in delivered)
+    over = sum(int(run.get("trained_over_device") or 0) for _, run in runs)
+    trained = sum(int(run.get("trained") or 0) for _, run in runs)
+    return (f"| {precision} | `{setting}` | {label} | {len({seed for seed, _ in runs})} | **{share}** "
+            f"| {_kib_range([d['arena_bytes'] for d in measured])} "
+            f"| {_kib_range([d['flash_bytes'] for d in measured])} | {over}/{trained} | {contradicted} |")
+
+
+def fit_rows(record: dict[str, Any]) -> list[str]:
+    """The fit table of a ``bench_fit`` record: per precision, constraints setting and threshold, then all thresholds;
+    and every final model that does not fit, with its figures."""
+    settings = record["settings"]
+    lines = ["| precision | constraints | × | seeds | **finals that fit (measured)** | measured arena | `.tflite` "
+             "| trained children predicted not to fit | finals contradicting their prediction |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    misses = []
+    for precision in settings["precisions"]:
+        for setting in settings["constraints"]:
+            for m in settings["multipliers"]:
+                runs = _fit_runs(record, precision, setting, m)
+                if runs:
+                    lines.append(fit_row(precision, setting, f"{m:g}", runs))
+            every = _fit_runs(record, precision, setting)
+            if every:
+                lines.append(fit_row(precision, setting, "all", every))
+            for seed, run in every:
+                d = _deliverable(run)
+                if d.get("fits_device") is not True:
+                    figures = ("not measured" if d.get("arena_bytes") is None else
+                               f"arena {d['arena_bytes']:,} bytes (predicted {d['predicted_arena_bytes']:,}), "
+                               f"`.tflite` {d['flash_bytes']:,} bytes")
+                    misses.append(f"{precision} `{setting}` seed {seed} ×{run['multiplier']:g} `{run['best']}` "
+                                  f"({figures})")
+    device = record["searches"][0]["device"] if record["searches"] else None
+    limits = (f" on the {device['name']} ({device['sram_bytes']:,} bytes of SRAM, {device['flash_bytes']:,} of "
+              "flash)") if device else ""
+    return [*lines, "", f"Final models that do not fit{limits}: " + ("; ".join(misses) if misses else "none") + "."]
+
+
+def fit_source(record: dict[str, Any], name: str) -> str:
+    """The line under the fit table: which file, command, commit, machine and how much of the run finished."""
+    settings = record["settings"]
+    planned = settings["seeds"] * len(settings["precisions"]) * len(settings["constraints"])
+    return _searches_source(record, name, f"{len(record['searches'])} of {planned} searches done")
+
+
 def _load(results: Path, prefix: str) -> list[tuple[str, dict[str, Any]]]:
     return [(p.name, json.loads(p.read_text(encoding="utf-8"))) for p in sorted(results.glob(f"{prefix}-*.json"))]
 
@@ -235,6 +314,7 @@ def tables(results: Path) -> dict[str, str]:
     """Every table the results give, by marker name (a kind with no results file gives none)."""
     out: dict[str, str] = {}
     strategies, demos, tflm = _load(results, "strategies"), _load(results, "demo"), _load(results, "tflm")
+    fit = _load(results, "fit")
     if strategies:
         name, record = strategies[-1]
         ran = record["settings"]["configs"]
@@ -251,6 +331,9 @@ def tables(results: Path) -> dict[str, str]:
     if tflm:
         name, record = tflm[-1]
         out["tflite-size"] = "\n".join([*tflite_size_rows(record), "", tflite_size_source(record, name)])
+    if fit:
+        name, record = fit[-1]
+        out["fit"] = "\n".join([*fit_rows(record), "", fit_source(record, name)])
     return out
 
 
