@@ -3,14 +3,15 @@
 Run from the repository root (BENCHMARKS.md's "fit" table)::
 
     .venv/bin/python -m benchmarks.bench_fit --seeds 3 --generations 2 --children 3 --epochs 1 \\
-        --final-epochs 1 --processes 2
+        --final-epochs 1 --images 1000 --precisions int8 fp32 --processes 2
 
 For every seed, precision and constraints setting (``default``: the search's default
 ``["latency", "sram", "flash"]``, which rejects before training a child whose TFLM arena or
 ``.tflite`` file, predicted at the search's precision, exceeds the device's SRAM or flash;
 ``latency``: ``["latency"]``, the paper's Flops threshold alone), one threshold search (×0.5, ×1,
-×2 and ×4 by default) on the STM32F746G-DISCO (320 KiB SRAM, 1 MiB flash) runs through the
-planner on a SQLite store of its own (:mod:`benchmarks.inprocess`), its children trained for real
+×2 and ×4 by default) on the STM32F746G-DISCO (320 KiB SRAM, 1 MiB flash), on a synthetic dataset
+of ``--images`` images (the built-in ``synthetic``'s generator; 3,000 is the built-in itself), runs
+through the planner on a SQLite store of its own (:mod:`benchmarks.inprocess`), its children trained for real
 by the worker's trainer on one thread. The strategy is ``random`` by default: at two generations
 the default ``evolution`` with ±1-step mutations does not leave the minimal start network, whose
 every child fits either way, while random samples spread over what each threshold admits.
@@ -54,9 +55,11 @@ MULTIPLIERS = (0.5, 1.0, 2.0, 4.0)
 
 
 def plan(seeds: int, precisions: Iterable[str], settings: Iterable[str]) -> list[tuple[int, str, str]]:
-    """The searches to run, (seed, precision, constraints setting): every setting of a seed and precision side by
-    side, so that a run stopped early has compared them on the same seeds."""
-    return [(seed, precision, setting) for seed in range(seeds) for precision in precisions for setting in settings]
+    """The searches to run, (seed, precision, constraints setting): every seed of the first precision before the next
+    (the default, int8, first), and every setting of a seed side by side, so that a run stopped early has compared
+    the settings on the same seeds at the precisions it reached."""
+    wanted = list(settings)
+    return [(seed, precision, setting) for precision in precisions for seed in range(seeds) for setting in wanted]
 
 
 def rejected_by(reasons: Iterable[str | None]) -> dict[str, int]:

@@ -7,10 +7,11 @@ from core.datasets.catalog import BUILTIN, SYNTHETIC
 from search_space.constraints import DEFAULT_CONSTRAINTS
 
 
-def test_every_constraints_setting_of_a_seed_runs_side_by_side():
+def test_every_constraints_setting_of_a_seed_runs_side_by_side_and_every_seed_of_a_precision_before_the_next():
     assert bench.plan(2, ["int8"], ["default", "latency"]) == [
         (0, "int8", "default"), (0, "int8", "latency"), (1, "int8", "default"), (1, "int8", "latency")]
-    assert bench.plan(1, ["int8", "fp32"], ["default"]) == [(0, "int8", "default"), (0, "fp32", "default")]
+    assert bench.plan(2, ["int8", "fp32"], iter(["default"])) == [
+        (0, "int8", "default"), (1, "int8", "default"), (0, "fp32", "default"), (1, "fp32", "default")]
 
 
 def test_the_settings_compare_the_default_constraints_with_latency_alone():
