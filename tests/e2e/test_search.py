@@ -52,6 +52,37 @@ def test_two_threshold_search_completes_with_two_workers(stack: Stack) -> None:
     assert_logs_are_json_lines_with_ids(stack, search["id"], candidates)
 
 
+def test_under_the_default_constraints_every_final_model_fits_its_device_on_the_measured_figures(stack: Stack) -> None:
+    """Issue 22's acceptance: default constraints and precision, thresholds ×1 and ×4, each run's final model
+    exported and measured by TFLM; the deliverable (the int8 file) fits the board on those measured figures.
+
+    Random samples, so that the ×4 run reaches networks whose int8 arena is over the board's SRAM
+    (under ``["latency"]`` alone this seed's ×4 run trains one): the sram constraint has something to keep out.
+    """
+    stack.start_worker("w1")
+    stack.start_worker("w2")
+    stack.wait_workers({"w1", "w2"})
+    submitted = stack.submit(flops_multipliers=[1.0, 4.0], strategy="random")
+    assert (submitted["precision"], submitted["constraints"]) == ("int8", ["latency", "sram", "flash"])
+    search = stack.wait(submitted["id"])
+    assert search["status"] == "succeeded", search
+    candidates = assert_consistent(stack, search, children=SMALL_SEARCH["children"],
+                                   generations=SMALL_SEARCH["generations"])
+    device = search["device_profile"]
+    trained = [c for c in candidates if c["slot"] is not None]
+    assert trained and all(c["fits_device"] for c in trained), [c for c in trained if not c["fits_device"]]
+    for run in search["runs"]:
+        final = run["final"]
+        assert final["status"] == "succeeded", final
+        assert_tflite_files_are_measured(stack, run)  # the measured figures are TFLM's for the served files
+        deliverable = final["deliverable"]
+        assert (deliverable["precision"], deliverable["artifact"]) == ("int8", "tflite_int8")
+        assert deliverable["fits_device"] is True, deliverable
+        assert deliverable["arena_bytes"] <= device["sram_bytes"], deliverable
+        assert deliverable["flash_bytes"] <= device["flash_bytes"], deliverable
+        assert deliverable["contradictions"] == [], deliverable
+
+
 def assert_tflite_files_are_measured(stack: Stack, run: dict) -> None:
     """The worker's TFLite files are served, and ``final.measured`` is TFLM's arena and each file's size."""
     from search_space.arena import predicted_arena_bytes
