@@ -64,7 +64,7 @@ def test_under_the_default_constraints_every_final_model_fits_its_device_on_the_
     stack.wait_workers({"w1", "w2"})
     submitted = stack.submit(flops_multipliers=[1.0, 4.0], strategy="random")
     assert (submitted["precision"], submitted["constraints"]) == ("int8", ["latency", "sram", "flash"])
-    search = stack.wait(submitted["id"])
+    search = stack.wait(submitted["id"], timeout_s=600)  # converting and running ×4's network takes minutes
     assert search["status"] == "succeeded", search
     candidates = assert_consistent(stack, search, children=SMALL_SEARCH["children"],
                                    generations=SMALL_SEARCH["generations"])
