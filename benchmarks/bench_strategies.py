@@ -47,15 +47,12 @@ from __future__ import annotations
 
 import argparse
 import sys
-import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from datetime import UTC, datetime
-from functools import partial
 from pathlib import Path
 from typing import Any
 
-from benchmarks.records import RESULTS, provenance, write_results
+from benchmarks.inprocess import drive, open_store, results_path, run_searches, search_arguments
+from benchmarks.records import provenance
 
 CONFIGS: dict[str, dict[str, Any]] = {
     "evolution/step": {"strategy": "evolution", "mutation": "step"},
@@ -178,49 +175,31 @@ def run_search(config: str, seed: int, args: dict[str, Any], work: str) -> dict[
     torch.set_num_threads(1)
     from sqlalchemy import select
 
-    from core import planner
     from core.datasets.catalog import BUILTIN
-    from core.db.migrate import upgrade
     from core.db.models import Candidate, Run
-    from core.db.session import session_factory_for
-    from core.jobs import JobKind
-    from core.orchestrator import create_search, in_transaction
+    from core.orchestrator import create_search
     from core.recipe import Recipe
-    from core.settings import Settings
     from core.states import CandidateStatus
     from search_space.classes import ACCURACY_KEYS
     from search_space.devices import STM32F746G_DISCO
     from search_space.genome import Genome
     from server.schemas.searches import SearchRequest
-    from server.store import Store
     from server.submission import new_search
     from worker.trainer import TorchTrainer
 
     data = Path(work) / f"{config.replace('/', '-')}-{seed}"
-    settings = Settings(data_dir=data, database_url=f"sqlite:///{data / 'bench.sqlite3'}", redis_url="redis://unused")
-    data.mkdir(parents=True, exist_ok=True)
-    upgrade(settings.resolved_database_url)
-    store = Store(session_factory_for(settings))
+    store, team_id = open_store(data)
     factory = store.session_factory
-    team, _ = store.create_team("bench")
     fields = {k: v for k, v in CONFIGS[config].items() if k != "budget"}
     generations = generations_for(CONFIGS[config], args["generations"], args["children"], args["epochs"])
     request = SearchRequest(dataset="synthetic", flops_multipliers=list(MULTIPLIERS), generations=generations,
                             children=args["children"], epochs=args["epochs"], seed=seed, **fields)
-    search_id = create_search(store.session_factory, new_search(team.id, request, BUILTIN["synthetic"],
+    search_id = create_search(store.session_factory, new_search(team_id, request, BUILTIN["synthetic"],
                                                                 STM32F746G_DISCO, request.resolved_space()))
     cache = Path(work) / "cache"  # the preprocessed dataset, shared by every search
     trainer = TorchTrainer(cache_dir=cache, threads=1)  # the worker's: rungs resume, children inherit
     started = time.perf_counter()
-    jobs = in_transaction(factory, lambda s: planner.start_search(s, search_id))
-    while jobs:
-        job = jobs.pop(0)
-        if job.kind is not JobKind.TRAIN:
-            continue  # final trainings are not part of the comparison
-        task = in_transaction(factory, partial(planner.claim, job=job, worker="bench"))
-        assert task is not None
-        result = trainer.train_child(task, lambda epoch, loss: None, lambda: False)
-        jobs += in_transaction(factory, partial(planner.finish, job=job, outcome=result))
+    drive(factory, search_id, trainer)  # final trainings are not part of the comparison
     search_seconds = time.perf_counter() - started
     retrain = Recipe(epochs=args["retrain_epochs"], seed=0, patience=args["retrain_epochs"])
     runs = []
@@ -255,45 +234,27 @@ def order(configs: list[str], seeds: int) -> list[tuple[str, int]]:
     return [(c, s) for group in (first, rest) for s in range(seeds) for c in group]
 
 
+def _described(r: dict[str, Any]) -> str:
+    return f"{r['config']} seed {r['seed']}: {r['seconds']:.0f} s; " + "; ".join(
+        f"x{run['multiplier']:g} {run.get('best', '-')} test mean {run['retrained']['test_accuracy']['mean']:.3f}"
+        if "retrained" in run else f"x{run['multiplier']:g} no best" for run in r["runs"])
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0] if __doc__ else None)
-    parser.add_argument("--seeds", type=int, default=3)
-    parser.add_argument("--generations", type=int, default=4)
-    parser.add_argument("--children", type=int, default=3)
-    parser.add_argument("--epochs", type=int, default=2)
+    search_arguments(parser, generations=4, epochs=2, name="strategies")
     parser.add_argument("--retrain-epochs", type=int, default=8)
-    parser.add_argument("--processes", type=int, default=2)
     parser.add_argument("--configs", nargs="+", default=list(CONFIGS), choices=list(CONFIGS))
-    parser.add_argument("--out", type=Path, help="the results file (default: benchmarks/results/strategies-<UTC>.json)")
     ns = parser.parse_args()
     args = {"generations": ns.generations, "children": ns.children, "epochs": ns.epochs,
             "retrain_epochs": ns.retrain_epochs}
-    out = ns.out or RESULTS / f"strategies-{datetime.now(UTC):%Y%m%d-%H%M}.json"
     record: dict[str, Any] = {**provenance("strategies", ["python", "-m", "benchmarks.bench_strategies"]),
                               "settings": args | {"seeds": ns.seeds, "processes": ns.processes,
                                                   "multipliers": list(MULTIPLIERS), "configs": ns.configs},
                               "finished": False, "searches": []}
-    print(f"Search strategies at equal budget on synthetic; results: {out}")
-    print(f"  machine: {record['machine']}; commit {record['commit']}")
-    write_results(out, record)
-    started = time.perf_counter()
-    with tempfile.TemporaryDirectory(prefix="affnas-bench-strategies-") as work:
-        todo = order(ns.configs, ns.seeds)
-        with ProcessPoolExecutor(max_workers=ns.processes) as pool:  # tasks start in the order submitted
-            futures = [pool.submit(run_search, config, seed, args, work) for config, seed in todo]
-            for future in as_completed(futures):
-                r = future.result()
-                record["searches"].append(r)
-                record["wall_s"] = time.perf_counter() - started
-                write_results(out, record)
-                print(f"  {len(record['searches'])}/{len(todo)} {r['config']} seed {r['seed']}: {r['seconds']:.0f} s; "
-                      + "; ".join(f"x{run['multiplier']:g} {run.get('best', '-')} test mean "
-                                  f"{run['retrained']['test_accuracy']['mean']:.3f}" if "retrained" in run
-                                  else f"x{run['multiplier']:g} no best" for run in r["runs"]), flush=True)
-    record["finished"] = True
-    record["wall_s"] = time.perf_counter() - started
-    write_results(out, record)
-    print(f"{len(record['searches'])} searches in {record['wall_s']:.0f} s; tables: python -m benchmarks.tables")
+    run_searches(record, results_path(ns.out, "strategies"), "Search strategies at equal budget on synthetic",
+                 run_search, [(config, seed, args) for config, seed in order(ns.configs, ns.seeds)], ns.processes,
+                 _described)
     return 0
 
 
