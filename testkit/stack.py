@@ -200,8 +200,12 @@ def _serve(tmp_path: Path, n_images: int, database_url: str, redis_url: str, dat
         "AFFNAS_DATABASE_URL": processes_url,
         "AFFNAS_REDIS_URL": redis_url,
         "AFFNAS_HEARTBEAT_S": "1",
-        "AFFNAS_STALE_AFTER_S": "6",
+        "AFFNAS_STALE_AFTER_S": "10",
         "AFFNAS_RECONCILE_INTERVAL_S": "1",
+        # A worker yields the CPU to the API it shares a machine with (niceness 10 by default); here it would
+        # yield it to the other test process of a parallel run too, and train ten times slower than the test
+        # expects, its heartbeats late enough to be taken for a dead worker's.
+        "AFFNAS_WORKER_NICE": "0",
         "PYTHONUNBUFFERED": "1",
         **overrides,
     }

@@ -75,11 +75,12 @@ def wait_for_running(stack: Stack, search_id: int, worker: str | None = None, ti
                       timeout_s, interval_s=0.2)
 
 
-def wait_for_progress(stack: Stack, search_id: int, candidate_id: int, timeout_s: float = 120) -> dict[str, Any]:
-    """Until the running candidate reports a finished epoch (its progress in the API)."""
+def wait_for_progress(stack: Stack, search_id: int, candidate_id: int, timeout_s: float = 120,
+                      epochs: int = 1) -> dict[str, Any]:
+    """Until the running candidate reports ``epochs`` finished epochs or more (its progress in the API)."""
     def progress() -> dict[str, Any] | None:
         [c] = [c for c in stack.candidates(search_id) if c["id"] == candidate_id]
-        if c["status"] == "running" and c["progress"] is not None:
+        if c["status"] == "running" and c["progress"] is not None and c["progress"]["epoch"] >= epochs:
             return dict(c["progress"])
         assert c["status"] in ("queued", "running"), c
         return None

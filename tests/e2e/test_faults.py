@@ -42,6 +42,10 @@ def _ended_children(stack: Stack, search_id: int) -> int:
     return int(n)
 
 
+OUTAGE_CAP_S = 45.0
+"""The longest the test keeps PostgreSQL away (a worker waits up to 60 s for it)."""
+
+
 def test_the_api_restarted_mid_search(stack: Stack) -> None:
     stack.start_worker("w1")
     submitted = stack.submit(generations=3, epochs=3, patience=3)
@@ -68,26 +72,32 @@ def test_redis_restarted_with_its_data_gone(tmp_path: Path) -> None:
         assert stack.procs["w1"].poll() is None, stack.log("w1")[-3000:]  # the worker outlived its Redis
 
 
-def test_postgresql_unreachable_for_ten_seconds_while_children_finish(tmp_path: Path) -> None:
+def test_postgresql_unreachable_while_a_child_finishes(tmp_path: Path) -> None:
+    """The database goes away near a child's last epoch and comes back once a worker has found it gone.
+
+    The outage lasts from then until a worker logs that it waits the database out (its result in hand), a few
+    seconds, bounded by the test: the worker waits up to ``AFFNAS_DB_OUTAGE_S``, 60 s here.
+    """
     with tcp_proxy(("127.0.0.1", 5432)) as proxy, open_stack(
         tmp_path, n_images=640, database_port=proxy.port,
         env={"AFFNAS_STALE_AFTER_S": "30", "AFFNAS_DB_OUTAGE_S": "60"},
     ) as stack:
         stack.start_worker("w1")
         stack.start_worker("w2")
-        submitted = stack.submit(generations=2, epochs=12, patience=12)  # children of a few seconds each
+        epochs = 12
+        submitted = stack.submit(generations=2, epochs=epochs, patience=epochs)  # children of a few seconds each
         running = wait_for_running(stack, submitted["id"])
-        wait_for_progress(stack, submitted["id"], running["id"])
-        proxy.cut(10)  # the running children finish during the outage
+        wait_for_progress(stack, submitted["id"], running["id"], epochs=epochs - 2)
+        proxy.cut(OUTAGE_CAP_S)  # the running child finishes during the outage
         with httpx.Client(base_url=f"{stack.base_url}/api/v1", headers={"Authorization": f"Bearer {stack.key}"},
                           timeout=30) as c:
             during = c.get(f"/searches/{submitted['id']}")
         assert during.status_code == 503 and "unreachable" in during.json()["detail"]
-        wait_until(lambda: not proxy.is_cut(), "the database outage did not end", timeout_s=60, interval_s=0.5)
+        wait_until(lambda: "database unreachable" in stack.log("w1") + stack.log("w2"),
+                   "no worker found the database unreachable", timeout_s=OUTAGE_CAP_S, interval_s=0.2)
+        proxy.cut(0)  # a worker waits it out rather than losing its result
         finish(stack, submitted["id"], generations=2)
         assert proxy.refused > 0
-        log = stack.log("w1") + stack.log("w2")
-        assert "database unreachable" in log  # a worker waited it out rather than losing a result
 
 
 def test_children_whose_training_diverges_are_failed_and_the_search_goes_on(stack: Stack) -> None:

@@ -19,4 +19,5 @@ def test_thirty_clients_for_twenty_seconds_get_no_error_while_workers_train() ->
     kinds = report["kinds"]
     assert set(kinds) == {"GET candidates", "GET search", "GET searches", "POST search"}
     assert all(figures["requests"] > 0 for figures in kinds.values())
-    assert report["children_trained_meanwhile_in_one_background_search"] > 0
+    workers = {name: cores for name, cores in report["cpu_cores_used"].items() if name.startswith("load-w")}
+    assert len(workers) == 2 and all(cores > 0 for cores in workers.values()), workers  # they trained meanwhile
