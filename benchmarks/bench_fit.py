@@ -156,7 +156,7 @@ def run_search(seed: int, precision: str, setting: str, args: dict[str, Any], wo
             runs.append({
                 "multiplier": run.multiplier, "flops_threshold": run.flops_threshold, "status": str(run.status),
                 "trained": sum(c.status == CandidateStatus.SUCCEEDED for c in rows),
-                "rejected": rejected_by(c.rejection_reason for c in rows),
+                "rejected_by": rejected_by(c.rejection_reason for c in rows),
                 "trained_over_device": sum(c.status == CandidateStatus.SUCCEEDED and c.fits_device is False
                                            for c in rows),
                 "best": best.canonical if best else None, "best_mflops": best.flops / 1e6 if best else None,

@@ -289,10 +289,10 @@ def fit_rows(record: dict[str, Any]) -> list[str]:
                 d = _deliverable(run)
                 if d.get("fits_device") is not True:
                     figures = ("not measured" if d.get("arena_bytes") is None else
-                               f"arena {d['arena_bytes']:,} bytes (predicted {d['predicted_arena_bytes']:,}), "
-                               f"`.tflite` {d['flash_bytes']:,} bytes")
-                    misses.append(f"{precision} `{setting}` seed {seed} ×{run['multiplier']:g} `{run['best']}` "
-                                  f"({figures})")
+                               f"arena {d['arena_bytes']:,} bytes, predicted {d['predicted_arena_bytes']:,}; "
+                               f"`.tflite` {d['flash_bytes']:,} bytes, predicted {d['predicted_tflite_bytes']:,}")
+                    misses.append(f"{precision} `{setting}` seed {seed} ×{run['multiplier']:g} "
+                                  f"({run['best_mflops']:.1f} MFlops: {figures})")
     device = record["searches"][0]["device"] if record["searches"] else None
     limits = (f" on the {device['name']} ({device['sram_bytes']:,} bytes of SRAM, {device['flash_bytes']:,} of "
               "flash)") if device else ""

@@ -131,6 +131,58 @@ def test_the_demo_tflite_table_says_what_fits_the_device(tmp_path):
     assert "| ×1 | int8 | 100.0 KiB | 100.0 KiB | 40.0 KiB | yes |" in text
 
 
+def _fit_run(multiplier: float, arena: int | None, fits: bool | None, trained: int = 6, over: int = 0,
+             contradictions: int = 0) -> dict[str, Any]:
+    """A run of a bench_fit record whose deliverable's measured arena is ``arena`` (``None``: not measured)."""
+    deliverable = {"precision": "int8", "fits_device": fits, "arena_bytes": arena,
+                   "flash_bytes": None if arena is None else 50_000, "predicted_arena_bytes": 300_000,
+                   "predicted_tflite_bytes": 50_000,
+                   "contradictions": [{"constraint": "sram"}] * contradictions if arena is not None else []}
+    return {"multiplier": multiplier, "best": f"i32_h4/x{multiplier:g}", "best_mflops": 10.04 * multiplier,
+            "trained": trained,
+            "trained_over_device": over, "final": {"deliverable": deliverable}}
+
+
+def _fit() -> dict[str, Any]:
+    searches = []
+    for seed in (0, 1):
+        searches.append({"seed": seed, "precision": "int8", "constraints": "default",
+                         "device": {"name": "STM32F746G-DISCO", "sram_bytes": 327_680, "flash_bytes": 1_048_576},
+                         "runs": [_fit_run(1.0, 100_000 + seed * 1024, True), _fit_run(4.0, 300_000, True)]})
+        searches.append({"seed": seed, "precision": "int8", "constraints": "latency",
+                         "device": {"name": "STM32F746G-DISCO", "sram_bytes": 327_680, "flash_bytes": 1_048_576},
+                         "runs": [_fit_run(1.0, 200_000, True, over=1),
+                                  _fit_run(4.0, 400_000, False, over=3, contradictions=1) if seed == 0
+                                  else _fit_run(4.0, None, None, over=2)]})
+    return {"benchmark": "fit", "command": ["python", "-m", "benchmarks.bench_fit", "--seeds", "2"],
+            "commit": "0a1b2c3d4e5f6789", "finished": True, "wall_s": 4321.0,
+            "machine": {"cpus": 2, "platform": "Linux", "python": "3.11", "load_average_at_start": [1.0, 2.0, 3.0]},
+            "settings": {"seeds": 2, "precisions": ["int8"], "multipliers": [1.0, 4.0],
+                         "constraints": {"default": ["latency", "sram", "flash"], "latency": ["latency"]}},
+            "searches": searches}
+
+
+def test_the_fit_table_counts_the_finals_that_fit_on_their_measured_figures(tmp_path):
+    results = tmp_path / "results"
+    results.mkdir()
+    (results / "fit-20260101-0000.json").write_text(json.dumps(_fit()))
+    text = tables.tables(results)["fit"]
+    rows = [line for line in text.splitlines() if line.startswith("| int8 ")]
+    assert rows == [
+        "| int8 | `default` | 1 | 2 | **2/2 (100%)** | 97.7–98.7 KiB | 48.8 KiB | 0/12 | 0 |",
+        "| int8 | `default` | 4 | 2 | **2/2 (100%)** | 293.0 KiB | 48.8 KiB | 0/12 | 0 |",
+        "| int8 | `default` | all | 2 | **4/4 (100%)** | 97.7–293.0 KiB | 48.8 KiB | 0/24 | 0 |",
+        "| int8 | `latency` | 1 | 2 | **2/2 (100%)** | 195.3 KiB | 48.8 KiB | 2/12 | 0 |",
+        # seed 1's ×4 final was not measured: it is not known to fit, and counts against the share
+        "| int8 | `latency` | 4 | 2 | **0/2 (0%)** | 390.6 KiB | 48.8 KiB | 5/12 | 1 |",
+        "| int8 | `latency` | all | 2 | **2/4 (50%)** | 195.3–390.6 KiB | 48.8 KiB | 7/24 | 1 |",
+    ]
+    assert ("Final models that do not fit on the STM32F746G-DISCO (327,680 bytes of SRAM, 1,048,576 of flash): "
+            "int8 `latency` seed 0 ×4 (40.2 MFlops: arena 400,000 bytes, predicted 300,000; `.tflite` 50,000 bytes, "
+            "predicted 50,000); int8 `latency` seed 1 ×4 (40.2 MFlops: not measured).") in text
+    assert "`benchmarks.bench_fit --seeds 2`" in text and "4 of 4 searches done; the run finished after 4,321 s" in text
+
+
 def test_only_the_marked_tables_change_and_check_fails_until_they_are_written(tmp_path):
     results, doc = _results(tmp_path), tmp_path / "BENCHMARKS.md"
     doc.write_text(DOC)
@@ -158,5 +210,5 @@ def test_a_marked_table_without_results_fails(tmp_path):
 
 def test_the_committed_benchmarks_md_is_what_the_committed_results_give():
     marked = {m["name"] for m in tables.MARKER.finditer(tables.DEFAULT_DOC.read_text(encoding="utf-8"))}
-    assert marked == {"strategies", "halving", "demo-runs", "demo-tflite", "demo-times", "tflite-size"}
+    assert marked == {"strategies", "halving", "demo-runs", "demo-tflite", "demo-times", "tflite-size", "fit"}
     assert tables.main(["--check"]) == 0
