@@ -26,11 +26,10 @@ from search_space.concepts import ALL_STRATEGIES, OBJECTIVES
 from search_space.constraints import Limits
 from search_space.devices import DeviceProfile
 from search_space.objectives import RunPlan
+from search_space.registry import Problem
 from search_space.space import minimal_parent
 from search_space.strategies import Admitting
 from server.schemas.searches import SearchRequest
-
-Problem = tuple[tuple[str | int, ...], str]
 
 
 def run_plans(request: SearchRequest, base_flops: int) -> tuple[RunPlan, ...]:

@@ -134,14 +134,8 @@ def strategy_owners() -> dict[str, Any]:
     return {"objective": list(choosing_objectives())}
 
 
-def parameter_fields() -> dict[str, Any]:
-    """``name → (type, Field)`` of every registered parameter, for :func:`pydantic.create_model`: an optional
-    strict integer within its bounds, ``None`` (its default, worked out from the request) when left out.
-
-    Its schema names its owners (:data:`core.request_fields.PARAMETER_OF`: ``{"strategy": ["aging"],
-    "objective": ["pareto"]}``; the concept is the request field that names the owner), so that a form offers it
-    only while an owner is chosen.
-    """
+def _registered_parameters() -> tuple[dict[str, Parameter], dict[str, dict[str, list[str]]]]:
+    """Every registered parameter by name, and its owners by concept (``{"strategy": ["aging"], ...}``)."""
     seen: dict[str, Parameter] = {}
     owners: dict[str, dict[str, list[str]]] = {}
     for owned in parameters():
@@ -150,6 +144,33 @@ def parameter_fields() -> dict[str, Any]:
             raise ValueError(f"parameter {p.name!r} of {owned.concept} {owned.owner!r} differs from another's "
                              "of the same name")
         owners.setdefault(p.name, {}).setdefault(owned.concept, []).append(owned.owner)
+    return seen, owners
+
+
+def reported_parameter_fields() -> dict[str, Any]:
+    """``name → (type, Field)`` of every registered parameter as a search reports it: the value it ran with, or
+    ``null`` where none of the search's strategy, fidelity and objective has it."""
+    seen, owners = _registered_parameters()
+    return {name: (int | None, Field(description=f"{p.description}; null where the search's "
+                                     f"{spoken(list(owners[name]), last='and')} have no {name}"))
+            for name, p in seen.items()}
+
+
+def reported_parameters(stored: Mapping[str, int] | None) -> dict[str, int | None]:
+    """Every registered parameter's value in a search's stored parameters (``None`` where it has none)."""
+    names, _ = _registered_parameters()
+    return {name: (stored or {}).get(name) for name in names}
+
+
+def parameter_fields() -> dict[str, Any]:
+    """``name → (type, Field)`` of every registered parameter, for :func:`pydantic.create_model`: an optional
+    strict integer within its bounds, ``None`` (its default, worked out from the request) when left out.
+
+    Its schema names its owners (:data:`core.request_fields.PARAMETER_OF`: ``{"strategy": ["aging"],
+    "objective": ["pareto"]}``; the concept is the request field that names the owner), so that a form offers it
+    only while an owner is chosen.
+    """
+    seen, owners = _registered_parameters()
     fields: dict[str, Any] = {}
     for name, p in seen.items():
         extra: dict[str, Any] = {PARAMETER_OF: owners[name]}

@@ -10,17 +10,16 @@ from sqlalchemy import Row
 from core.artifacts import TFLITE_ARTIFACTS, Precision
 from core.db.models import BoardMeasurement, Candidate, DeviceProfileRow, FinalModel, Run, Search, val_accuracy_of
 from core.planner.objectives import contenders, objective_of
-from core.planner.rungs import eta_of, rungs_of
+from core.planner.rungs import rungs_of
 from core.recipe import Recipe
 from core.results import EpochRecord
 from core.states import FinalStatus, TFLiteStatus
 from search_space.deployment import contradictions, fits_device, predicted_at
 from search_space.devices import DeviceProfile
-from search_space.fidelity import HALVING
 from search_space.genome import Genome
-from search_space.objectives import FINAL_FRONT
 from search_space.pareto import Objectives, ObjectiveSpace, non_dominated
 from search_space.resolve import resolve
+from server.concepts import reported_parameters
 from server.schemas.candidates import CandidateDetail, CandidateOut, Inherited, JudgedBy, NetworkOut, ResolvedBlockOut
 from server.schemas.common import Progress
 from server.schemas.devices import DeviceOut
@@ -188,13 +187,9 @@ def search_summary(row: Search, dataset_name: str, device_name: str, progress: S
         id=row.id, status=row.status,
         status_reason=row.status_reason, dataset=dataset_name, dataset_snapshot=row.dataset_snapshot,
         measure_on_board=row.measure_on_board, precision=row.precision, constraints=list(row.constraints),
-        objective=row.objective, final_front=(row.strategy_params or {}).get(FINAL_FRONT.name)
-        if FINAL_FRONT in objective_of(row).parameters else None,
-        strategy=row.strategy,
-        mutation=row.mutation_reach, fidelity=row.fidelity,
-        eta=eta_of(row) if row.fidelity == HALVING else None, rung_epochs=list(rungs_of(row)),
-        inherit=row.inherit, population=(row.strategy_params or {}).get("population"),
-        sample_size=(row.strategy_params or {}).get("sample_size"), budget=budget,
+        objective=row.objective, strategy=row.strategy, mutation=row.mutation_reach, fidelity=row.fidelity,
+        **reported_parameters(row.strategy_params), rung_epochs=list(rungs_of(row)), inherit=row.inherit,
+        budget=budget,
         device=device_name,
         flops_multipliers=list(row.flops_multipliers), base_flops=row.base_flops, generations=row.generations,
         children=row.children, epochs=row.epochs, seed=row.seed, batch_size=recipe.batch_size, lr=recipe.lr,

@@ -65,6 +65,7 @@ from server.concepts import (
     concept_params,
     concept_problems,
     parameter_fields,
+    reported_parameter_fields,
     run_strategy,
     strategy_owners,
 )
@@ -282,24 +283,25 @@ class TrainingBudget(Out):
                                  "CPU seconds)")
 
 
-class SearchSummary(Out):
+class _SearchSummaryFields(Out):
+    """A search as listed: its request, resolved, its status, progress and training budget.
+
+    Every registered strategy's, fidelity's and objective's parameter is a field too (``population``,
+    ``sample_size``, ``eta``, ``final_front``, ...: :func:`server.concepts.reported_parameter_fields`), the value the
+    search ran with or ``null``.
+    """
+
     id: int = Field(description="Search id")
     status: SearchStatus = Field(description=spelled(SearchStatus))
     status_reason: str | None = Field(description="Why the search ended as it did")
     dataset: str = Field(description="Dataset name")
     objective: ObjectiveOut
-    final_front: int | None = Field(description="pareto: how many front members get a final training, spread along "
-                                    "latency (null under threshold)")
     strategy: StrategyOut
     mutation: ReachOut
     fidelity: FidelityOut
-    eta: int | None = Field(description="halving: the share 1/eta of a rung's children that go on")
     rung_epochs: list[int] = Field(description="The epochs each rung trains a child up to (one rung, the recipe's "
                                    "epochs, under full fidelity)")
     inherit: bool = Field(description="Whether children start from their parent's trained weights")
-    population: int | None = Field(description="aging: the population P (the most recent trained children); nsga2: "
-                                   "the population kept by non-dominated sorting")
-    sample_size: int | None = Field(description="aging: the tournament sample S")
     budget: TrainingBudget = Field(description="The training its children have cost so far")
     measure_on_board: bool = Field(description="Whether final models are measured on the team's board")
     precision: PrecisionOut
@@ -327,6 +329,14 @@ class SearchSummary(Out):
     created_at: datetime = Field(description="UTC")
     started_at: datetime | None = Field(description="UTC")
     finished_at: datetime | None = Field(description="UTC")
+
+
+if TYPE_CHECKING:
+    SearchSummary = _SearchSummaryFields
+else:  # a field per registered parameter, as the request has
+    SearchSummary = create_model("SearchSummary", __base__=_SearchSummaryFields,
+                                 __doc__=_SearchSummaryFields.__doc__, __module__=__name__,
+                                 **reported_parameter_fields())
 
 
 class SearchOut(SearchSummary):
