@@ -19,12 +19,19 @@ from collections.abc import Mapping, Sequence
 from collections.abc import Set as AbstractSet
 
 from search_space.constraints import Limits
-from search_space.genome import Genome
-from search_space.mutation import MutationReach, Offspring, Proposal, _check_reach, _Mutator, collect_children
+from search_space.mutation import MutationReach, Offspring, collect_children
 from search_space.reaches import STEP
 from search_space.registry import Parameter, Problem
 from search_space.space import SearchSpace
-from search_space.strategies.base import STRATEGIES, Admitting, Member, Proposing, Strategy, smallest_fits
+from search_space.strategies.base import (
+    STRATEGIES,
+    Admitting,
+    Member,
+    Proposing,
+    Strategy,
+    smallest_fits,
+    winners_mutated,
+)
 from search_space.strategies.random_sampling import sample_generation
 
 AGING_ATTEMPTS_PER_CHILD = 50
@@ -102,18 +109,8 @@ def aging_children(
         raise ValueError("population: must hold at least one member")
     if sample_size < 1:
         raise ValueError(f"sample_size: must be at least 1 (got {sample_size})")
-    _check_reach(mutation)
+    propose = winners_mutated(lambda: tournament(population, sample_size, rng), space, mutation, rng)
     limit = max_attempts if max_attempts is not None else AGING_ATTEMPTS_PER_CHILD * n_children
-    mutators: dict[Genome, _Mutator] = {}
-
-    def propose() -> Proposal:
-        parent = tournament(population, sample_size, rng)
-        mutator = mutators.get(parent.genome)
-        if mutator is None:
-            mutator = mutators[parent.genome] = _Mutator(parent.genome, space, mutation)
-        m = mutator.draw(rng)
-        return Proposal(m.child, m.action, parent.id)
-
     tries = f"mutations of tournament winners (population {len(population)}, sample {sample_size})"
     return collect_children(propose, n_children, limits, limit, tries, seen)
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import random
 from abc import ABC, abstractmethod
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from collections.abc import Set as AbstractSet
 from dataclasses import dataclass
 from typing import Protocol
@@ -19,7 +19,7 @@ from typing import Protocol
 from search_space.constraints import CONSTRAINTS, LATENCY, Limits
 from search_space.cost import genome_flops
 from search_space.genome import Genome
-from search_space.mutation import Offspring
+from search_space.mutation import MutationReach, Offspring, Proposal, _check_reach, _Mutator
 from search_space.pareto import Objectives
 from search_space.registry import Parameter, Problem, Registry
 from search_space.space import SearchSpace, minimal_parent
@@ -169,3 +169,21 @@ def memory_problems(admitting: Admitting) -> list[Problem]:
             problems.append((("constraints",), f"{name}: the smallest network of this search space "
                              f"{constraint.shortfall(value, limit, limits.precision)}"))
     return problems
+
+
+def winners_mutated(pick: Callable[[], Member], space: SearchSpace, mutation: MutationReach,
+                    rng: random.Random) -> Callable[[], Proposal]:
+    """Proposals that each mutate the member ``pick`` chooses (a tournament's winner) with ``mutation``'s reach,
+    naming it as the parent; the mutations possible from a member are worked out once, however often it wins."""
+    _check_reach(mutation)
+    mutators: dict[Genome, _Mutator] = {}
+
+    def propose() -> Proposal:
+        parent = pick()
+        mutator = mutators.get(parent.genome)
+        if mutator is None:
+            mutator = mutators[parent.genome] = _Mutator(parent.genome, space, mutation)
+        m = mutator.draw(rng)
+        return Proposal(m.child, m.action, parent.id)
+
+    return propose

@@ -27,14 +27,13 @@ from collections.abc import Sequence
 from collections.abc import Set as AbstractSet
 
 from search_space.constraints import Limits
-from search_space.genome import Genome
-from search_space.mutation import MutationReach, Offspring, Proposal, _check_reach, _Mutator, collect_children
+from search_space.mutation import MutationReach, Offspring, collect_children
 from search_space.pareto import Point, binary_tournament, standings, survivor_selection
 from search_space.reaches import STEP
 from search_space.registry import Problem
 from search_space.space import SearchSpace
 from search_space.strategies.aging import POPULATION
-from search_space.strategies.base import Admitting, Member, Proposing, Strategy, smallest_fits
+from search_space.strategies.base import Admitting, Member, Proposing, Strategy, smallest_fits, winners_mutated
 from search_space.strategies.random_sampling import sample_generation
 
 NSGA2_ATTEMPTS_PER_CHILD = 50
@@ -95,20 +94,10 @@ def nsga2_children(
     """
     if not population:
         raise ValueError("population: must hold at least one member")
-    _check_reach(mutation)
     members = _youngest_first(population)
     standing = standings([_point(m) for m in members])
+    propose = winners_mutated(lambda: members[binary_tournament(standing, rng)], space, mutation, rng)
     limit = max_attempts if max_attempts is not None else NSGA2_ATTEMPTS_PER_CHILD * n_children
-    mutators: dict[Genome, _Mutator] = {}
-
-    def propose() -> Proposal:
-        parent = members[binary_tournament(standing, rng)]
-        mutator = mutators.get(parent.genome)
-        if mutator is None:
-            mutator = mutators[parent.genome] = _Mutator(parent.genome, space, mutation)
-        m = mutator.draw(rng)
-        return Proposal(m.child, m.action, parent.id)
-
     tries = f"mutations of binary tournament winners (population {len(population)})"
     return collect_children(propose, n_children, limits, limit, tries, seen)
 
