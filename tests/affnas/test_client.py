@@ -22,12 +22,6 @@ from server.main import create_app
 from testkit.livehttp import serve_in_thread
 
 
-@pytest.fixture(autouse=True)
-def _no_client_environment(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.delenv("AFFNAS_URL", raising=False)
-    monkeypatch.delenv("AFFNAS_KEY", raising=False)
-
-
 def not_affnas() -> FastAPI:
     """A stand-in for some other web server on the URL: JSON of another shape, and a bare 500 page."""
     app = FastAPI()

@@ -15,14 +15,13 @@ import re
 import subprocess
 import sys
 import threading
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import httpx
 import pytest
 
-from affnas.cli import main
 from affnas.client_commands import CLASSES, CSV_FIELDS, RESULT_FIELDS, Screen
 from core.recipe import DEFAULT_RECIPE
 from core.states import SearchStatus
@@ -32,38 +31,18 @@ from server.main import create_app
 from testkit.livehttp import serve_in_thread
 from testkit.services import free_port
 from testkit.waiting import wait_until
+from tests.support.cli import run
 from tests.support.finished import Finished, finished_search, record_predicted_arena
 
 API = "/api/v1"
 
 
-@pytest.fixture(autouse=True)
-def _no_client_environment(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The developer's own ``AFFNAS_URL``/``AFFNAS_KEY`` must not reach these tests."""
-    monkeypatch.delenv("AFFNAS_URL", raising=False)
-    monkeypatch.delenv("AFFNAS_KEY", raising=False)
-
-
-@pytest.fixture
-def base(settings, orchestrator) -> Iterator[str]:
-    """URL of a live server on this test's database."""
-    with serve_in_thread(create_app(settings, orchestrator=orchestrator)) as url:
-        yield url
 
 
 @pytest.fixture
 def finished(store, tmp_path) -> Finished:
     return finished_search(store, tmp_path / "artifacts")
 
-
-def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
-    """``affnas ARGV`` in this process: exit status, stdout, stderr (argparse's exits included)."""
-    try:
-        status = main(list(argv))
-    except SystemExit as exc:
-        status = int(exc.code or 0)
-    out, err = capsys.readouterr()
-    return status, out, err
 
 
 def api_get(base: str, key: str, path: str) -> Any:

@@ -5,46 +5,25 @@ from __future__ import annotations
 
 import json
 import re
-from collections.abc import Iterator
 from typing import Any
 
 import httpx
 import pytest
 
-from affnas.cli import main
 from affnas.client_commands import RESULT_FIELDS
-from server.main import create_app
-from testkit.livehttp import serve_in_thread
+from tests.support.cli import run
 from tests.support.finished import Finished, finished_search
 
 API = "/api/v1"
 PARETO = {"objective": "pareto", "final_front": 2, "population": 4, "constraints": ["latency"]}
 
 
-@pytest.fixture(autouse=True)
-def _no_client_environment(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.delenv("AFFNAS_URL", raising=False)
-    monkeypatch.delenv("AFFNAS_KEY", raising=False)
-
-
-@pytest.fixture
-def base(settings, orchestrator) -> Iterator[str]:
-    with serve_in_thread(create_app(settings, orchestrator=orchestrator)) as url:
-        yield url
 
 
 @pytest.fixture
 def pareto(store, tmp_path) -> Finished:
     return finished_search(store, tmp_path / "artifacts", **PARETO)
 
-
-def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
-    try:
-        status = main(list(argv))
-    except SystemExit as exc:
-        status = int(exc.code or 0)
-    out, err = capsys.readouterr()
-    return status, out, err
 
 
 def api_get(base: str, key: str, path: str) -> Any:

@@ -13,10 +13,10 @@ from typing import Any
 
 import pytest
 
-from affnas.cli import main
 from affnas.submit_options import SUBMIT_ROUTE, flags_of, submit_body, submit_parser
 from core.request_fields import RequestField, request_fields
 from testkit.livehttp import serve_in_thread
+from tests.support.cli import run
 from tests.support.throwaway_request import THROWAWAY_DEFAULTS, throwaway_api, throwaway_document
 
 REQUIRED = ("--dataset", "synthetic", "--generations", "1", "--children", "1", "--epochs", "1")
@@ -25,11 +25,6 @@ CHOSEN = ("--throwaway-choice", "spicy", "--throwaway-choices", "sight,touch", "
 CHOSEN_VALUES = {"throwaway_choice": "spicy", "throwaway_choices": ["sight", "touch"], "throwaway_flag": True,
                  "throwaway_count": 7}
 
-
-@pytest.fixture(autouse=True)
-def _no_client_environment(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.delenv("AFFNAS_URL", raising=False)
-    monkeypatch.delenv("AFFNAS_KEY", raising=False)
 
 
 @pytest.fixture(scope="module")
@@ -81,14 +76,6 @@ def throwaway_server() -> Iterator[tuple[str, list[dict[str, Any]]]]:
     with serve_in_thread(throwaway_api(received)) as url:
         yield url, received
 
-
-def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
-    try:
-        status = main(list(argv))
-    except SystemExit as exc:
-        status = int(exc.code or 0)
-    out, err = capsys.readouterr()
-    return status, out, err
 
 
 def test_a_field_added_to_the_request_model_is_an_option_of_submit(capsys, throwaway_server):
