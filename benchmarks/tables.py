@@ -11,7 +11,8 @@ come from the newest ``strategies-*.json`` (``benchmarks.bench_strategies``), th
 from the newest ``demo-*.json`` (``benchmarks/bench_demo.py``), its time table from every
 ``demo-*.json``, the board's file-size table from the newest ``tflm-*.json``
 (``benchmarks/bench_tflm.py --results``), the fit table from the newest ``fit-*.json``
-(``benchmarks.bench_fit``). Figures over seeds are mean ± sample sd; the seeds
+(``benchmarks.bench_fit``), the pareto table from the newest ``pareto-*.json`` (``benchmarks.bench_pareto``,
+:mod:`benchmarks.table_pareto`). Figures over seeds are mean ± sample sd; the seeds
 column says how many there are.
 """
 
@@ -27,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from benchmarks.bench_strategies import FIRST_TABLE
+from benchmarks.table_pareto import pareto_rows, pareto_source
 from core.states import TFLiteStatus
 from search_space.classes import ACCURACY_KEYS
 
@@ -314,7 +316,7 @@ def tables(results: Path) -> dict[str, str]:
     """Every table the results give, by marker name (a kind with no results file gives none)."""
     out: dict[str, str] = {}
     strategies, demos, tflm = _load(results, "strategies"), _load(results, "demo"), _load(results, "tflm")
-    fit = _load(results, "fit")
+    fit, pareto = _load(results, "fit"), _load(results, "pareto")
     if strategies:
         name, record = strategies[-1]
         ran = record["settings"]["configs"]
@@ -334,6 +336,9 @@ def tables(results: Path) -> dict[str, str]:
     if fit:
         name, record = fit[-1]
         out["fit"] = "\n".join([*fit_rows(record), "", fit_source(record, name)])
+    if pareto:
+        name, record = pareto[-1]
+        out["pareto"] = "\n".join([*pareto_rows(record), "", pareto_source(record, name, _searches_source)])
     return out
 
 
