@@ -42,7 +42,8 @@ def test_demo_runs_a_search_and_writes_its_report(tmp_path: Path) -> None:
     html = html_path.read_text()
     assert f"HTML report (plots and tables, opens offline) written to {html_path}" in out
     assert html.startswith("<!doctype html>") and 'id="affnas-report"' in html and "Plotly" in html
-    assert sorted(p.name for p in (data_dir / "artifacts").glob("search-1/run-*/final-*/model.onnx")) == ["model.onnx"] * 2
+    onnx_files = (data_dir / "artifacts").glob("search-1/run-*/final-*/model.onnx")  # a final model's own files
+    assert sorted(p.name for p in onnx_files) == ["model.onnx"] * 2
 
 
 def test_a_terminated_demo_stops_the_processes_it_started(tmp_path: Path) -> None:
