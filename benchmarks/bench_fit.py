@@ -46,7 +46,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from benchmarks.inprocess import drive, open_store, results_path, run_searches, search_arguments
+from benchmarks.inprocess import (
+    dataset_arguments,
+    dataset_spec,
+    drive,
+    open_store,
+    results_path,
+    run_searches,
+    search_arguments,
+)
 from benchmarks.records import provenance
 from search_space.constraints import DEFAULT_CONSTRAINTS, LATENCY, REJECTED_OVER_THRESHOLD
 
@@ -72,15 +80,6 @@ def rejected_by(reasons: Iterable[str | None]) -> dict[str, int]:
             head = reason.split(":", 1)[0]
             counts[LATENCY if head == REJECTED_OVER_THRESHOLD else head] += 1
     return dict(sorted(counts.items()))
-
-
-def dataset_spec(images: int) -> Any:
-    """The built-in ``synthetic`` dataset, or a synthetic one of ``images`` images (the same generator)."""
-    from core.datasets.catalog import BUILTIN, SYNTHETIC, SYNTHETIC_IMAGES, DatasetSpec
-
-    if images == SYNTHETIC_IMAGES:
-        return BUILTIN[SYNTHETIC]
-    return DatasetSpec(f"{SYNTHETIC}-{images}", SYNTHETIC, options={"n_images": images})
 
 
 @dataclass
@@ -182,14 +181,12 @@ def _described(r: dict[str, Any]) -> str:
 
 
 def main() -> int:
-    from core.datasets.catalog import SYNTHETIC_IMAGES
     from search_space.precisions import PRECISIONS
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0] if __doc__ else None)
     search_arguments(parser, generations=2, epochs=1, name="fit")
     parser.add_argument("--final-epochs", type=int, default=1)
-    parser.add_argument("--images", type=int, default=SYNTHETIC_IMAGES,
-                        help=f"images of the synthetic dataset ({SYNTHETIC_IMAGES}: the built-in synthetic)")
+    dataset_arguments(parser)
     parser.add_argument("--strategy", default="random")
     parser.add_argument("--mutation", default="step")
     parser.add_argument("--multipliers", type=float, nargs="+", default=list(MULTIPLIERS))

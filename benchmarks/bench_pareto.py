@@ -40,8 +40,15 @@ import time
 from pathlib import Path
 from typing import Any
 
-from benchmarks.bench_fit import dataset_spec
-from benchmarks.inprocess import drive, open_store, results_path, run_searches, search_arguments
+from benchmarks.inprocess import (
+    dataset_arguments,
+    dataset_spec,
+    drive,
+    open_store,
+    results_path,
+    run_searches,
+    search_arguments,
+)
 from benchmarks.records import provenance
 
 MULTIPLIERS = (0.25, 0.5, 1.0, 2.0, 4.0)
@@ -202,13 +209,11 @@ def _described(r: dict[str, Any]) -> str:
 
 
 def main() -> int:
-    from core.datasets.catalog import SYNTHETIC_IMAGES
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0] if __doc__ else None)
     search_arguments(parser, generations=2, epochs=1, name="pareto")
     parser.add_argument("--retrain-epochs", type=int, default=3)
-    parser.add_argument("--images", type=int, default=SYNTHETIC_IMAGES,
-                        help=f"images of the synthetic dataset ({SYNTHETIC_IMAGES}: the built-in synthetic)")
+    dataset_arguments(parser)
     parser.add_argument("--multipliers", type=float, nargs="+", default=list(MULTIPLIERS))
     ns = parser.parse_args()
     args = {"generations": ns.generations, "children": ns.children, "epochs": ns.epochs,

@@ -78,6 +78,23 @@ def search_arguments(parser: argparse.ArgumentParser, *, generations: int, epoch
     parser.add_argument("--out", type=Path, help=f"the results file (default: benchmarks/results/{name}-<UTC>.json)")
 
 
+def dataset_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--images``: the size of the synthetic dataset the searches run on (:func:`dataset_spec`)."""
+    from core.datasets.catalog import SYNTHETIC_IMAGES
+
+    parser.add_argument("--images", type=int, default=SYNTHETIC_IMAGES,
+                        help=f"images of the synthetic dataset ({SYNTHETIC_IMAGES}: the built-in synthetic)")
+
+
+def dataset_spec(images: int) -> Any:
+    """The built-in ``synthetic`` dataset, or a synthetic one of ``images`` images (the same generator)."""
+    from core.datasets.catalog import BUILTIN, SYNTHETIC, SYNTHETIC_IMAGES, DatasetSpec
+
+    if images == SYNTHETIC_IMAGES:
+        return BUILTIN[SYNTHETIC]
+    return DatasetSpec(f"{SYNTHETIC}-{images}", SYNTHETIC, options={"n_images": images})
+
+
 def results_path(out: Path | None, name: str) -> Path:
     return out or RESULTS / f"{name}-{datetime.now(UTC):%Y%m%d-%H%M}.json"
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from benchmarks import bench_fit as bench
-from core.datasets.catalog import BUILTIN, SYNTHETIC
 from search_space.constraints import DEFAULT_CONSTRAINTS
 
 
@@ -24,9 +23,3 @@ def test_rejections_are_counted_by_the_constraint_their_reason_names():
                "sram: 500,000 > 327,680 bytes (int8 arena)", "flash: 2,000,000 > 1,048,576 bytes (int8 .tflite)", ""]
     assert bench.rejected_by(reasons) == {"flash": 1, "latency": 1, "sram": 2}
     assert bench.rejected_by([None, None]) == {}
-
-
-def test_the_dataset_is_the_builtin_synthetic_or_a_smaller_one_of_the_same_generator():
-    assert bench.dataset_spec(3000) is BUILTIN[SYNTHETIC]
-    small = bench.dataset_spec(600)
-    assert (small.name, small.kind, small.options, small.path) == ("synthetic-600", SYNTHETIC, {"n_images": 600}, None)

@@ -7,7 +7,7 @@ from pathlib import Path
 from sqlalchemy import select
 
 from benchmarks import inprocess
-from core.datasets.catalog import BUILTIN
+from core.datasets.catalog import BUILTIN, SYNTHETIC
 from core.db.models import Candidate, FinalModel, Run
 from core.orchestrator import create_search
 from core.states import FinalStatus
@@ -62,3 +62,10 @@ def test_drive_leaves_the_final_trainings_queued_without_a_place_for_their_files
     with store.session_factory() as s:
         finals = s.scalars(select(FinalModel).join(Run).where(Run.search_id == search_id)).all()
     assert trainer.final_dirs == [] and sorted(f.status for f in finals) == [FinalStatus.QUEUED] * 2
+
+
+def test_the_dataset_is_the_builtin_synthetic_or_a_smaller_one_of_the_same_generator():
+    assert inprocess.dataset_spec(3000) is BUILTIN[SYNTHETIC]
+    small = inprocess.dataset_spec(600)
+    assert (small.name, small.kind, small.options, small.path) == ("synthetic-600", SYNTHETIC, {"n_images": 600}, None)
+
