@@ -20,6 +20,7 @@ records of them.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Mapping
+from functools import cache
 from typing import Annotated, Any, Protocol
 
 from pydantic import Field, GetCoreSchemaHandler, GetJsonSchemaHandler
@@ -156,10 +157,15 @@ def reported_parameter_fields() -> dict[str, Any]:
             for name, p in seen.items()}
 
 
+@cache
+def _reported_names() -> tuple[str, ...]:
+    """The parameters a search reports: the fields :func:`reported_parameter_fields` gave the model at import."""
+    return tuple(_registered_parameters()[0])
+
+
 def reported_parameters(stored: Mapping[str, int] | None) -> dict[str, int | None]:
-    """Every registered parameter's value in a search's stored parameters (``None`` where it has none)."""
-    names, _ = _registered_parameters()
-    return {name: (stored or {}).get(name) for name in names}
+    """Every reported parameter's value in a search's stored parameters (``None`` where it has none)."""
+    return {name: (stored or {}).get(name) for name in _reported_names()}
 
 
 def parameter_fields() -> dict[str, Any]:
