@@ -19,6 +19,7 @@ from search_space.objectives import OBJECTIVES, Objective
 from search_space.precisions import PRECISIONS
 from search_space.reaches import REACHES
 from search_space.registry import Parameter
+from search_space.starts import STARTS
 from search_space.strategies import STRATEGIES, Strategy
 
 
@@ -105,6 +106,6 @@ def parameters() -> list[OwnedParameter]:
     return owned
 
 
-__all__ = ["ALL_STRATEGIES", "CONSTRAINTS", "FIDELITIES", "OBJECTIVES", "PRECISIONS", "REACHES", "STRATEGIES",
+__all__ = ["ALL_STRATEGIES", "CONSTRAINTS", "FIDELITIES", "OBJECTIVES", "PRECISIONS", "REACHES", "STARTS", "STRATEGIES",
            "OwnedParameter", "StrategyChoices", "choosing_objectives", "objective_of", "own_strategy", "parameters",
            "strategy_of"]

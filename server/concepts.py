@@ -1,8 +1,8 @@
-"""The search request's objective, strategy, mutation reach, fidelity, precision and constraints, from the
+"""The search request's objective, strategy, mutation reach, fidelity, precision, start and constraints, from the
 registries of ``search_space``.
 
 :data:`ObjectiveName`, :data:`StrategyName`, :data:`ReachName`, :data:`FidelityName`,
-:data:`PrecisionName` and :data:`ConstraintName` are strings checked against their registry
+:data:`PrecisionName`, :data:`StartName` and :data:`ConstraintName` are strings checked against their registry
 when a request is validated, and documented in OpenAPI with the names registered when the
 document is built (so a strategy registered after this module was imported is accepted and
 listed too). An unknown name is refused as a ``Literal`` refuses it (``literal_error``,
@@ -35,6 +35,7 @@ from search_space.concepts import (
     OBJECTIVES,
     PRECISIONS,
     REACHES,
+    STARTS,
     STRATEGIES,
     choosing_objectives,
     own_strategy,
@@ -116,6 +117,7 @@ ReachName = Annotated[str, Registered(REACHES, lambda r: f"How far a mutation mo
 FidelityName = Annotated[str, Registered(FIDELITIES, lambda r: f"How long children train: {_choices(r)}")]
 PrecisionName = Annotated[str, Registered(PRECISIONS, lambda r: f"The format the team ships, which children's "
                                           f"predicted memory and the deliverable are of: {_choices(r)}")]
+StartName = Annotated[str, Registered(STARTS, lambda r: f"Where each run starts: {_choices(r)}")]
 ConstraintName = Annotated[str, Registered(CONSTRAINTS, lambda r: f"What a child must satisfy to be trained: "
                                            f"{_listed(r)}")]
 
@@ -125,6 +127,7 @@ StrategyOut = Annotated[str, Registered(ALL_STRATEGIES, lambda r: f"How runs pro
 ReachOut = Annotated[str, Registered(REACHES, lambda r: f"How far a mutation moves: {', '.join(r.names())}")]
 FidelityOut = Annotated[str, Registered(FIDELITIES, lambda r: f"How long children train: {_listed(r)}")]
 PrecisionOut = Annotated[str, Registered(PRECISIONS, lambda r: f"The format the team ships: {', '.join(r.names())}")]
+StartOut = Annotated[str, Registered(STARTS, lambda r: f"Where each run started: {', '.join(r.names())}")]
 ConstraintOut = Annotated[str, Registered(CONSTRAINTS, lambda r: f"A constraint every trained child met: "
                                           f"{_listed(r)}")]
 

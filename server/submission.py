@@ -32,4 +32,5 @@ def new_search(
         mutation_reach=request.mutation,
         fidelity=request.fidelity, inherit=request.inherit, strategy_params=request.strategy_params(),
         precision=request.precision, constraints=tuple(request.constraints), dataset_snapshot=dataset_snapshot,
+        predictor=request.predictor, start=request.start, warm_start=request.warm_start, prune=request.prune,
     )

@@ -73,6 +73,8 @@ def candidate_out(row: CandidateLike, device_names: Mapping[int, str]) -> Candid
         val_accuracy=val_accuracy_of(row), val_miou=row.val_miou,
         val_loss=row.val_loss, penalty=row.penalty, epochs_run=row.epochs_run, train_seconds=row.train_seconds,
         rung=row.rung, epochs_target=row.epochs_target, fully_trained=row.fully_trained,
+        predicted_accuracy=row.predicted_accuracy, proxies=row.proxies, pruned=row.prune_reason is not None,
+        prune_reason=row.prune_reason,
         inherited=Inherited.model_construct(**row.inherited) if row.inherited else None,
         worker=row.worker, progress=progress(row.progress_epoch, row.progress_loss), cached_from=row.cached_from_id,
         error=row.error, created_at=row.created_at, started_at=row.started_at, finished_at=row.finished_at,
@@ -176,6 +178,7 @@ def run_out(
         predicted_latency_budget_s=device.profile().predicted_latency_s(row.flops_threshold), status=row.status,
         generation=row.generation, best=candidate_out(best, device_names) if best is not None else None,
         candidate_counts=counts, final=finals[0] if finals else None, finals=list(finals),
+        started_from=row.started_from,
         error=row.error, created_at=row.created_at, started_at=row.started_at, finished_at=row.finished_at,
     )
 
@@ -187,6 +190,7 @@ def search_summary(row: Search, dataset_name: str, device_name: str, progress: S
         id=row.id, status=row.status,
         status_reason=row.status_reason, dataset=dataset_name, dataset_snapshot=row.dataset_snapshot,
         measure_on_board=row.measure_on_board, precision=row.precision, constraints=list(row.constraints),
+        predictor=row.predictor, start=row.start, warm_start=row.warm_start, prune=row.prune,
         objective=row.objective, strategy=row.strategy, mutation=row.mutation_reach, fidelity=row.fidelity,
         **reported_parameters(row.strategy_params), rung_epochs=list(rungs_of(row)), inherit=row.inherit,
         budget=budget,

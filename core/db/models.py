@@ -12,7 +12,8 @@ Statuses are short strings checked by a constraint built from the enums of
 :mod:`core.states`, and read back as members of those enums; a search's objective, strategy, mutation
 reach, fidelity and precision are names of the registries of :mod:`search_space.registry`, their form
 checked by a constraint (:mod:`core.db.base`). The declarative base is :mod:`core.db.base`;
-the final models' tables are :mod:`core.db.finals`. Every timestamp is
+the teams', keys', datasets' and device profiles' tables are :mod:`core.db.catalog`, the final models'
+tables :mod:`core.db.finals`. Every timestamp is
 timezone-aware UTC. ``runs``, ``generations`` and ``candidates`` reference each other (a
 run's parent and best candidate, a generation's parent and selected child); those
 foreign keys are created after the tables (``use_alter``) so both PostgreSQL and SQLite
@@ -41,92 +42,20 @@ from sqlalchemy import (
 )
 from sqlalchemy.orm import Mapped, mapped_column
 
-from core.datasets.catalog import DatasetSpec
 from core.db.base import ID_MAX, NAMING_CONVENTION, Base, name_check, status_check
+from core.db.catalog import ApiKey, Dataset, DeviceProfileRow, Team
 from core.db.finals import BoardMeasurement, FinalArtifact, FinalModel
 from core.db.types import StatusType, utcnow
 from core.results import EvaluationResult, ValAccuracy
 from core.states import CandidateStatus, GenerationStatus, RunStatus, SearchStatus
 from search_space.constraints import DEFAULT_CONSTRAINTS
-from search_space.devices import DeviceProfile
 from search_space.fidelity import FIDELITIES
 from search_space.objectives import OBJECTIVES
 from search_space.precisions import PRECISIONS
 from search_space.reaches import REACHES
 from search_space.registry import MAX_NAME_LENGTH
+from search_space.starts import STARTS
 from search_space.strategies import STRATEGIES
-
-
-class Team(Base):
-    __tablename__ = "teams"
-
-    id: Mapped[int] = mapped_column(Integer, primary_key=True)
-    name: Mapped[str] = mapped_column(String(100), unique=True)
-    created_at: Mapped[datetime] = mapped_column(default=utcnow)
-
-
-class ApiKey(Base):
-    """A team's bearer key: only ``key_hash`` (sha256 hex of the key) is stored."""
-
-    __tablename__ = "api_keys"
-
-    id: Mapped[int] = mapped_column(Integer, primary_key=True)
-    team_id: Mapped[int] = mapped_column(ForeignKey("teams.id", ondelete="CASCADE"), index=True)
-    key_hash: Mapped[str] = mapped_column(String(64), unique=True)
-    key_prefix: Mapped[str] = mapped_column(String(16), index=True)
-    created_at: Mapped[datetime] = mapped_column(default=utcnow)
-    revoked_at: Mapped[datetime | None] = mapped_column(default=None)
-
-
-class Dataset(Base):
-    """A snapshot of the catalog entry a search named (upserted on submission)."""
-
-    __tablename__ = "datasets"
-
-    id: Mapped[int] = mapped_column(Integer, primary_key=True)
-    name: Mapped[str] = mapped_column(String(64), unique=True)
-    kind: Mapped[str] = mapped_column(String(32))
-    path: Mapped[str | None] = mapped_column(Text, default=None)
-    options: Mapped[dict[str, Any]] = mapped_column(default=dict)
-    created_at: Mapped[datetime] = mapped_column(default=utcnow)
-
-    def spec(self) -> DatasetSpec:
-        """The catalog entry as it was when a search named it."""
-        return DatasetSpec.from_dict({"name": self.name, "kind": self.kind, "path": self.path, "options": self.options})
-
-
-class DeviceProfileRow(Base):
-    """A board's Flops → latency model and memories (``search_space.devices.DeviceProfile``), never updated.
-
-    ``team_id`` NULL: the snapshot of a built-in profile (``search_space.devices.DEVICES``),
-    written when a search first names it; one row per built-in name. Otherwise a team's own
-    profile, given or calibrated through ``/devices``; its name is unique within the team.
-    A calibrated profile keeps its fit: R², the worst absolute error and the measured
-    ``[flops, latency_s]`` pairs.
-    """
-
-    __tablename__ = "device_profiles"
-    __table_args__ = (
-        UniqueConstraint("team_id", "name"),
-        Index("uq_device_profiles_builtin_name", "name", unique=True,
-              postgresql_where=text("team_id IS NULL"), sqlite_where=text("team_id IS NULL")),
-    )
-
-    id: Mapped[int] = mapped_column(Integer, primary_key=True)
-    team_id: Mapped[int | None] = mapped_column(ForeignKey("teams.id"), default=None)
-    name: Mapped[str] = mapped_column(String(64))
-    seconds_per_mflop: Mapped[float] = mapped_column(Float)
-    intercept_s: Mapped[float] = mapped_column(Float)
-    sram_bytes: Mapped[int] = mapped_column(BigInteger)
-    flash_bytes: Mapped[int] = mapped_column(BigInteger)
-    r_squared: Mapped[float | None] = mapped_column(Float, default=None)
-    max_abs_error_s: Mapped[float | None] = mapped_column(Float, default=None)
-    measurements: Mapped[list[Any] | None] = mapped_column(default=None)
-    """The ``[flops, latency_s]`` pairs a calibrated profile was fitted to (NULL: given, not fitted)."""
-
-    def profile(self) -> DeviceProfile:
-        return DeviceProfile(name=self.name, seconds_per_mflop=self.seconds_per_mflop, intercept_s=self.intercept_s,
-                             sram_bytes=self.sram_bytes, flash_bytes=self.flash_bytes)
 
 
 class Search(Base):
@@ -140,6 +69,7 @@ class Search(Base):
         name_check("fidelity"),
         name_check("precision"),
         name_check("objective"),
+        name_check("start"),
         Index(None, "team_id", "created_at"),
     )
 
@@ -188,6 +118,17 @@ class Search(Base):
     constraints: Mapped[list[Any]] = mapped_column(default=lambda: list(DEFAULT_CONSTRAINTS))
     """What a child must meet to be trained, in registration order: names of
     :data:`search_space.constraints.CONSTRAINTS` (a search older than migration 0011: ``["latency"]``)."""
+    predictor: Mapped[bool] = mapped_column(Boolean, default=False, server_default=false())
+    """Whether a performance predictor fitted on the team's trained candidates chooses which proposed children
+    train (:attr:`Generation.predictor` says what it did in each generation)."""
+    start: Mapped[str] = mapped_column(String(MAX_NAME_LENGTH), default=STARTS.default, server_default=STARTS.default)
+    """Where each run starts: a name of :data:`search_space.starts.STARTS` (a search older than migration 0013:
+    ``minimal``)."""
+    warm_start: Mapped[bool] = mapped_column(Boolean, default=False, server_default=false())
+    """Whether each run starts from the team's best trained candidates on the dataset (:attr:`Run.started_from`)."""
+    prune: Mapped[bool] = mapped_column(Boolean, default=False, server_default=false())
+    """Whether a child whose learning curve cannot reach its generation's best stops early
+    (:attr:`Candidate.prune_reason`)."""
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     started_at: Mapped[datetime | None] = mapped_column(default=None)
     finished_at: Mapped[datetime | None] = mapped_column(default=None)
@@ -215,6 +156,9 @@ class Run(Base):
         ForeignKey("candidates.id", use_alter=True, ondelete="SET NULL"), default=None
     )
     error: Mapped[str | None] = mapped_column(Text, default=None)
+    started_from: Mapped[list[Any] | None] = mapped_column(default=None)
+    """The ids of the candidates (of the team's earlier searches) a ``warm_start`` run started from, best first;
+    NULL: it started as its search's ``start`` says."""
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     started_at: Mapped[datetime | None] = mapped_column(default=None)
     finished_at: Mapped[datetime | None] = mapped_column(default=None)
@@ -242,6 +186,10 @@ class Generation(Base):
     attempts: Mapped[int] = mapped_column(Integer, default=0)
     rung: Mapped[int] = mapped_column(Integer, default=0, server_default=text("0"))
     """The rung of successive halving its children are at (0 under full fidelity)."""
+    predictor: Mapped[dict[str, Any] | None] = mapped_column(default=None)
+    """What the performance predictor did when the generation was proposed (a ``predictor`` search): what it was
+    fitted on and how many proposals it ranked, or why it could not fit and the strategy's own proposals were
+    trained instead; NULL: no predictor."""
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     closed_at: Mapped[datetime | None] = mapped_column(default=None)
 
@@ -320,6 +268,14 @@ class Candidate(Base):
     """False while its result is of a halving rung below the recipe's epochs: it may not be a parent or best."""
     inherited: Mapped[dict[str, Any] | None] = mapped_column(default=None)
     """What it took from its parent's trained weights (weight inheritance; NULL: fresh weights)."""
+    predicted_accuracy: Mapped[float | None] = mapped_column(Float, default=None)
+    """The mean validation accuracy the search's performance predictor expected before it trained (NULL: no
+    predictor ranked it)."""
+    proxies: Mapped[dict[str, Any] | None] = mapped_column(default=None)
+    """Zero-cost proxies of its untrained network, from one batch (name → score; NULL: not computed)."""
+    prune_reason: Mapped[str | None] = mapped_column(Text, default=None)
+    """Why its training stopped early (a ``prune`` search): its curve could not plausibly reach its generation's
+    best; its result is then of ``epochs_run`` epochs and it is not ``fully_trained``. NULL: not pruned."""
     worker: Mapped[str | None] = mapped_column(Text, default=None)
     job_id: Mapped[str | None] = mapped_column(Text, default=None)
     attempts: Mapped[int] = mapped_column(Integer, default=0)

@@ -25,6 +25,7 @@ from search_space.objectives import OBJECTIVES
 from search_space.precisions import PRECISIONS
 from search_space.reaches import REACHES, STEP
 from search_space.space import SearchSpace, minimal_parent
+from search_space.starts import STARTS
 from search_space.strategies import EVOLUTION
 
 CANCELLED_BEFORE_TRAINING = "cancelled before training"
@@ -73,6 +74,14 @@ class NewSearch:
     constraints: tuple[str, ...] = DEFAULT_CONSTRAINTS
     """What a child must meet to be trained: names of :data:`search_space.constraints.CONSTRAINTS`, ``latency``
     among them (recorded in registration order)."""
+    predictor: bool = False
+    """Whether a performance predictor chooses which proposed children train."""
+    start: str = STARTS.default
+    """Where each run starts: a name of :data:`search_space.starts.STARTS`."""
+    warm_start: bool = False
+    """Whether each run starts from the team's best trained candidates on the dataset."""
+    prune: bool = False
+    """Whether children whose learning curve cannot reach their generation's best stop early."""
 
 
 def create_search(session: Session, new: NewSearch) -> int:
@@ -86,7 +95,7 @@ def create_search(session: Session, new: NewSearch) -> int:
     """
     objective = OBJECTIVES.get(new.objective)
     strategy_of(new.objective, new.strategy), REACHES.get(new.mutation_reach), FIDELITIES.get(new.fidelity)
-    PRECISIONS.get(new.precision)
+    PRECISIONS.get(new.precision), STARTS.get(new.start)
     problem = constraints_problem(new.constraints)
     if problem is not None:
         raise ValueError(f"{CONSTRAINTS.concept}s: {problem}")
@@ -114,6 +123,10 @@ def create_search(session: Session, new: NewSearch) -> int:
         precision=new.precision,
         constraints=list(in_order(new.constraints)),
         dataset_snapshot=new.dataset_snapshot,
+        predictor=new.predictor,
+        start=new.start,
+        warm_start=new.warm_start,
+        prune=new.prune,
     )
     session.add(search)
     session.flush()

@@ -82,6 +82,14 @@ class CandidateOut(Out):
                                 "halving child at a lower rung, which may not be the parent or the best)")
     inherited: Inherited | None = Field(description="What it took from its parent's trained weights (inherit; "
                                         "null: fresh weights)")
+    predicted_accuracy: float | None = Field(description="The mean validation accuracy the search's performance "
+                                             "predictor expected before it trained (null: no predictor ranked it)")
+    proxies: dict[str, float] | None = Field(description="Zero-cost proxies of its untrained network, scored on one "
+                                             "batch, by name (null: not computed)")
+    pruned: bool = Field(description="Whether its training stopped early because its learning curve could not "
+                         "plausibly reach its generation's best (prune); its result is then of epochs_run epochs")
+    prune_reason: str | None = Field(description="Why it was pruned: its accuracy, the epochs it trained and the "
+                                     "best it could not reach")
     worker: str | None = Field(description="Name of the worker that trained it")
     progress: Progress | None = Field(description="Training progress while running")
     cached_from: int | None = Field(description="Id of the candidate whose result a cached child reuses")

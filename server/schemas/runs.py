@@ -138,6 +138,9 @@ class RunOut(Out):
     finals: list[FinalOut] = Field(description="Every final training of the run, the best-ranked first: one "
                                    "(threshold), up to final_front members of the front spread along latency "
                                    "(pareto); empty before they are queued")
+    started_from: list[int] | None = Field(description="warm_start: the ids of the team's trained candidates (of "
+                                           "earlier searches) the run started from, best first; null: it started "
+                                           "as the search's start says")
     error: str | None = Field(description="Why the run failed")
     created_at: datetime = Field(description="UTC")
     started_at: datetime | None = Field(description="UTC")

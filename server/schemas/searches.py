@@ -35,7 +35,7 @@ from core.recipe import (
 )
 from core.request_fields import CHOICES_FROM, PARAMETER_OF
 from core.states import SearchStatus, spelled
-from search_space.concepts import FIDELITIES, OBJECTIVES, PRECISIONS, REACHES, STRATEGIES
+from search_space.concepts import FIDELITIES, OBJECTIVES, PRECISIONS, REACHES, STARTS, STRATEGIES
 from search_space.constraints import DEFAULT_CONSTRAINTS, constraints_problem, in_order
 from search_space.devices import (
     BASE_FLOPS,
@@ -60,6 +60,8 @@ from server.concepts import (
     PrecisionOut,
     ReachName,
     ReachOut,
+    StartName,
+    StartOut,
     StrategyName,
     StrategyOut,
     concept_params,
@@ -197,6 +199,20 @@ class _SearchRequestFields(BaseModel):
         description=f"The constraints a child must meet to be trained, distinct, 'latency' among them (default "
         f"all: {', '.join(DEFAULT_CONSTRAINTS)}; [\"latency\"] is the paper's Flops-only search); a child "
         "that breaks one is recorded rejected with the constraint and both figures, never trained")
+    predictor: bool = Field(
+        default=False, strict=True, description="Each generation proposes several times as many children as it "
+        "trains and trains those a performance predictor ranks best (with a share drawn at random, to explore); "
+        "the predictor is fitted on the team's own trained candidates of the same dataset and recipe, and every "
+        "child it ranked reports predicted_accuracy (default false)")
+    start: StartName = STARTS.default
+    warm_start: bool = Field(
+        default=False, strict=True, description="Each run starts from the team's best trained candidates on the same "
+        "dataset that meet its constraints (evolution: the first parent; aging, pareto: the first population) and "
+        "records them as started_from; never another team's (default false)")
+    prune: bool = Field(
+        default=False, strict=True, description="A child whose learning curve cannot plausibly reach its "
+        "generation's best after its first epochs stops early, recorded as pruned with the epochs it trained; it "
+        "is never a parent or a best (default false)")
 
     @field_validator("constraints")
     @classmethod
@@ -305,6 +321,10 @@ class _SearchSummaryFields(Out):
     budget: TrainingBudget = Field(description="The training its children have cost so far")
     measure_on_board: bool = Field(description="Whether final models are measured on the team's board")
     precision: PrecisionOut
+    predictor: bool = Field(description="Whether a performance predictor chose which proposed children train")
+    start: StartOut
+    warm_start: bool = Field(description="Whether runs started from the team's best trained candidates")
+    prune: bool = Field(description="Whether children whose learning curve could not reach the best stopped early")
     constraints: list[ConstraintOut] = Field(description="What a child had to meet to be trained, in the order "
                                              "they are checked")
     dataset_snapshot: str | None = Field(description=(

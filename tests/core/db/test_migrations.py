@@ -41,7 +41,7 @@ def _tables(url):
 def test_upgrade_matches_the_orm_and_downgrade_empties(empty_url):
     assert current_revision(empty_url) is None
     upgrade(empty_url)
-    assert current_revision(empty_url) == head_revision() == "0012"
+    assert current_revision(empty_url) == head_revision() == "0013"
     assert _tables(empty_url) == set(Base.metadata.tables) | {"alembic_version"}
     assert _diff(empty_url) == []
     downgrade(empty_url, "base")
@@ -267,7 +267,8 @@ def test_0012_gives_existing_searches_the_threshold_objective_and_runs_room_for_
             c.execute(text("UPDATE searches SET objective = 'threshold'"))
         with pytest.raises(RuntimeError, match=r"0 search.* and 1 run"):
             downgrade(empty_url, "0011")
-        assert current_revision(empty_url) == "0012"
+        # PostgreSQL rolls the whole failed downgrade back; SQLite keeps the steps before the one that refused
+        assert current_revision(empty_url) == (head_revision() if empty_url.startswith("postgresql") else "0012")
         with engine.begin() as c:
             c.execute(text("DELETE FROM final_models WHERE id = 8"))
         downgrade(empty_url, "0011")
