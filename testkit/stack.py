@@ -168,23 +168,35 @@ class Stack:
                 proc.wait()
 
 
+DATABASES = ("postgresql", "sqlite")
+"""The stores a stack can run on: a PostgreSQL database of its own, or a SQLite file in its directory."""
+
+
 @contextmanager
 def open_stack(tmp_path: Path, n_images: int = SMALL_DATASET_IMAGES, *, redis_url: str | None = None,
-               database_port: int | None = None, env: dict[str, str] | None = None) -> Iterator[Stack]:
+               database_port: int | None = None, env: dict[str, str] | None = None,
+               database: str = "postgresql") -> Iterator[Stack]:
     """A migrated database, an empty Redis database, the API and a team; no workers yet.
 
     ``redis_url``: a Redis of the test's own instead of a claimed database number of the
     shared one; ``database_port``: the processes reach PostgreSQL on this port (a proxy);
-    ``env``: settings to override (``AFFNAS_STALE_AFTER_S`` ...).
+    ``env``: settings to override (``AFFNAS_STALE_AFTER_S`` ...); ``database``: one of
+    :data:`DATABASES` (SQLite: a file every process of the stack shares, the embedded default's store).
     """
-    db_name, database_url = services.create_database("e2e")
-    try:
-        with contextlib.ExitStack() as resources:
-            if redis_url is None:
-                redis_url = services.redis_url(resources.enter_context(services.claimed_redis_db()))
-            yield from _serve(tmp_path, n_images, normalize_url(database_url), redis_url, database_port, env or {})
-    finally:
-        services.drop_database(db_name)
+    if database not in DATABASES:
+        raise ValueError(f"database: one of {', '.join(DATABASES)} (got {database!r})")
+    if database == "sqlite" and database_port is not None:
+        raise ValueError("database_port: a proxy stands only in front of PostgreSQL")
+    with contextlib.ExitStack() as resources:
+        if database == "postgresql":
+            db_name, database_url = services.create_database("e2e")
+            resources.callback(services.drop_database, db_name)
+            database_url = normalize_url(database_url)
+        else:
+            database_url = f"sqlite:///{tmp_path / 'affnas.db'}"
+        if redis_url is None:
+            redis_url = services.redis_url(resources.enter_context(services.claimed_redis_db()))
+        yield from _serve(tmp_path, n_images, database_url, redis_url, database_port, env or {})
 
 
 def _serve(tmp_path: Path, n_images: int, database_url: str, redis_url: str, database_port: int | None,

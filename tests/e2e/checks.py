@@ -11,6 +11,8 @@ or claimed by a job that no longer names it; no final training is left queued or
 
 from __future__ import annotations
 
+import contextlib
+import sqlite3
 from collections import defaultdict
 from typing import Any
 
@@ -63,6 +65,11 @@ def front_of(candidates: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def db_rows(stack: Stack, sql: str) -> list[tuple[Any, ...]]:
+    """The rows ``sql`` selects from the stack's database (PostgreSQL or SQLite)."""
+    if stack.database_url.startswith("sqlite"):
+        path = stack.database_url.removeprefix("sqlite:///")
+        with contextlib.closing(sqlite3.connect(path)) as conn:
+            return conn.execute(sql).fetchall()
     with psycopg.connect(stack.database_url.replace("postgresql+psycopg", "postgresql")) as conn:
         return conn.execute(sql).fetchall()
 
