@@ -82,11 +82,24 @@ class TrainingTask:
 
 
 @dataclass(frozen=True, slots=True)
+class EpochProgress:
+    """What a training job's heartbeat reports after an epoch: the epoch, its validation loss, and the learning
+    curve so far (the mean validation accuracy after each epoch, epoch 1 first; ``None`` where undefined)."""
+
+    epoch: int
+    loss: float
+    val_accuracy: tuple[float | None, ...] = ()
+
+
+@dataclass(frozen=True, slots=True)
 class Liveness:
-    """A heartbeat's answer: whether the job still owns its row, and whether its search was cancelled."""
+    """A heartbeat's answer: whether the job still owns its row, whether its search was cancelled, and why a child
+    should stop after the epoch it reported, keeping the result of the epochs it trained (learning-curve pruning;
+    ``None``: go on)."""
 
     owned: bool
     cancelled: bool
+    prune_reason: str | None = None
 
     @property
     def should_stop(self) -> bool:

@@ -22,7 +22,7 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from core import planner
 from core.board import CommandOutcome
-from core.jobs import Job, Liveness, MeasureTask, StaleJob, TrainingTask
+from core.jobs import EpochProgress, Job, Liveness, MeasureTask, StaleJob, TrainingTask
 from core.queueing import JobQueue
 from core.results import FinalOutcome, TrainingOutcome
 from core.settings import Settings
@@ -148,8 +148,9 @@ class Orchestrator:
         """queued → running for ``job``; what to train, or ``None`` when the row is not (or no longer) this job's."""
         return self.run(lambda s: planner.claim(s, job, worker))
 
-    def beat(self, task: TrainingTask, progress: tuple[int, float] | None = None) -> Liveness:
-        """A training job's heartbeat (with its latest ``(epoch, loss)``); whether it should go on.
+    def beat(self, task: TrainingTask, progress: EpochProgress | None = None) -> Liveness:
+        """A training job's heartbeat (after an epoch: its epoch, loss and accuracy curve so far); whether it should
+        go on, or stop after that epoch with its result so far (a pruned child).
 
         It does not wait out an outage: a missed heartbeat is simply the next one's to make.
         """

@@ -70,6 +70,9 @@ class EvaluationResult(_Frozen):
     history: list[EpochRecord] = Field(default_factory=list, description="Every epoch trained, in order")
     inherited: dict[str, Any] | None = Field(
         default=None, description="What the child took from its parent's trained weights (weight inheritance)")
+    prune_reason: str | None = Field(
+        default=None, description="Why training stopped early (learning-curve pruning): the result is then of the "
+        "epochs it trained, scored at its best epoch so far; None: it was not pruned")
     checkpoint: bytes | None = Field(
         default=None, exclude=True, repr=False,
         description="The training checkpoint after the last epoch, when the job was asked to keep it")

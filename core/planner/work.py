@@ -20,9 +20,10 @@ from sqlalchemy.orm import InstrumentedAttribute, Session
 from core.artifacts import sha256_hex
 from core.db.models import Candidate, Dataset, FinalArtifact, FinalModel, Generation, Run, Search, result_columns
 from core.db.types import utcnow
-from core.jobs import MAX_ATTEMPTS, Job, JobKind, Liveness, StaleJob, TrainingTask, job_id_for
+from core.jobs import MAX_ATTEMPTS, EpochProgress, Job, JobKind, Liveness, StaleJob, TrainingTask, job_id_for
 from core.planner.generations import settle_generation
 from core.planner.measurements import queue_measurements, waiting_measurements
+from core.planner.pruning import prune_decision, pruned_columns
 from core.planner.rungs import child_inputs, store_checkpoint, trained_columns
 from core.planner.runs import fail_run, mark_started, succeed_run
 from core.recipe import Recipe
@@ -83,14 +84,16 @@ def claim(session: Session, job: Job, worker: str) -> TrainingTask | None:
 
 
 # -- while it trains --------------------------------------------------------------------------
-def beat(session: Session, job: Job, search_id: int, progress: tuple[int, float] | None = None) -> Liveness:
-    """Refresh the row's heartbeat (and record ``(epoch, loss)`` progress); whether the job should go on."""
+def beat(session: Session, job: Job, search_id: int, progress: EpochProgress | None = None) -> Liveness:
+    """Refresh the row's heartbeat (and record the epoch and loss of ``progress``); whether the job should go on,
+    and, after an epoch of a ``prune`` search's child, whether it should stop there (:mod:`core.planner.pruning`)."""
     values: dict[str, Any] = {"heartbeat_at": utcnow()}
     if progress is not None:
-        values |= {"progress_epoch": progress[0], "progress_loss": float(progress[1])}
-    owned = updated(session, update(_TABLES[job.kind].model).where(*_owned_by(job)).values(**values))
-    status = session.scalar(select(Search.status).where(Search.id == search_id))
-    return Liveness(owned=bool(owned), cancelled=status == SearchStatus.CANCELLED)
+        values |= {"progress_epoch": progress.epoch, "progress_loss": float(progress.loss)}
+    owned = bool(updated(session, update(_TABLES[job.kind].model).where(*_owned_by(job)).values(**values)))
+    cancelled = session.scalar(select(Search.status).where(Search.id == search_id)) == SearchStatus.CANCELLED
+    pruned = prune_decision(session, job, progress) if owned and not cancelled and progress is not None else None
+    return Liveness(owned=owned, cancelled=cancelled, prune_reason=pruned)
 
 
 # -- finishing --------------------------------------------------------------------------------
@@ -108,7 +111,8 @@ def finish_candidate(session: Session, job: Job, outcome: TrainingOutcome) -> li
     values: dict[str, Any] = {"finished_at": utcnow(), "heartbeat_at": None}
     if isinstance(outcome, EvaluationResult):
         to = CandidateStatus.SUCCEEDED
-        values |= {**result_columns(outcome), "error": None, **trained_columns(session, candidate, outcome.epochs_run)}
+        values |= {**result_columns(outcome), "error": None, **trained_columns(session, candidate, outcome.epochs_run),
+                   **pruned_columns(outcome)}
         if outcome.inherited is not None:
             values["inherited"] = outcome.inherited
     else:
