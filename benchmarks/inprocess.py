@@ -59,11 +59,11 @@ def drive(factory: Any, search_id: int, trainer: Any, finals: Path | None = None
         task = in_transaction(factory, partial(planner.claim, job=job, worker="bench"))
         assert task is not None, job
         if job.kind is JobKind.TRAIN:
-            result = trainer.train_child(task, lambda epoch, loss: None, lambda: False)
+            result = trainer.train_child(task, lambda *progress: None, lambda: False)
         else:
             assert finals is not None
             out_dir = finals / f"search-{task.search_id}" / f"run-{task.run_id}"
-            result = trainer.train_final(task, out_dir, lambda epoch, loss: None, lambda: False)
+            result = trainer.train_final(task, out_dir, lambda *progress: None, lambda: False)
         jobs += in_transaction(factory, partial(planner.finish, job=job, outcome=result))
 
 

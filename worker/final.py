@@ -84,7 +84,7 @@ def train_final_model(
 ) -> FinalTrainingResult:
     """Train ``genome`` to convergence, score it on the test split, and write its artifacts to ``out_dir``.
 
-    Up to ``recipe.final_epochs`` epochs. ``progress(epoch, val_loss)`` after every epoch;
+    Up to ``recipe.final_epochs`` epochs. ``progress(epoch, val_loss, val_accuracy_mean)`` after every epoch;
     ``should_stop()`` after every epoch raises :class:`worker.progress.TrainingCancelled`.
     Raises ``RuntimeError`` when the ONNX export disagrees with PyTorch by more than the tolerance.
     """

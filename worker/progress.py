@@ -9,10 +9,13 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-EpochCallback = Callable[[int, float], None]
-"""Called after every epoch with (epoch, validation loss)."""
+EpochCallback = Callable[[int, float, float | None], None]
+"""Called after every epoch with (epoch, validation loss, mean validation accuracy or ``None`` where undefined)."""
 ShouldStop = Callable[[], bool]
 """Asked after every epoch; when it says True, training raises :class:`TrainingCancelled`."""
+ShouldPrune = Callable[[], str | None]
+"""Asked after every epoch of a child's training: why to stop there and keep the result of the epochs trained so far
+(learning-curve pruning), or ``None`` to go on."""
 
 
 class TrainingCancelled(Exception):

@@ -19,7 +19,7 @@ from types import TracebackType
 from core import job_runner
 from core.artifacts import ARTIFACT_FILES
 from core.datasets.snapshot import check_snapshot
-from core.jobs import Job, JobKind, TrainingTask, cancelled_during
+from core.jobs import EpochProgress, Job, JobKind, TrainingTask, cancelled_during
 from core.orchestrator import Orchestrator
 from core.results import EvaluationResult, Failure, FinalTrainingResult
 from worker.context import WorkerContext, get_context
@@ -96,7 +96,7 @@ def _train(ctx: WorkerContext, task: TrainingTask, heartbeat: Heartbeat) -> Eval
     # refuse a local copy that is not the dataset the search recorded (SnapshotMismatch: the job fails with it)
     check_snapshot(task.dataset, task.dataset_snapshot, ctx.settings.cache_dir)
     if task.job.kind is JobKind.TRAIN:
-        return ctx.trainer.train_child(task, heartbeat.on_epoch, heartbeat.should_stop)
+        return ctx.trainer.train_child(task, heartbeat.on_epoch, heartbeat.should_stop, heartbeat.should_prune)
     result = ctx.trainer.train_final(task, artifacts_dir(ctx, task), heartbeat.on_epoch, heartbeat.should_stop)
     kind, size = result.largest_artifact()
     if size > ctx.settings.max_artifact_bytes:
@@ -118,7 +118,9 @@ class Heartbeat:
 
     ``lost`` turns true when the row is no longer this job's (the reconciler re-queued it),
     ``cancelled`` when the search was cancelled; either way :meth:`should_stop` says so and
-    training stops at its next epoch.
+    training stops at its next epoch. Each epoch's beat carries the learning curve so far; when
+    the planner answers that the child is pruned, :meth:`should_prune` gives the reason and
+    training stops after that epoch with the result of the epochs it trained.
     """
 
     def __init__(self, orchestrator: Orchestrator, task: TrainingTask, interval_s: float) -> None:
@@ -127,6 +129,8 @@ class Heartbeat:
         self.interval_s = interval_s
         self.lost = False
         self.cancelled = False
+        self.prune_reason: str | None = None
+        self._curve: list[float | None] = []
         self._stop = threading.Event()
         context = contextvars.copy_context()  # the thread's lines carry the job's ids too
         self._thread = threading.Thread(target=context.run, args=(self._run,), name="affnas-heartbeat",
@@ -140,7 +144,7 @@ class Heartbeat:
         self._stop.set()
         self._thread.join(timeout=self.interval_s * 2)
 
-    def beat(self, progress: tuple[int, float] | None = None) -> None:
+    def beat(self, progress: EpochProgress | None = None) -> None:
         """One heartbeat; a failed one (the database unreachable) is logged and left to the next."""
         try:
             liveness = self.orchestrator.beat(self.task, progress)
@@ -149,12 +153,20 @@ class Heartbeat:
             return
         self.lost = self.lost or not liveness.owned
         self.cancelled = liveness.cancelled
+        if liveness.prune_reason is not None:  # only an epoch's beat answers it; the others' leave it be
+            self.prune_reason = liveness.prune_reason
 
-    def on_epoch(self, epoch: int, loss: float) -> None:
-        self.beat((epoch, loss))
+    def on_epoch(self, epoch: int, loss: float, val_accuracy: float | None = None) -> None:
+        del self._curve[epoch - 1:]  # the curve by epoch (a resumed rung's earlier epochs are unknown here)
+        self._curve.extend([None] * (epoch - 1 - len(self._curve)))
+        self._curve.append(val_accuracy)
+        self.beat(EpochProgress(epoch, loss, tuple(self._curve)))
 
     def should_stop(self) -> bool:
         return self.lost or self.cancelled
+
+    def should_prune(self) -> str | None:
+        return self.prune_reason
 
     def _run(self) -> None:
         while not self._stop.wait(self.interval_s):

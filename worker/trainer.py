@@ -13,7 +13,7 @@ from typing import Protocol
 
 from core.jobs import TrainingTask
 from core.results import EvaluationResult, FinalTrainingResult
-from worker.progress import EpochCallback, ShouldStop
+from worker.progress import EpochCallback, ShouldPrune, ShouldStop
 
 
 class MissingCheckpoint(RuntimeError):
@@ -21,8 +21,10 @@ class MissingCheckpoint(RuntimeError):
 
 
 class Trainer(Protocol):
-    def train_child(self, task: TrainingTask, on_epoch: EpochCallback, should_stop: ShouldStop) -> EvaluationResult:
-        """Train ``task.genome`` as a search trains a child and score it on the validation split."""
+    def train_child(self, task: TrainingTask, on_epoch: EpochCallback, should_stop: ShouldStop,
+                    should_prune: ShouldPrune | None = None) -> EvaluationResult:
+        """Train ``task.genome`` as a search trains a child and score it on the validation split (a reason from
+        ``should_prune`` after an epoch stops it there: the result is of the epochs trained, marked pruned)."""
         ...
 
     def train_final(
@@ -40,7 +42,8 @@ class TorchTrainer:
     """Preprocessed dataset arrays (built once per host, memory-mapped by every worker)."""
     threads: int
 
-    def train_child(self, task: TrainingTask, on_epoch: EpochCallback, should_stop: ShouldStop) -> EvaluationResult:
+    def train_child(self, task: TrainingTask, on_epoch: EpochCallback, should_stop: ShouldStop,
+                    should_prune: ShouldPrune | None = None) -> EvaluationResult:
         from worker import training
 
         if task.rung and task.resume is None:
@@ -48,7 +51,7 @@ class TorchTrainer:
                                     f"and the store has none")
         return training.evaluate(task.genome, task.dataset, task.recipe, cache_dir=self.cache_dir,
                                  threads=self.threads, progress=on_epoch, should_stop=should_stop,
-                                 epochs=task.epochs, resume=task.resume, parent=task.parent,
+                                 should_prune=should_prune, epochs=task.epochs, resume=task.resume, parent=task.parent,
                                  keep_checkpoint=task.keep_checkpoint)
 
     def train_final(

@@ -31,7 +31,7 @@ from search_space.genome import Genome
 from worker import checkpoints
 from worker.datasets import SplitArrays, load_splits
 from worker.metrics import confusion_matrix, mean_iou, per_class_accuracy
-from worker.progress import EpochCallback, ShouldStop, TrainingCancelled
+from worker.progress import EpochCallback, ShouldPrune, ShouldStop, TrainingCancelled
 from worker.training_state import FitState
 
 EVAL_BATCH = 256
@@ -128,13 +128,16 @@ def fit(
     scheduler: torch.optim.lr_scheduler.ReduceLROnPlateau | None = None,
     progress: EpochCallback | None = None,
     should_stop: ShouldStop | None = None,
+    should_prune: ShouldPrune | None = None,
     state: FitState | None = None,
     generator: torch.Generator | None = None,
 ) -> FitState:
-    """Train with early stopping on validation loss; ``progress(epoch, val_loss)`` after every epoch.
+    """Train with early stopping on validation loss; ``progress(epoch, val_loss, val_accuracy_mean)`` after every
+    epoch.
 
     ``should_stop()`` is asked after every epoch; when it says True, :class:`TrainingCancelled`
-    is raised. With ``keep_weights`` the best epoch's weights are kept in the returned state.
+    is raised. Then ``should_prune()``: a reason stops training there, as early stopping does, and
+    is kept in the state. With ``keep_weights`` the best epoch's weights are kept in the returned state.
     Given the ``state`` and shuffling ``generator`` of an earlier call (a resumed checkpoint),
     training goes on after ``state.epochs_run`` epochs up to ``max_epochs`` in all.
     """
@@ -147,8 +150,9 @@ def fit(
         val_loss, preds = predict(model, val)
         state.epochs_run = epoch
         confusion = confusion_matrix(val.masks.numpy(), preds)
-        state.history.append(EpochRecord(epoch=epoch, train_loss=state.train_loss, val_loss=val_loss,
-                                         val_accuracy_mean=per_class_accuracy(confusion)["mean"]))
+        record = EpochRecord(epoch=epoch, train_loss=state.train_loss, val_loss=val_loss,
+                             val_accuracy_mean=per_class_accuracy(confusion)["mean"])
+        state.history.append(record)
         if scheduler is not None:
             scheduler.step(val_loss)
         if val_loss < state.best_loss:
@@ -157,9 +161,12 @@ def fit(
             if keep_weights:
                 state.best_weights = copy.deepcopy(model.state_dict())
         if progress is not None:
-            progress(epoch, val_loss)
+            progress(epoch, val_loss, record.val_accuracy_mean)
         if should_stop is not None and should_stop():
             raise TrainingCancelled(f"cancelled after epoch {epoch}")
+        if should_prune is not None and (reason := should_prune()) is not None:
+            state.prune_reason = reason
+            break
         if epoch - state.best_epoch >= patience:
             break
     return state
@@ -204,6 +211,7 @@ def evaluate(
     threads: int = 1,
     progress: EpochCallback | None = None,
     should_stop: ShouldStop | None = None,
+    should_prune: ShouldPrune | None = None,
     epochs: int | None = None,
     resume: bytes | None = None,
     parent: ParentWeights | None = None,
@@ -216,9 +224,10 @@ def evaluate(
     best epoch. ``resume`` (a checkpoint of this genome, :mod:`worker.checkpoints`) goes on
     from where an earlier rung stopped; ``parent`` starts from the parent's trained weights
     wherever the shapes match (the result says what was inherited). With ``keep_checkpoint``
-    the result carries the checkpoint after the last epoch.
-    ``progress(epoch, val_loss)`` is called after every epoch; ``should_stop()`` is checked
-    after every epoch and raises :class:`TrainingCancelled`. Dataset problems raise
+    the result carries the checkpoint after the last epoch (unless it was pruned).
+    ``progress(epoch, val_loss, val_accuracy_mean)`` is called after every epoch; ``should_stop()`` is checked
+    after every epoch and raises :class:`TrainingCancelled`; a reason from ``should_prune()`` stops training after
+    that epoch and the result, of the epochs trained, carries it (``prune_reason``). Dataset problems raise
     :class:`worker.datasets.DatasetError`.
     """
     torch.set_num_threads(threads)
@@ -237,7 +246,7 @@ def evaluate(
     start = time.perf_counter()
     state = fit(model, optimizer, train, val, max_epochs=epochs or recipe.epochs, patience=recipe.patience,
                 batch_size=recipe.batch_size, seed=recipe.seed, progress=progress, should_stop=should_stop,
-                state=state, generator=generator)
+                should_prune=should_prune, state=state, generator=generator)
     train_seconds = seconds_before + time.perf_counter() - start
     confusion = state.best_confusion_matrix()
     accuracy = per_class_accuracy(confusion)
@@ -255,6 +264,7 @@ def evaluate(
         n_val=len(val),
         history=state.history,
         inherited=None if inherited is None else inherited.to_dict(),
+        prune_reason=state.prune_reason,
         checkpoint=(checkpoints.save_checkpoint(genome, model, optimizer, generator, state, train_seconds)
-                    if keep_checkpoint else None),
+                    if keep_checkpoint and state.prune_reason is None else None),
     )

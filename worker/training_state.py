@@ -23,6 +23,8 @@ class FitState:
     train_loss: float = math.nan
     history: list[EpochRecord] = field(default_factory=list)
     """Every epoch's losses and validation accuracy (the learning curve)."""
+    prune_reason: str | None = None
+    """Why training stopped after its last epoch although more were due (learning-curve pruning)."""
 
     def best_confusion_matrix(self) -> np.ndarray:
         """The validation confusion matrix of the best epoch; raises when no epoch had a finite loss."""

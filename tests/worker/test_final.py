@@ -21,7 +21,8 @@ TINY = DatasetSpec("syn-tiny", "synthetic", options={"n_images": 60})
 def test_final_training_writes_every_artifact(tmp_path):
     seen = []
     out = train_final_model(Genome.from_dict(TINY_GENOME), TINY, Recipe(batch_size=16, final_epochs=2),
-                            tmp_path / "run", cache_dir=tmp_path / "cache", progress=lambda e, loss: seen.append(e))
+                            tmp_path / "run", cache_dir=tmp_path / "cache",
+                            progress=lambda e, loss, accuracy: seen.append(e))
     assert [e for e in seen] == [1, 2]
     run_dir = tmp_path / "run"
     assert sorted(p.name for p in run_dir.iterdir()) == sorted(f.name for f in ARTIFACT_FILES.values())

@@ -263,3 +263,23 @@ def test_a_final_model_file_larger_than_the_store_keeps_fails_the_final_training
         final = s.scalars(select(FinalModel)).one()
         assert final.status == "failed" and s.scalars(select(FinalArtifact)).all() == []
     assert "more than the 20 the store keeps (AFFNAS_MAX_ARTIFACT_BYTES)" in (final.error or "")
+
+
+def test_a_prune_answer_stops_training_after_that_epoch_and_reports_a_pruned_result(ctx, store, stub,
+                                                                                    orchestrator_real):
+    sid = make_search(store, flops_multipliers=[1.0], generations=1, children=2, epochs=4, prune=True)
+    orchestrator_real.start_search(sid)
+    best, hopeless = queued_jobs(store, sid)
+    stub.epochs, stub.accuracies = 4, [0.5, 0.6, 0.7, 0.75]  # its result: 0.75, the generation's best
+    assert tasks.run_job(ctx, best) == tasks.RECORDED_RESULT
+    stub.accuracies = [0.1, 0.2, 0.25, 0.3]  # 0.2 after epoch 2, + 0.15 at most + the slack: short of 0.75
+    assert tasks.run_job(ctx, hopeless) == tasks.RECORDED_RESULT
+    pruned = row(store, hopeless.target_id)
+    assert (pruned.status, pruned.fully_trained, pruned.epochs_run, pruned.progress_epoch) == ("succeeded", False, 2, 2)
+    assert (pruned.prune_reason or "").startswith("pruned after epoch 2 of 4"), pruned.prune_reason
+    assert pruned.images_trained == 20 and [r["val_accuracy_mean"] for r in pruned.history or []] == [0.1, 0.2]
+    trained = row(store, best.target_id)
+    assert (trained.prune_reason, trained.fully_trained, trained.epochs_run) == (None, True, 4)
+    with store.session_factory() as s:
+        final = s.scalars(select(FinalModel).where(FinalModel.run_id == trained.run_id)).one()
+    assert final.candidate_id == best.target_id  # the generation closed on its fully trained child

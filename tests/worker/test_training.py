@@ -40,7 +40,7 @@ def test_train_step_lowers_the_loss_on_a_fixed_batch():
 def test_evaluate_reports_progress_and_the_contract_fields(tmp_path):
     seen = []
     result = evaluate(Genome.from_dict(TINY_GENOME), SMALL, Recipe(epochs=2, batch_size=16), cache_dir=tmp_path,
-                      progress=lambda epoch, loss: seen.append((epoch, loss)))
+                      progress=lambda epoch, loss, accuracy: seen.append((epoch, loss)))
     assert [e for e, _ in seen] == [1, 2] and all(loss > 0 for _, loss in seen)
     assert result.epochs_run == 2 and result.train_seconds > 0
     assert result.val_accuracy.complete()
@@ -72,6 +72,24 @@ def test_should_stop_cancels_at_the_epoch_end(tmp_path):
         evaluate(Genome.from_dict(TINY_GENOME), SMALL, Recipe(epochs=5, batch_size=16), cache_dir=tmp_path,
                  should_stop=should_stop)
     assert len(calls) == 1
+
+
+def test_a_prune_reason_stops_training_after_that_epoch_with_the_result_so_far(tmp_path):
+    seen = []
+
+    def should_prune():
+        return "hopeless" if len(seen) == 2 else None
+
+    result = evaluate(Genome.from_dict(TINY_GENOME), SMALL, Recipe(epochs=5, batch_size=16), cache_dir=tmp_path,
+                      progress=lambda epoch, loss, accuracy: seen.append((epoch, accuracy)), should_prune=should_prune,
+                      keep_checkpoint=True)
+    assert [e for e, _ in seen] == [1, 2] and result.epochs_run == 2 and result.prune_reason == "hopeless"
+    assert [(r.epoch, r.val_accuracy_mean) for r in result.history] == seen  # the accuracies the heartbeat sent
+    assert result.best_epoch in (1, 2) and result.val_accuracy.mean == pytest.approx(
+        result.history[result.best_epoch - 1].val_accuracy_mean)  # scored at its best epoch so far
+    assert result.checkpoint is None  # a pruned child is never a parent: nothing to inherit
+    assert evaluate(Genome.from_dict(TINY_GENOME), SMALL, Recipe(epochs=1, batch_size=16),
+                    cache_dir=tmp_path).prune_reason is None
 
 
 def test_a_training_without_a_finite_validation_loss_says_it_diverged():
