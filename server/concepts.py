@@ -13,7 +13,8 @@ listed too). An unknown name is refused as a ``Literal`` refuses it (``literal_e
 :func:`parameter_fields` are the request fields of every registered strategy's, fidelity's and
 objective's parameters; :func:`concept_problems` checks that a request's strategy goes with its
 objective, that it sets only the parameters of its own strategy, fidelity and objective, that
-they go together and that ``inherit`` is allowed; :func:`concept_params` is what a search
+they go together, that ``inherit`` is allowed and that ``prune`` goes with the fidelity (full only);
+:func:`concept_params` is what a search
 records of them.
 """
 
@@ -204,8 +205,8 @@ def run_strategy(values: Mapping[str, Any], given: bool) -> str:
 
 
 def concept_problems(values: Mapping[str, Any], strategy_given: bool = True) -> Problem | None:
-    """Why a request's objective, strategy, fidelity, their parameters and ``inherit`` do not go together (``None``:
-    they do): the location of the field to name (empty: the request as a whole), and the message.
+    """Why a request's objective, strategy, fidelity, their parameters, ``inherit`` and ``prune`` do not go together
+    (``None``: they do): the location of the field to name (empty: the request as a whole), and the message.
 
     ``values`` is the request's fields by name; ``strategy_given``: whether the request set its ``strategy``
     (else its objective's default strategy is the one judged).
@@ -243,6 +244,10 @@ def concept_problems(values: Mapping[str, Any], strategy_given: bool = True) -> 
     if values["inherit"] and not strategy.inherits:
         able = spoken([s.name for s in STRATEGIES if s.inherits])
         return (), f"inherit: {strategy.no_inherit_reason}; use {able}"
+    if values.get("prune") and fidelity.in_rungs:
+        return ("prune",), (f"prune stops full-fidelity children by their learning curve, and fidelity "
+                            f"{fidelity.name!r} already stops children early; use fidelity {FIDELITIES.default!r} "
+                            f"or leave prune false")
     return None
 
 

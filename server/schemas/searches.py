@@ -212,7 +212,7 @@ class _SearchRequestFields(BaseModel):
     prune: bool = Field(
         default=False, strict=True, description="A child whose learning curve cannot plausibly reach its "
         "generation's best after its first epochs stops early, recorded as pruned with the epochs it trained; it "
-        "is never a parent or a best (default false)")
+        "is never a parent or a best. Fidelity full only: halving already stops children early (default false)")
 
     @field_validator("constraints")
     @classmethod

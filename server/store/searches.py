@@ -163,14 +163,16 @@ def _budgets(session: Session, ids: Sequence[int]) -> dict[int, TrainingBudget]:
 
 def _best_candidates(session: Session, runs: Sequence[Run]) -> dict[int, Candidate]:
     """Each run's best: ``runs.best_candidate_id`` once the planner set it (one query for all), else the
-    lowest penalty (then id) with a result."""
+    lowest penalty (then id) with a result that stands for the whole recipe (fully trained: neither a halving
+    rung's nor a pruned child's)."""
     chosen = [run.best_candidate_id for run in runs if run.best_candidate_id is not None]
     found = {c.run_id: c for c in session.scalars(select(Candidate).where(Candidate.id.in_(chosen)))} if chosen else {}
     for run in runs:
         if run.best_candidate_id is None:
             best = session.scalar(
                 select(Candidate)
-                .where(Candidate.run_id == run.id, Candidate.status.in_(RANKED), Candidate.penalty.is_not(None))
+                .where(Candidate.run_id == run.id, Candidate.status.in_(RANKED), Candidate.penalty.is_not(None),
+                       Candidate.fully_trained.is_(True))
                 .order_by(Candidate.penalty, Candidate.id).limit(1)
             )
             if best is not None:
