@@ -9,7 +9,11 @@
   run's Flops threshold and within the search's memory constraints on the device; ``random``,
   ``aging`` and ``nsga2``: the smallest network of the space meets them). Otherwise the search would
   fail the moment it started; it is refused with the reason instead, naming
-  ``flops_multipliers`` for a threshold and ``constraints`` for a memory.
+  ``flops_multipliers`` for a threshold and ``constraints`` for a memory. Under ``start: sampled``
+  an evolution run's first parent is the network its start draws near the threshold, and a population
+  strategy's first generation must find enough of them (:func:`~search_space.strategies.starting.start_admission`);
+  a shortfall names ``start``. ``warm_start`` is not judged here: a run whose team has no candidate that
+  qualifies starts as ``start`` says.
 
 Each problem comes back as ``(loc, message)`` for a 422 naming the field.
 
@@ -29,6 +33,7 @@ from search_space.objectives import RunPlan
 from search_space.registry import Problem
 from search_space.space import minimal_parent
 from search_space.strategies import Admitting
+from search_space.strategies.starting import start_admission
 from server.schemas.searches import SearchRequest
 
 
@@ -66,7 +71,8 @@ def feasibility_problems(request: SearchRequest, base_flops: int, device: Device
             for plan in plans]
     admitting = Admitting(space=space, start=minimal_parent(space), children=request.children,
                           mutation=request.mutation, runs=runs)
-    problems = ALL_STRATEGIES.get(request.run_strategy()).admission(admitting)
+    strategy = ALL_STRATEGIES.get(request.run_strategy())
+    problems = start_admission(strategy, admitting, request.start, request.seed)
     return [(("body", *_at_multiplier(loc, plans)), message) for loc, message in problems]
 
 

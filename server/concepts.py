@@ -43,6 +43,7 @@ from search_space.concepts import (
     strategy_of,
 )
 from search_space.registry import Parameter, Problem, resolve_parameters, spoken
+from search_space.strategies import Strategy
 
 
 class _Item(Protocol):
@@ -204,8 +205,9 @@ def run_strategy(values: Mapping[str, Any], given: bool) -> str:
 
 
 def concept_problems(values: Mapping[str, Any], strategy_given: bool = True) -> Problem | None:
-    """Why a request's objective, strategy, fidelity, their parameters and ``inherit`` do not go together (``None``:
-    they do): the location of the field to name (empty: the request as a whole), and the message.
+    """Why a request's objective, strategy, fidelity, their parameters, ``inherit``, ``start`` and ``warm_start`` do
+    not go together (``None``: they do): the location of the field to name (empty: the request as a whole), and
+    the message.
 
     ``values`` is the request's fields by name; ``strategy_given``: whether the request set its ``strategy``
     (else its objective's default strategy is the one judged).
@@ -243,6 +245,17 @@ def concept_problems(values: Mapping[str, Any], strategy_given: bool = True) -> 
     if values["inherit"] and not strategy.inherits:
         able = spoken([s.name for s in STRATEGIES if s.inherits])
         return (), f"inherit: {strategy.no_inherit_reason}; use {able}"
+    return _start_problem(values, strategy)
+
+
+def _start_problem(values: Mapping[str, Any], strategy: Strategy) -> Problem | None:
+    """Why the request's ``start`` or ``warm_start`` does not go with its strategy (one without a start)."""
+    if strategy.has_start:
+        return None
+    if values.get("start", STARTS.default) != STARTS.default:
+        return ("start",), f"{values['start']} with strategy {strategy.name}: {strategy.no_start_reason}"
+    if values.get("warm_start"):
+        return ("warm_start",), f"strategy {strategy.name}: {strategy.no_start_reason}"
     return None
 
 

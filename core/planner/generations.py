@@ -35,6 +35,7 @@ from core.planner.objectives import (
 )
 from core.planner.rungs import drop_checkpoints, first_rung, next_rung
 from core.planner.runs import fail_run
+from core.planner.starts import started_members
 from core.recipe import Recipe
 from core.states import ACTIVE, BARRIER_DONE, RANKED, CandidateStatus, FinalStatus, GenerationStatus
 from core.transitions import transition, updated
@@ -269,7 +270,8 @@ def _propose(session: Session, search: Search, run: Run, parent: Genome, space: 
     judged = (device, search.precision) if strategy.multi_objective else None
     return strategy.propose(Proposing(space=space, children=search.children, limits=limits, rng=rng,
                                       mutation=search.mutation_reach, params=params, parent=parent,
-                                      history=_History(session, run.id, judged)))
+                                      history=_History(session, run.id, judged), start=search.start,
+                                      initial=started_members(session, run)))
 
 
 def _candidate_row(

@@ -14,6 +14,8 @@ from core.db.models import Candidate, Dataset, DeviceProfileRow, FinalModel, Gen
 from core.db.types import utcnow
 from core.jobs import Job
 from core.planner.generations import advance
+from core.planner.runs import fail_run
+from core.planner.starts import run_start
 from core.recipe import Recipe
 from core.states import ACTIVE, CandidateStatus, FinalStatus, RunStatus, SearchStatus
 from core.transitions import transition
@@ -24,7 +26,7 @@ from search_space.fidelity import FIDELITIES, FULL
 from search_space.objectives import OBJECTIVES
 from search_space.precisions import PRECISIONS
 from search_space.reaches import REACHES, STEP
-from search_space.space import SearchSpace, minimal_parent
+from search_space.space import SearchSpace
 from search_space.starts import STARTS
 from search_space.strategies import EVOLUTION
 
@@ -139,7 +141,8 @@ def create_search(session: Session, new: NewSearch) -> int:
 
 
 def start_search(session: Session, search_id: int) -> list[Job]:
-    """Spawn generation 1 of every active run that has none yet (idempotent); their jobs."""
+    """Spawn generation 1 of every active run that has none yet (idempotent), from where it starts
+    (:func:`core.planner.starts.run_start`); their jobs."""
     search = session.get(Search, search_id, with_for_update=True)
     if search is None or search.status not in ACTIVE:
         return []
@@ -149,8 +152,12 @@ def start_search(session: Session, search_id: int) -> list[Job]:
         select(Run).where(Run.search_id == search_id, Run.status.in_(ACTIVE), ~has_generation).order_by(Run.id)
     ).all()
     jobs: list[Job] = []
-    for run in runs:
-        jobs += advance(session, search, run, 1, minimal_parent(space), None)
+    for run in runs:  # where each run starts: its search's start and warm start (core.planner.starts)
+        start = run_start(session, search, run, space)
+        if isinstance(start, str):
+            fail_run(session, search, run, f"generation 1: {start}")
+            continue
+        jobs += advance(session, search, run, 1, start.parent, start.parent_id)
     return jobs
 
 

@@ -4,7 +4,9 @@ architecture search* (AAAI 2019), as µNAS and NNI use it.
 The population P is the most recent trained members (:func:`aging_population`: the oldest
 is removed as new ones arrive, however good it was); each child is a mutation of the winner
 of a tournament among S members drawn from it (:func:`tournament`, :func:`aging_children`).
-Until a run has P trained members its generations sample the space, as ``random`` does.
+Until a run has P trained members its generations are its initial population
+(:func:`~search_space.strategies.starting.initial_generation`: by default samples of the space, as
+``random`` draws them; near the threshold under ``start: sampled``; the team's best under ``warm_start``).
 
 A tournament's ties go to the younger member (the higher ``order``), in the spirit of
 aging. A NaN penalty loses to every number.
@@ -32,7 +34,7 @@ from search_space.strategies.base import (
     smallest_fits,
     winners_mutated,
 )
-from search_space.strategies.random_sampling import sample_generation
+from search_space.strategies.starting import initial_generation
 
 AGING_ATTEMPTS_PER_CHILD = 50
 """Default mutations per child of :func:`aging_children`, as :func:`~search_space.mutation.spawn_children`."""
@@ -131,16 +133,21 @@ class Aging(Strategy):
         if params["sample_size"] > params["population"]:
             raise ValueError(f"sample_size: at most population ({params['population']}), got {params['sample_size']}")
 
+    def start_size(self, params: Mapping[str, int]) -> int:
+        """The initial population: ``population`` members."""
+        return params["population"]
+
     def admission(self, admitting: Admitting) -> list[Problem]:
         """The first generations sample the space: some network of it fits under each threshold."""
         return smallest_fits(admitting)
 
     def propose(self, proposing: Proposing) -> Offspring:
-        """Random samples until the run has ``population`` trained children, then mutations of tournament winners."""
+        """The initial population (:func:`~search_space.strategies.starting.initial_generation`) until the run has
+        ``population`` trained children, then mutations of tournament winners."""
         p = proposing
         population = aging_population(p.history.members(), p.params["population"])
-        if len(population) < p.params["population"]:  # the initial population: random samples
-            return sample_generation(p)
+        if len(population) < p.params["population"]:  # the initial population: the run's start
+            return initial_generation(p)
         return aging_children(population, p.params["sample_size"], p.space, p.children, p.limits, p.rng,
                               mutation=p.mutation, seen=p.history.seen())
 

@@ -23,6 +23,7 @@ from search_space.mutation import MutationReach, Offspring, Proposal, _check_rea
 from search_space.pareto import Objectives
 from search_space.registry import Parameter, Problem, Registry
 from search_space.space import SearchSpace, minimal_parent
+from search_space.starts import MINIMAL
 
 
 @dataclass(frozen=True, slots=True)
@@ -70,8 +71,15 @@ class Proposing:
     params: Mapping[str, int]
     """The strategy's parameters, defaults filled in."""
     parent: Genome
-    """The last generation's best child (before the first generation: the space's minimal genome)."""
+    """The last generation's best child (before the first generation: the run's start, by default the space's
+    minimal genome; :mod:`core.planner.starts`)."""
     history: RunHistory
+    start: str = MINIMAL
+    """The search's start (:data:`search_space.starts.STARTS`): where a population strategy's initial generations
+    draw from (:func:`~search_space.strategies.starting.initial_generation`)."""
+    initial: Sequence[Member] = ()
+    """A warm start's members, best first (the team's trained candidates the run started from): a population
+    strategy's initial generations take them as children first. Empty without a warm start."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -113,6 +121,15 @@ class Strategy(ABC):
     multi_objective: bool = False
     """Whether it ranks members by their :attr:`Member.objectives` (error, latency and arena together), so it
     runs only under a multi-objective objective (:mod:`search_space.objectives`), whose runs fill them in."""
+    has_start: bool = True
+    """Whether a run grows from a start (a first parent or population) that ``start: sampled`` and ``warm_start``
+    may choose."""
+    no_start_reason: str = ""
+    """Why ``start: sampled`` and ``warm_start`` are refused when it has no start."""
+
+    def start_size(self, params: Mapping[str, int]) -> int:
+        """How many networks a run starts from: its first parent (1, the default) or its initial population."""
+        return 1
 
     def check(self, params: Mapping[str, int]) -> None:
         """``ValueError`` when the parameters do not go together (each is within its bounds already)."""

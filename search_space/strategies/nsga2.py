@@ -7,8 +7,9 @@ elitist selection (:func:`search_space.pareto.survivor_selection`: whole fronts 
 rank, the last cut by crowding distance) keeps ``population`` of them. Each child is one
 mutation, with the search's reach, of the winner of a binary tournament on rank then
 crowding (:func:`nsga2_children`); there is no crossover, as the paper's evolution has none.
-Until a run has ``population`` trained members its generations sample the space, as
-``aging``'s do. Members need :attr:`~search_space.strategies.base.Member.objectives`.
+Until a run has ``population`` trained members its generations are its initial population, as
+``aging``'s are (:func:`~search_space.strategies.starting.initial_generation`). Members need
+:attr:`~search_space.strategies.base.Member.objectives`.
 
 It lives here, one module per strategy, because it does what every strategy does (propose a
 generation from the run's members, under the rejection loop of
@@ -23,7 +24,7 @@ from __future__ import annotations
 
 import itertools
 import random
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from collections.abc import Set as AbstractSet
 
 from search_space.constraints import Limits
@@ -34,7 +35,7 @@ from search_space.registry import Problem
 from search_space.space import SearchSpace
 from search_space.strategies.aging import POPULATION
 from search_space.strategies.base import Admitting, Member, Proposing, Strategy, smallest_fits, winners_mutated
-from search_space.strategies.random_sampling import sample_generation
+from search_space.strategies.starting import initial_generation
 
 NSGA2_ATTEMPTS_PER_CHILD = 50
 """Default mutations per child of :func:`nsga2_children`, as :func:`~search_space.mutation.spawn_children`."""
@@ -110,17 +111,22 @@ class Nsga2(Strategy):
     parameters = (POPULATION,)
     multi_objective = True
 
+    def start_size(self, params: Mapping[str, int]) -> int:
+        """The initial population: ``population`` members."""
+        return params["population"]
+
     def admission(self, admitting: Admitting) -> list[Problem]:
         """The first generations sample the space: some network of it fits under the run's threshold and within
         every memory constraint."""
         return smallest_fits(admitting)
 
     def propose(self, proposing: Proposing) -> Offspring:
-        """Random samples until the run has ``population`` trained members, then NSGA-II's children."""
+        """The initial population (:func:`~search_space.strategies.starting.initial_generation`) until the run has
+        ``population`` trained members, then NSGA-II's children."""
         p = proposing
         population = nsga2_population(p.history.members(), p.params["population"])
-        if len(population) < p.params["population"]:  # the initial population: random samples
-            return sample_generation(p)
+        if len(population) < p.params["population"]:  # the initial population: the run's start
+            return initial_generation(p)
         return nsga2_children(population, p.space, p.children, p.limits, p.rng, mutation=p.mutation,
                               seen=p.history.seen())
 

@@ -82,6 +82,9 @@ class RandomSampling(Strategy):
     inherits = False
     no_inherit_reason = "a random sample has no parent to inherit from"
     mutates = False
+    has_start = False
+    no_start_reason = ("random samples the whole space at every generation: it has no first parent or population to "
+                       "start from (aging starts from a population)")
 
     def admission(self, admitting: Admitting) -> list[Problem]:
         return smallest_fits(admitting)
