@@ -53,7 +53,8 @@ STARTS: Registry[Start] = Registry("start")
 MINIMAL = STARTS.register(Start(
     "minimal", "the paper's: the first parent is the smallest network of the space")).name
 SAMPLED = STARTS.register(Start(
-    "sampled", "the first parent, or population, is drawn among feasible networks near the run's threshold")).name
+    "sampled", "the first parent, or initial population, is drawn among feasible networks with at least half the "
+    "run's Flops threshold; not with strategy random")).name
 
 SAMPLED_BAND = 0.5
 """A sampled start's networks have at least this share of the run's Flops threshold (and at most all of it)."""

@@ -139,8 +139,9 @@ class RunOut(Out):
                                    "(threshold), up to final_front members of the front spread along latency "
                                    "(pareto); empty before they are queued")
     started_from: list[int] | None = Field(description="warm_start: the ids of the team's trained candidates (of "
-                                           "earlier searches) the run started from, best first; null: it started "
-                                           "as the search's start says")
+                                           "earlier searches) the run started from, best first; empty: none "
+                                           "qualified, and it started as the search's start says; null: no warm "
+                                           "start, or not started yet")
     error: str | None = Field(description="Why the run failed")
     created_at: datetime = Field(description="UTC")
     started_at: datetime | None = Field(description="UTC")

@@ -208,7 +208,7 @@ class _SearchRequestFields(BaseModel):
     warm_start: bool = Field(
         default=False, strict=True, description="Each run starts from the team's best trained candidates on the same "
         "dataset that meet its constraints (evolution: the first parent; aging, pareto: the first population) and "
-        "records them as started_from; never another team's (default false)")
+        "records them as started_from; never another team's; not with strategy random (default false)")
     prune: bool = Field(
         default=False, strict=True, description="A child whose learning curve cannot plausibly reach its "
         "generation's best after its first epochs stops early, recorded as pruned with the epochs it trained; it "
