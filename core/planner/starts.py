@@ -31,6 +31,7 @@ from core.db.models import Candidate, DeviceProfileRow, Run, Search
 from core.planner.objectives import search_strategy
 from core.states import RANKED
 from search_space.constraints import Limits
+from search_space.devices import DeviceProfile
 from search_space.genome import Genome
 from search_space.mutation import distinct_children
 from search_space.registry import resolve_parameters
@@ -63,13 +64,22 @@ def run_start(session: Session, search: Search, run: Run, space: SearchSpace) ->
         run.started_from = [c.id for c in warm]
         if warm and strategy.one_parent:
             return RunStart(Genome.from_dict(warm[0].genome), warm[0].id)
-    if search.start == SAMPLED and strategy.one_parent:
+    if search.start == SAMPLED and strategy.one_parent and sampled_parent(space, limits, search.seed,
+                                                                          run.multiplier) is None:
+        return f"sampled start: no network {limits.wanted()} in {SAMPLED_START_DRAWS:,} random draws of the space"
+    return RunStart(start_genome(search, run, device))
+
+
+def start_genome(search: Search, run: Run, device: DeviceProfile) -> Genome:
+    """The genome ``run``'s children without a parent candidate are mutations of (what a candidate's page shows as
+    their parent): a sampled evolution run's sampled parent, else the space's minimal genome."""
+    space = SearchSpace.from_overrides(search.search_space)
+    if search.start == SAMPLED and search_strategy(search).one_parent:
+        limits = Limits.on(device, run.flops_threshold, search.precision, search.constraints)
         parent = sampled_parent(space, limits, search.seed, run.multiplier)
-        if parent is None:
-            return (f"sampled start: no network {limits.wanted()} in {SAMPLED_START_DRAWS:,} random draws of the "
-                    "space")
-        return RunStart(parent)
-    return RunStart(minimal_parent(space))
+        if parent is not None:
+            return parent
+    return minimal_parent(space)
 
 
 def warm_candidates(session: Session, search: Search, space: SearchSpace, limits: Limits, count: int,

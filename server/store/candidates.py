@@ -8,9 +8,9 @@ from typing import Any
 
 from sqlalchemy import ColumnElement, func, select
 
-from core.db.models import Candidate, DeviceProfileRow, Generation, Search
+from core.db.models import Candidate, DeviceProfileRow, Generation, Run, Search
+from core.planner.starts import start_genome
 from core.states import CandidateStatus
-from search_space.space import SearchSpace, minimal_parent
 from server import views
 from server.schemas.candidates import CandidateColumns, CandidateDetail, CandidatePage
 from server.store.common import SessionStore, device_names, owns
@@ -86,7 +86,7 @@ class CandidateStore(SessionStore):
             parent_id = candidate.parent_candidate_id or session.scalar(  # older rows: the generation's parent
                 select(Generation.parent_candidate_id).where(Generation.id == candidate.generation_id))
             parent = session.get(Candidate, parent_id) if parent_id is not None else None
-            start = minimal_parent(SearchSpace.from_overrides(search.search_space))
+            start = start_genome(search, session.get_one(Run, candidate.run_id), device.profile())
             return views.candidate_detail(candidate, parent, start, device, device_names(session, [candidate]))
 
     def list_candidates(self, team_id: int, search_id: int, query: CandidateQuery) -> CandidatePage | None:

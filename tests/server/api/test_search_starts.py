@@ -4,9 +4,15 @@ a run reports of where it started (``runs[].started_from``), on PostgreSQL and S
 from __future__ import annotations
 
 import pytest
+from sqlalchemy import select
 
 from core import planner
+from core.db.models import Candidate, Run, Search
 from core.orchestrator import in_transaction
+from search_space.constraints import Limits
+from search_space.devices import STM32F746G_DISCO
+from search_space.space import SearchSpace
+from search_space.starts import sampled_parent
 from tests.server.api.helpers import API, row_counts, search_body
 
 
@@ -55,3 +61,18 @@ def test_runs_report_where_they_started(api_client, auth, store) -> None:
     created = api_client.get(f"{API}/searches/{warm.json()['id']}", headers=auth).json()
     # the team's first search: no earlier candidate qualified, recorded as an empty start
     assert [run["started_from"] for run in created["runs"]] == [[], []]
+
+
+def test_a_sampled_evolution_childs_page_names_the_sampled_parent(api_client, auth, store) -> None:
+    created = api_client.post(f"{API}/searches", headers=auth, json=search_body(start="sampled",
+                                                                             flops_multipliers=[2.0])).json()
+    in_transaction(store.session_factory, lambda s: planner.start_search(s, created["id"]))
+    with store.session_factory() as s:
+        search = s.get_one(Search, created["id"])
+        run = s.scalars(select(Run).where(Run.search_id == search.id)).one()
+        limits = Limits.on(STM32F746G_DISCO, run.flops_threshold, search.precision, search.constraints)
+        parent = sampled_parent(SearchSpace(), limits, search.seed, run.multiplier)
+        child = s.scalars(select(Candidate).where(Candidate.run_id == run.id, Candidate.slot == 0)).one()
+    assert parent is not None
+    detail = api_client.get(f"{API}/searches/{search.id}/candidates/{child.id}", headers=auth).json()
+    assert detail["parent"] is None and detail["parent_canonical"] == parent.canonical()
