@@ -88,7 +88,8 @@ class Admitting:
 
     space: SearchSpace
     start: Genome
-    """The genome every run starts from (the space's minimal genome)."""
+    """The genome every run starts from (the space's minimal genome; under ``start: sampled``,
+    :func:`~search_space.strategies.starting.start_admission` passes each evolution run's sampled parent)."""
     children: int
     mutation: str
     runs: Sequence[tuple[float, Limits]]
