@@ -168,11 +168,11 @@ def test_sql_updates_are_issued_by_the_planner_only():
 
 ORCHESTRATOR = ROOT / "core" / "orchestrator.py"
 PLANNER_READS = {"NewSearch", "eta_of", "rungs_of", "unstarted_searches", "waiting_jobs", "stale_jobs", "gives_up",
-                 "objective_of", "trained_candidates", "contenders"}
+                 "objective_of", "trained_candidates", "contenders", "start_genome"}
 """What a module besides the orchestrator may take from the planner: the type of a new search, and reads
 (a rung's epochs; the reconciler's queries of what is waiting, stale or unstarted; a search's objective, and a
-run's trained candidates as it ranks them, for the front). Every writer is the orchestrator's to call, in its
-transaction."""
+run's trained candidates as it ranks them, for the front; the genome a run's first children grew from, for a
+candidate's page). Every writer is the orchestrator's to call, in its transaction."""
 
 
 def planner_names(tree: ast.AST) -> set[str]:
