@@ -224,3 +224,16 @@ def test_warm_start_with_halving_and_inherit(store: Store) -> None:
             [run] = runs_of(s, sid)
             assert run.started_from and run.best_candidate_id is not None
             assert s.get_one(Candidate, run.best_candidate_id).search_id == sid  # its best is its own
+
+
+def test_a_run_whose_sampled_start_finds_nothing_fails_with_the_reason(store: Store) -> None:
+    """Admission refuses such a search; one recorded without it fails its run instead of starting elsewhere."""
+    sid = team_search(store, new_team(store), start="sampled", flops_multipliers=[1.0], base_flops=1000)
+    assert drive(store.session_factory, sid, hashed_result) == []
+    with store.session_factory() as s:
+        [run] = runs_of(s, sid)
+        assert run.status == "failed" and s.get_one(Search, sid).status == SearchStatus.FAILED
+        assert run.error == ("generation 1: sampled start: no network under 1000 flops that fit the device's "
+                             "327,680 bytes of SRAM with an int8 arena and fit the device's 1,048,576 bytes of flash "
+                             "as an int8 .tflite in 20,000 random draws of the space")
+        assert s.scalars(select(Generation).where(Generation.run_id == run.id)).all() == []
