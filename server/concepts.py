@@ -44,6 +44,7 @@ from search_space.concepts import (
     strategy_of,
 )
 from search_space.registry import Parameter, Problem, resolve_parameters, spoken
+from search_space.strategies import Strategy
 
 
 class _Item(Protocol):
@@ -205,8 +206,9 @@ def run_strategy(values: Mapping[str, Any], given: bool) -> str:
 
 
 def concept_problems(values: Mapping[str, Any], strategy_given: bool = True) -> Problem | None:
-    """Why a request's objective, strategy, fidelity, their parameters, ``inherit`` and ``prune`` do not go together
-    (``None``: they do): the location of the field to name (empty: the request as a whole), and the message.
+    """Why a request's objective, strategy, fidelity, their parameters, ``inherit``, ``prune``, ``start`` and
+    ``warm_start`` do not go together (``None``: they do): the location of the field to name (empty: the request as
+    a whole), and the message.
 
     ``values`` is the request's fields by name; ``strategy_given``: whether the request set its ``strategy``
     (else its objective's default strategy is the one judged).
@@ -248,6 +250,17 @@ def concept_problems(values: Mapping[str, Any], strategy_given: bool = True) -> 
         return ("prune",), (f"prune stops full-fidelity children by their learning curve, and fidelity "
                             f"{fidelity.name!r} already stops children early; use fidelity {FIDELITIES.default!r} "
                             f"or leave prune false")
+    return _start_problem(values, strategy)
+
+
+def _start_problem(values: Mapping[str, Any], strategy: Strategy) -> Problem | None:
+    """Why the request's ``start`` or ``warm_start`` does not go with its strategy (one without a start)."""
+    if strategy.has_start:
+        return None
+    if values.get("start", STARTS.default) != STARTS.default:
+        return ("start",), f"{values['start']} with strategy {strategy.name}: {strategy.no_start_reason}"
+    if values.get("warm_start"):
+        return ("warm_start",), f"strategy {strategy.name}: {strategy.no_start_reason}"
     return None
 
 
