@@ -11,6 +11,7 @@ from core.artifacts import TFLITE_ARTIFACTS, Precision
 from core.db.models import BoardMeasurement, Candidate, DeviceProfileRow, FinalModel, Run, Search, val_accuracy_of
 from core.planner.objectives import contenders, objective_of
 from core.planner.rungs import rungs_of
+from core.predictor import describe
 from core.recipe import Recipe
 from core.results import EpochRecord
 from core.states import FinalStatus, TFLiteStatus
@@ -31,6 +32,7 @@ from server.schemas.runs import (
     Deliverable,
     FinalFits,
     FinalOut,
+    GenerationPredictorOut,
     Measured,
     MeasuredFigures,
     PredictedFigures,
@@ -171,16 +173,28 @@ def run_out(
     counts: dict[str, int],
     finals: Sequence[FinalOut],
     device_names: Mapping[int, str],
+    predictor: Sequence[tuple[int, dict[str, Any]]] = (),
 ) -> RunOut:
-    """A run; ``finals`` its final models, the best-ranked first (its ``final``)."""
+    """A run; ``finals`` its final models, the best-ranked first (its ``final``); ``predictor`` its generations'
+    predictor records by index, the first first."""
     return RunOut(
         id=row.id, multiplier=row.multiplier, flops_threshold=row.flops_threshold,
         predicted_latency_budget_s=device.profile().predicted_latency_s(row.flops_threshold), status=row.status,
         generation=row.generation, best=candidate_out(best, device_names) if best is not None else None,
         candidate_counts=counts, final=finals[0] if finals else None, finals=list(finals),
         started_from=row.started_from,
+        predictor=[generation_predictor_out(index, record) for index, record in predictor],
         error=row.error, created_at=row.created_at, started_at=row.started_at, finished_at=row.finished_at,
     )
+
+
+def generation_predictor_out(index: int, record: dict[str, Any]) -> GenerationPredictorOut:
+    """Generation ``index``'s predictor record (:mod:`core.predictor.record`), with its summary."""
+    return GenerationPredictorOut(
+        generation=index, model=record.get("model"), fitted_on=int(record.get("fitted_on") or 0),
+        ranked_by=record.get("ranked_by"), proposed=int(record.get("proposed") or 0),
+        trained=int(record.get("trained") or 0), explored=int(record.get("explored") or 0),
+        fallback=record.get("fallback"), summary=describe(record))
 
 
 def search_summary(row: Search, dataset_name: str, device_name: str, progress: SearchProgress,

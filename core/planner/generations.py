@@ -33,6 +33,7 @@ from core.planner.objectives import (
     search_strategy,
     trained_candidates,
 )
+from core.planner.predicted import choose_children
 from core.planner.rungs import drop_checkpoints, first_rung, next_rung
 from core.planner.runs import fail_run
 from core.recipe import Recipe
@@ -141,12 +142,13 @@ def _spawn_generation(
     space = SearchSpace.from_overrides(search.search_space)
     device = session.get_one(DeviceProfileRow, search.device_id).profile()
     limits = run_limits(search, run, device)
-    rng = run_rng(search.seed, run.multiplier, index)
     now = utcnow()
     one_parent = search_strategy(search).one_parent  # one parent for the whole generation (evolution)
     mutated_from = parent_id if one_parent else None
     try:
-        offspring = _propose(session, search, run, parent, space, limits, rng, device)
+        chosen = choose_children(session, search, run, index, device, limits, lambda n: _propose(
+            session, search, run, parent, space, limits, run_rng(search.seed, run.multiplier, index), device, n))
+        offspring = chosen.offspring
     except ChildGenerationError as exc:
         # Record what was tried, in a generation that closes at once, then say why the run stops.
         generation = Generation(run_id=run.id, index=index, parent_candidate_id=mutated_from,
@@ -157,7 +159,8 @@ def _spawn_generation(
         fail_run(session, search, run, f"generation {index}: {exc}")
         return None
     generation = Generation(run_id=run.id, index=index, parent_candidate_id=mutated_from,
-                            status=GenerationStatus.OPEN, attempts=offspring.attempts, created_at=now)
+                            status=GenerationStatus.OPEN, attempts=offspring.attempts, predictor=chosen.record,
+                            created_at=now)
     session.add(generation)
     session.flush()
     _add_rejected(session, search, run, generation, offspring.rejected, device, limits, now, mutated_from)
@@ -172,7 +175,8 @@ def _spawn_generation(
         source = sources.get(key)
         row = _candidate_row(search, run, generation, slot, child.genome, child.action, device, limits, now,
                              status=CandidateStatus.QUEUED if source is None else CandidateStatus.CACHED,
-                             cache_key=key, parent_candidate_id=parent_of, **rung_columns)
+                             cache_key=key, parent_candidate_id=parent_of,
+                             predicted_accuracy=chosen.predicted[slot], **rung_columns)
         if source is not None:
             for column in RESULT_COLUMNS:
                 setattr(row, column, getattr(source, column))
@@ -262,12 +266,13 @@ class _History:
 
 
 def _propose(session: Session, search: Search, run: Run, parent: Genome, space: SearchSpace, limits: Limits,
-             rng: random.Random, device: DeviceProfile) -> Offspring:
-    """The next generation's children as the search's strategy proposes them (:mod:`search_space.strategies`)."""
+             rng: random.Random, device: DeviceProfile, children: int) -> Offspring:
+    """``children`` children of the next generation as the search's strategy proposes them
+    (:mod:`search_space.strategies`; its parameters' defaults are of the search's ``children``)."""
     strategy = search_strategy(search)
     params = resolve_parameters(strategy.parameters, search.strategy_params or {}, search.children)
     judged = (device, search.precision) if strategy.multi_objective else None
-    return strategy.propose(Proposing(space=space, children=search.children, limits=limits, rng=rng,
+    return strategy.propose(Proposing(space=space, children=children, limits=limits, rng=rng,
                                       mutation=search.mutation_reach, params=params, parent=parent,
                                       history=_History(session, run.id, judged)))
 

@@ -123,6 +123,24 @@ class FinalOut(Out):
     finished_at: datetime | None = Field(description="UTC")
 
 
+class GenerationPredictorOut(Out):
+    """What the performance predictor did when one generation of a ``predictor`` search was proposed."""
+
+    generation: int = Field(description="The generation's index (1 = the first)")
+    model: str | None = Field(description="The regressor that ranked the proposals (null: it could not fit and the "
+                              "strategy's own proposals were trained)")
+    fitted_on: int = Field(description="Distinct trained networks of the team on the search's dataset and recipe it "
+                           "was fitted on (or tried to fit on)")
+    ranked_by: str | None = Field(description="How the proposals were ranked (predicted accuracy; pareto: the "
+                                  "rank of predicted error, latency and arena)")
+    proposed: int = Field(description="Proposals the strategy made (several times children when it ranked)")
+    trained: int = Field(description="Children that were trained (children)")
+    explored: int = Field(description="Of those, how many were drawn at random among the proposals not ranked best")
+    fallback: str | None = Field(description="Why the predictor could not rank (then the strategy's own proposals "
+                                 "were trained)")
+    summary: str = Field(description="What happened, in one sentence")
+
+
 class RunOut(Out):
     id: int = Field(description="Run id")
     multiplier: float = Field(description="Multiplier of the search's base_flops")
@@ -141,6 +159,8 @@ class RunOut(Out):
     started_from: list[int] | None = Field(description="warm_start: the ids of the team's trained candidates (of "
                                            "earlier searches) the run started from, best first; null: it started "
                                            "as the search's start says")
+    predictor: list[GenerationPredictorOut] = Field(description="predictor: what the performance predictor did in "
+                                                    "each generation, the first first; empty without a predictor")
     error: str | None = Field(description="Why the run failed")
     created_at: datetime = Field(description="UTC")
     started_at: datetime | None = Field(description="UTC")

@@ -7,11 +7,12 @@ and every later change of state is the planner's, through the orchestrator too.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from core.db.models import BoardMeasurement, Candidate, DeviceProfileRow, FinalModel, Run, Search
+from core.db.models import BoardMeasurement, Candidate, DeviceProfileRow, FinalModel, Generation, Run, Search
 from core.planner.objectives import objective_of
 from core.states import BARRIER_DONE, FINISHED, RANKED, CandidateStatus, SearchStatus
 from search_space.devices import DeviceProfile
@@ -58,9 +59,10 @@ class SearchStore(SessionStore):
             finals = final_views(session, search, device)
             bests = _best_candidates(session, runs)
             names = device_names(session, list(bests.values()))
+            predictor = _predictor_records(session, [run.id for run in runs]) if search.predictor else {}
             run_views = [
                 views.run_out(run, device, bests.get(run.id), counts.get(run.id, _zero_counts()),
-                              finals.get(run.id, []), names)
+                              finals.get(run.id, []), names, predictor.get(run.id, []))
                 for run in runs
             ]
             summary = views.search_summary(search, dataset, device.name, _progress(session, [search])[search.id],
@@ -93,6 +95,17 @@ def final_views(session: Session, search: Search, device: DeviceProfileRow) -> d
             final, search.id, device, search.precision, trained[final.candidate_id], board.get(final.id, []),
             by_final=by_final))
     return out
+
+
+def _predictor_records(session: Session, run_ids: Sequence[int]) -> dict[int, list[tuple[int, dict[str, Any]]]]:
+    """Each run's generations' predictor records (``(index, record)``, the first generation first)."""
+    records: dict[int, list[tuple[int, dict[str, Any]]]] = {}
+    for run_id, index, record in session.execute(
+            select(Generation.run_id, Generation.index, Generation.predictor)
+            .where(Generation.run_id.in_(run_ids)).order_by(Generation.run_id, Generation.index, Generation.id)):
+        if isinstance(record, dict):
+            records.setdefault(run_id, []).append((index, record))
+    return records
 
 
 def _zero_counts() -> dict[str, int]:
