@@ -1,15 +1,19 @@
 """The regressor: trained networks' features → their mean validation accuracy (scikit-learn, torch-free).
 
-:func:`fit_predictor` fits a random forest (:data:`MODEL`) on distinct networks and their
-``val_acc_mean``, or says why it cannot: fewer than :data:`MIN_TRAINING_POINTS` distinct
-networks, targets that do not vary, or any error of the fit. It never raises: the planner
-falls back to the strategy's own proposals with the reason (:class:`Unfit`).
+:func:`fit_predictor` fits :data:`MODEL` on distinct networks and their ``val_acc_mean``, or
+says why it cannot: fewer than :data:`MIN_TRAINING_POINTS` distinct networks, targets that do
+not vary, or any error of the fit. It never raises: the planner falls back to the strategy's
+own proposals with the reason (:class:`Unfit`).
 
-A random forest is robust on the 10–500 points a team's history holds: no scaling, no
-tuning, no extrapolation beyond the accuracies seen (a prediction is a mean of trained
-networks' accuracies). It is deterministic: a fixed ``random_state``, the points sorted by
-canonical genome, one thread. A network trained several times (other seeds, other
-searches) is one point, the mean of its accuracies.
+The model is the mean of two regressors on :mod:`search_space.features`: a random forest,
+robust on the 10–500 points a team's history holds (no scaling, no tuning, any interaction
+of the features), and a ridge regression on the standardised features (its penalty chosen
+by leave-one-out), which carries a trend beyond the networks seen, where every tree of a
+forest answers the same (an evolution that starts from the minimal network proposes networks
+smaller than any a team trained before). A prediction is clipped to [0, 1]. It is
+deterministic: a fixed ``random_state``, the points sorted by canonical genome, one thread. A
+network trained several times (other seeds, other searches) is one point, the mean of its
+accuracies.
 """
 
 from __future__ import annotations
@@ -22,13 +26,15 @@ from typing import Any
 from search_space.features import genome_features
 from search_space.genome import Genome
 
-MODEL = "random_forest"
+MODEL = "forest+ridge"
 """The name the generations' records give the regressor."""
 MIN_TRAINING_POINTS = 8
 """Fewer distinct trained networks than this and the predictor does not fit (a forest of fewer ranks by noise)."""
 N_ESTIMATORS = 100
 MIN_SAMPLES_LEAF = 2
 RANDOM_STATE = 0
+RIDGE_ALPHAS = (0.01, 0.1, 1.0, 10.0, 100.0)
+"""The ridge penalties leave-one-out chooses from."""
 CONSTANT_SPREAD = 1e-9
 """Targets whose range is below this do not vary: there is nothing to rank by."""
 
@@ -89,12 +95,22 @@ def fit_predictor(points: Sequence[TrainingPoint], what: str = "trained networks
     if max(targets) - min(targets) < CONSTANT_SPREAD:
         return Unfit(f"the {n} {what} all reached val_acc_mean {targets[0]:.4g}: nothing to rank by", n)
     try:
-        from sklearn.ensemble import RandomForestRegressor
-
         features = [list(genome_features(Genome.from_canonical(p.canonical))) for p in distinct]
-        regressor = RandomForestRegressor(n_estimators=N_ESTIMATORS, min_samples_leaf=MIN_SAMPLES_LEAF,
-                                          random_state=RANDOM_STATE, n_jobs=1)
+        regressor = _regressor()
         regressor.fit(features, targets)
     except Exception as exc:
         return Unfit(f"the fit on {n} {what} failed: {type(exc).__name__}: {exc}", n)
     return Fitted(regressor=regressor, fitted_on=n, seen=frozenset(p.canonical for p in distinct))
+
+
+def _regressor() -> Any:
+    """:data:`MODEL`, unfitted: the mean of a random forest and a ridge regression on standardised features."""
+    from sklearn.ensemble import RandomForestRegressor, VotingRegressor
+    from sklearn.linear_model import RidgeCV
+    from sklearn.pipeline import make_pipeline
+    from sklearn.preprocessing import StandardScaler
+
+    forest = RandomForestRegressor(n_estimators=N_ESTIMATORS, min_samples_leaf=MIN_SAMPLES_LEAF,
+                                   random_state=RANDOM_STATE, n_jobs=1)
+    ridge = make_pipeline(StandardScaler(), RidgeCV(alphas=RIDGE_ALPHAS))
+    return VotingRegressor([("forest", forest), ("ridge", ridge)], n_jobs=1)
