@@ -30,8 +30,10 @@ MODEL = "forest+ridge"
 """The name the generations' records give the regressor."""
 MIN_TRAINING_POINTS = 8
 """Fewer distinct trained networks than this and the predictor does not fit (a forest of fewer ranks by noise)."""
-N_ESTIMATORS = 100
+N_ESTIMATORS = 64
 MIN_SAMPLES_LEAF = 2
+MAX_FEATURES = 0.5
+"""The share of the features each split of a tree considers (decorrelates the trees, halves the fit)."""
 RANDOM_STATE = 0
 RIDGE_ALPHAS = (0.01, 0.1, 1.0, 10.0, 100.0)
 """The ridge penalties leave-one-out chooses from."""
@@ -111,6 +113,6 @@ def _regressor() -> Any:
     from sklearn.preprocessing import StandardScaler
 
     forest = RandomForestRegressor(n_estimators=N_ESTIMATORS, min_samples_leaf=MIN_SAMPLES_LEAF,
-                                   random_state=RANDOM_STATE, n_jobs=1)
+                                   max_features=MAX_FEATURES, random_state=RANDOM_STATE, n_jobs=1)
     ridge = make_pipeline(StandardScaler(), RidgeCV(alphas=RIDGE_ALPHAS))
     return VotingRegressor([("forest", forest), ("ridge", ridge)], n_jobs=1)
