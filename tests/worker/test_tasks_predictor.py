@@ -71,16 +71,20 @@ def test_a_predictor_search_runs_from_the_queue_and_survives_a_requeued_child(st
     drive(store.session_factory, team_search(store, team, strategy="random", flops_multipliers=[1.0, 2.0],
                                              generations=2, children=5), learnable_result)  # the team's history
     sid = team_search(store, team, predictor=True, strategy="random", flops_multipliers=[1.0], generations=2,
-                      children=CHILDREN)
+                      children=CHILDREN, seed=9)  # not the history's samples: every child trains
     trainer = LearnableTrainer(epochs=2)
     ctx = WorkerContext(settings=settings.model_copy(update={"heartbeat_s": 0.05}), orchestrator=orchestrator_real,
                         worker_name="predictor-worker", threads=1, trainer=trainer)
 
-    def dies_once(epoch: int) -> None:  # the first child of generation 2: its worker is taken for dead
-        if len(trainer.calls) == CHILDREN + 1 and epoch == 1 and not died:
-            died.append(trainer.calls[-1].job)
-            orchestrator_real.retry_stale(StaleJob(trainer.calls[-1].job, attempts=0, worker="predictor-worker",
-                                                   search_id=sid))
+    def dies_once(epoch: int) -> None:  # the first child of generation 2 to train: its worker is taken for dead
+        job = trainer.calls[-1].job
+        if died or epoch != 1 or job.kind is not JobKind.TRAIN:
+            return
+        with store.session_factory() as s:
+            if s.get_one(Candidate, job.target_id).generation != 2:
+                return
+        died.append(job)
+        orchestrator_real.retry_stale(StaleJob(job, attempts=0, worker="predictor-worker", search_id=sid))
 
     died: list[Job] = []
     trainer.during_epoch = dies_once
