@@ -12,7 +12,8 @@ from the newest ``demo-*.json`` (``benchmarks/bench_demo.py``), its time table f
 ``demo-*.json``, the board's file-size table from the newest ``tflm-*.json``
 (``benchmarks/bench_tflm.py --results``), the fit table from the newest ``fit-*.json``
 (``benchmarks.bench_fit``), the pareto table from the newest ``pareto-*.json`` (``benchmarks.bench_pareto``,
-:mod:`benchmarks.table_pareto`). Figures over seeds are mean ± sample sd; the seeds
+:mod:`benchmarks.table_pareto`), the cost table from the newest ``cost-*.json`` (``benchmarks.bench_cost``,
+:mod:`benchmarks.table_cost`). Figures over seeds are mean ± sample sd; the seeds
 column says how many there are.
 """
 
@@ -28,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from benchmarks.bench_strategies import FIRST_TABLE
+from benchmarks.table_cost import cost_table
 from benchmarks.table_pareto import pareto_rows, pareto_source
 from core.states import TFLiteStatus
 from search_space.classes import ACCURACY_KEYS
@@ -316,7 +318,7 @@ def tables(results: Path) -> dict[str, str]:
     """Every table the results give, by marker name (a kind with no results file gives none)."""
     out: dict[str, str] = {}
     strategies, demos, tflm = _load(results, "strategies"), _load(results, "demo"), _load(results, "tflm")
-    fit, pareto = _load(results, "fit"), _load(results, "pareto")
+    fit, pareto, cost = _load(results, "fit"), _load(results, "pareto"), _load(results, "cost")
     if strategies:
         name, record = strategies[-1]
         ran = record["settings"]["configs"]
@@ -339,6 +341,8 @@ def tables(results: Path) -> dict[str, str]:
     if pareto:
         name, record = pareto[-1]
         out["pareto"] = "\n".join([*pareto_rows(record), "", pareto_source(record, name, _searches_source)])
+    if cost:
+        out["cost"] = cost_table(cost[-1][1], cost[-1][0], _searches_source)
     return out
 
 
