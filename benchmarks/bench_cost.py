@@ -243,7 +243,7 @@ def run_tpe(seed: int, args: dict[str, Any], work: str) -> dict[str, Any]:
         seconds += time.perf_counter() - started
         started = time.perf_counter()
         genomes = {s.canonical: Genome.from_canonical(s.canonical) for s in steps}
-        entry = {"multiplier": multiplier, "flops_threshold": threshold, "status": "done", "counts": counts(steps),
+        entry = {"multiplier": multiplier, "flops_threshold": threshold, "counts": counts(steps),
                  "tpe": asked}
         runs.append(entry | run_entry(steps, planned, args["shares"], genomes, _retrain(args), spec, cache, retrained))
         retrain_seconds += time.perf_counter() - started

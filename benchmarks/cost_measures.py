@@ -34,7 +34,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-TRAINED, CACHED, REJECTED = "trained", "cached", "rejected"
+TRAINED, CACHED, REJECTED = "trained", "taken", "untrained"
 """A step's kind: trained by the run (its cost spent), its result taken from elsewhere, or not trained."""
 TAU_AFTER = 50
 """The issue's goal reads the predictor's τ after this many trained candidates."""
@@ -46,7 +46,7 @@ class Step:
 
     canonical: str
     kind: str
-    """:data:`TRAINED`, :data:`CACHED` or :data:`REJECTED`."""
+    """:data:`TRAINED`, :data:`CACHED` (its result taken from an identical child) or :data:`REJECTED` (not trained)."""
     images: int = 0
     """Images × epochs: its training (trained), or the training it took its result from (cached)."""
     source: str = "run"

@@ -76,8 +76,9 @@ def store_steps(session: Any, run_id: int) -> tuple[list[Step], dict[str, Any], 
 
 
 def counts(steps: list[Step], pruned: int = 0) -> dict[str, int]:
-    """How many children were trained, cached, not trained (rejected or not picked), pruned and predicted."""
-    return {"trained": sum(s.kind == TRAINED for s in steps), "cached": sum(s.kind == CACHED for s in steps),
+    """How many children were trained, took their result from elsewhere (the dedup), were not trained (rejected or
+    not picked), were pruned and were predicted."""
+    return {"trained": sum(s.kind == TRAINED for s in steps), "taken": sum(s.kind == CACHED for s in steps),
             "not_trained": sum(s.kind == REJECTED for s in steps), "pruned": pruned,
             "predicted": sum(s.predicted is not None for s in steps)}
 

@@ -40,7 +40,7 @@ def test_a_warm_started_search_and_the_tpe_baseline_run_end_to_end_with_their_bu
     assert warm["prior"]["seed"] == bench.PRIOR_SEED and warm["prior"]["runs"][0]["budget"]["total"] > 0
     (run,) = warm["runs"]
     assert run["planned"] == 2 * run["retrained"]["n_train"]  # 1 generation × 2 children × 1 epoch
-    assert run["budget"]["total"] <= run["planned"] and run["counts"]["trained"] + run["counts"]["cached"] == 2
+    assert run["budget"]["total"] <= run["planned"] and run["counts"]["trained"] + run["counts"]["taken"] == 2
     assert [p["share"] for p in run["checkpoints"]] == [0.5, None]
     assert run["checkpoints"][-1]["canonical"] == run["best"]
     assert run["checkpoints"][-1]["test_mean"] == run["retrained"]["test_accuracy"]["mean"]

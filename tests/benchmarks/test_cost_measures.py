@@ -72,7 +72,7 @@ def test_the_predictors_tau_is_over_trained_children_it_had_not_seen_and_after_5
                                                (0.4, 0.4, 60), (0.5, 0.5, 60), (0.6, 0.6, 60)])]
     steps += [Step("seen", TRAINED, images=1, val_mean=0.0, predicted=0.9, seen=True, seen_before=60),
               Step("pruned", TRAINED, images=1, predicted=0.95, seen_before=60),
-              Step("cached", CACHED, val_mean=0.0, predicted=0.99, seen_before=60)]
+              Step("taken", CACHED, val_mean=0.0, predicted=0.99, seen_before=60)]
     tau = predictor_tau(steps)
     assert tau["n"] == 6 and tau["tau"] == pytest.approx(11 / 15)  # 13 concordant pairs, 2 discordant
     assert tau["n_after_50"] == 3 and tau["tau_after_50"] == pytest.approx(1.0)

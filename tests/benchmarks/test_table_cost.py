@@ -86,7 +86,8 @@ def test_a_configuration_ahead_within_the_spread_is_not_said_to_beat():
 
 def test_the_rank_table_gives_the_predictors_tau_and_the_proxies_rho_over_runs():
     lines = rank_rows(_record())
-    assert lines[2] == f"| `{BEST}` | 0.600 ± 0.000 (10) | 80 | 0.550 ± 0.000 (10) | 40 | synflow 0.300 ± 0.000 (10), 80 |"
+    assert lines[2] == (f"| `{BEST}` | 0.600 ± 0.000 (10) | 80 | 0.550 ± 0.000 (10) | 40 "
+                        "| synflow 0.300 ± 0.000 (10), 80 |")
     assert len(lines) == 3
     empty = _record()
     empty["searches"] = [s for s in empty["searches"] if s["config"] != BEST]
