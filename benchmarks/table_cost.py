@@ -117,7 +117,7 @@ def cost_rows(record: dict[str, Any]) -> list[str]:
             prior = f" (+ {statistics.mean(m['prior']):,.0f} earlier)" if m["prior"] else ""
             share = f"{statistics.mean(m['share']):.0%}" if m["share"] else "-"
             lines.append(f"| `{config}` | {multiplier:g} | {len(m['seeds'])} | {_mean_sd(m['test'])} "
-                         f"| {_mean_sd(m['diff'], sign=True) if config != DEFAULT else ''} "
+                         f"| {_mean_sd(m['diff'], sign=True) if config != DEFAULT else '-'} "
                          f"| {statistics.mean(m['budget']):,.0f}{prior} | {share} | {_reached(m)} "
                          f"| {_mean_sd(m['mflops'], 2)} |")
     return lines
