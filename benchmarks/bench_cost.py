@@ -8,8 +8,8 @@ Run from the repository root (BENCHMARKS.md's "cost" table)::
 Every configuration of :data:`CONFIGS` runs, for every seed, thresholds ×0.5, ×2 and ×4 (:data:`MULTIPLIERS`):
 
 - the affnas ones as real searches through the planner (:mod:`benchmarks.inprocess`: proposal, rejection, dedup,
-  barrier as the service runs them; :mod:`benchmarks.cost_drive`: each epoch's heartbeat, so pruning acts as under a
-  worker) on a SQLite store of their own, ``--generations`` × ``--children`` ×
+  barrier as the service runs them; :func:`~benchmarks.inprocess.drive` beats each epoch, so pruning acts as under
+  a worker) on a SQLite store of their own, ``--generations`` × ``--children`` ×
   ``--epochs`` per run, their children trained for real by the worker's trainer on one thread; a configuration is
   the request fields it sets (the default evolution sets none; ``predictor``, ``start``, ``prune``,
   ``warm_start`` and their combinations), so it runs unchanged as those options change. A configuration with a
@@ -48,10 +48,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from benchmarks.cost_drive import drive
 from benchmarks.inprocess import (
     dataset_arguments,
     dataset_spec,
+    drive,
     open_store,
     results_path,
     run_searches,

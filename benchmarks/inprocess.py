@@ -2,8 +2,8 @@
 jobs run by the worker's trainer, and a results file that says how it was made.
 
 :func:`open_store` makes the store (migrated, with a team); :func:`drive` hands the search's jobs
-to :class:`worker.trainer.TorchTrainer` as a worker would (claim, train, finish), in-process
-instead of through RQ: every child, and, where asked, every run's final training (the
+to :class:`worker.trainer.TorchTrainer` as a worker would (claim, train with each epoch's heartbeat, finish),
+in-process instead of through RQ: every child, and, where asked, every run's final training (the
 worker's own :meth:`~worker.trainer.TorchTrainer.train_final`: training, ONNX and TFLite
 exports, TensorFlow Lite Micro's measurement). :mod:`benchmarks.records` holds what a results file records of its run
 and writes it;
@@ -41,11 +41,36 @@ def open_store(data: Path) -> tuple[Any, int]:
     return store, team.id
 
 
+def epoch_heartbeat(factory: Any, task: Any) -> tuple[Callable[..., None], Callable[[], str | None]]:
+    """The worker's epoch callback for ``task`` and its pruning question, as :class:`worker.tasks.Heartbeat` has
+    them: each epoch beats to the planner with the learning curve so far (:class:`core.jobs.EpochProgress`), and the
+    planner's answer (a ``prune`` search's child stopped by :mod:`core.planner.pruning`) is kept for the question."""
+    from core import planner
+    from core.jobs import EpochProgress
+    from core.orchestrator import in_transaction
+
+    curve: list[float | None] = []
+    answer: list[str] = []
+
+    def on_epoch(epoch: int, loss: float, val_accuracy: float | None = None) -> None:
+        del curve[epoch - 1:]  # the curve by epoch (a resumed rung's earlier epochs are unknown here)
+        curve.extend([None] * (epoch - 1 - len(curve)))
+        curve.append(val_accuracy)
+        progress = EpochProgress(epoch, loss, tuple(curve))
+        liveness = in_transaction(factory, lambda s: planner.beat(s, task.job, task.search_id, progress))
+        if liveness.prune_reason is not None:
+            answer.append(liveness.prune_reason)
+
+    return on_epoch, lambda: answer[0] if answer else None
+
+
 def drive(factory: Any, search_id: int, trainer: Any, finals: Path | None = None) -> None:
     """Start the search and run every job it hands out with ``trainer``, as a worker would, until none is left.
 
-    ``finals``: where the final trainings write their files (``search-<id>/run-<id>`` under it, as
-    :func:`worker.tasks.artifacts_dir` lays them out); ``None``: final trainings are not run.
+    Every child's epoch beats as a worker's does (:func:`epoch_heartbeat`), so learning-curve pruning acts here as it
+    does under RQ; children train one at a time in the order the planner hands them out, so a child is judged against
+    the siblings trained before it. ``finals``: where the final trainings write their files (``search-<id>/run-<id>``
+    under it, as :func:`worker.tasks.artifacts_dir` lays them out); ``None``: final trainings are not run.
     """
     from core import planner
     from core.jobs import JobKind
@@ -59,7 +84,8 @@ def drive(factory: Any, search_id: int, trainer: Any, finals: Path | None = None
         task = in_transaction(factory, partial(planner.claim, job=job, worker="bench"))
         assert task is not None, job
         if job.kind is JobKind.TRAIN:
-            result = trainer.train_child(task, lambda *progress: None, lambda: False)
+            on_epoch, should_prune = epoch_heartbeat(factory, task)
+            result = trainer.train_child(task, on_epoch, lambda: False, should_prune)
         else:
             assert finals is not None
             out_dir = finals / f"search-{task.search_id}" / f"run-{task.run_id}"

@@ -24,8 +24,10 @@ class StubTrainer:
         self.children = 0
         self.final_dirs: list[Path] = []
 
-    def train_child(self, task, on_epoch, should_stop):
+    def train_child(self, task, on_epoch, should_stop, should_prune):
         self.children += 1
+        on_epoch(1, 0.9, 0.4)  # beats to the planner as a worker's epoch does; no prune search: go on
+        assert should_prune() is None
         return stand_in_result(0.5 - 0.01 * self.children)
 
     def train_final(self, task, out_dir, on_epoch, should_stop):
