@@ -36,7 +36,7 @@ DEADLINE_S = 120.0
 class LearnableTrainer(StubTrainer):
     """:class:`StubTrainer` whose child reaches :func:`learnable_accuracy` of its genome."""
 
-    def train_child(self, task, on_epoch, should_stop) -> EvaluationResult:  # type: ignore[no-untyped-def]
+    def train_child(self, task, on_epoch, should_stop, should_prune=None) -> EvaluationResult:  # type: ignore[no-untyped-def]
         self._epochs(task, on_epoch, should_stop)
         acc = learnable_accuracy(task.genome)
         return EvaluationResult(val_accuracy={"background": acc, "grasp": acc, "dont_grasp": acc, "mean": acc},
