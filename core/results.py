@@ -70,6 +70,9 @@ class EvaluationResult(_Frozen):
     history: list[EpochRecord] = Field(default_factory=list, description="Every epoch trained, in order")
     inherited: dict[str, Any] | None = Field(
         default=None, description="What the child took from its parent's trained weights (weight inheritance)")
+    proxies: dict[str, float | None] | None = Field(
+        default=None, description="Zero-cost proxies of its untrained network, scored on one training batch before "
+                                  "it trained (name → score; a null score: that proxy failed; null: not computed)")
     checkpoint: bytes | None = Field(
         default=None, exclude=True, repr=False,
         description="The training checkpoint after the last epoch, when the job was asked to keep it")

@@ -49,7 +49,7 @@ class TorchTrainer:
         return training.evaluate(task.genome, task.dataset, task.recipe, cache_dir=self.cache_dir,
                                  threads=self.threads, progress=on_epoch, should_stop=should_stop,
                                  epochs=task.epochs, resume=task.resume, parent=task.parent,
-                                 keep_checkpoint=task.keep_checkpoint)
+                                 keep_checkpoint=task.keep_checkpoint, proxies=True)
 
     def train_final(
         self, task: TrainingTask, out_dir: Path, on_epoch: EpochCallback, should_stop: ShouldStop

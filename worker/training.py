@@ -32,6 +32,7 @@ from worker import checkpoints
 from worker.datasets import SplitArrays, load_splits
 from worker.metrics import confusion_matrix, mean_iou, per_class_accuracy
 from worker.progress import EpochCallback, ShouldStop, TrainingCancelled
+from worker.proxies import score_proxies
 from worker.training_state import FitState
 
 EVAL_BATCH = 256
@@ -208,6 +209,7 @@ def evaluate(
     resume: bytes | None = None,
     parent: ParentWeights | None = None,
     keep_checkpoint: bool = False,
+    proxies: bool = False,
 ) -> EvaluationResult:
     """Train ``genome`` on ``spec`` as a search trains a child and score it on validation.
 
@@ -216,7 +218,8 @@ def evaluate(
     best epoch. ``resume`` (a checkpoint of this genome, :mod:`worker.checkpoints`) goes on
     from where an earlier rung stopped; ``parent`` starts from the parent's trained weights
     wherever the shapes match (the result says what was inherited). With ``keep_checkpoint``
-    the result carries the checkpoint after the last epoch.
+    the result carries the checkpoint after the last epoch. With ``proxies`` the zero-cost
+    proxies of the untrained network are scored first (:func:`worker.proxies.score_proxies`).
     ``progress(epoch, val_loss)`` is called after every epoch; ``should_stop()`` is checked
     after every epoch and raises :class:`TrainingCancelled`. Dataset problems raise
     :class:`worker.datasets.DatasetError`.
@@ -225,6 +228,7 @@ def evaluate(
     start = time.perf_counter()
     skipped, train, val = prepared_splits(spec, genome.input_size, cache_dir, recipe.seed, recipe.val_fraction)
     data_seconds = time.perf_counter() - start
+    proxy_scores = score_proxies(genome, train, recipe.seed) if proxies else None
     torch.manual_seed(recipe.seed)
     model = build_model(genome, channels_last=True)
     optimizer = make_optimizer(model, recipe.lr)
@@ -255,6 +259,7 @@ def evaluate(
         n_val=len(val),
         history=state.history,
         inherited=None if inherited is None else inherited.to_dict(),
+        proxies=proxy_scores,
         checkpoint=(checkpoints.save_checkpoint(genome, model, optimizer, generator, state, train_seconds)
                     if keep_checkpoint else None),
     )

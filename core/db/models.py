@@ -272,7 +272,8 @@ class Candidate(Base):
     """The mean validation accuracy the search's performance predictor expected before it trained (NULL: no
     predictor ranked it)."""
     proxies: Mapped[dict[str, Any] | None] = mapped_column(default=None)
-    """Zero-cost proxies of its untrained network, from one batch (name → score; NULL: not computed)."""
+    """Zero-cost proxies of its untrained network, from one batch (name → score, null where that proxy failed;
+    NULL: not computed)."""
     prune_reason: Mapped[str | None] = mapped_column(Text, default=None)
     """Why its training stopped early (a ``prune`` search): its curve could not plausibly reach its generation's
     best; its result is then of ``epochs_run`` epochs and it is not ``fully_trained``. NULL: not pruned."""
@@ -305,7 +306,7 @@ class CandidateCheckpoint(Base):
 # -- a child's result in its columns -------------------------------------------------------
 RESULT_COLUMNS: tuple[str, ...] = (
     "val_acc_background", "val_acc_grasp", "val_acc_dont_grasp", "val_acc_mean", "val_miou", "val_loss",
-    "penalty", "epochs_run", "train_seconds", "images_trained", "history",
+    "penalty", "epochs_run", "train_seconds", "images_trained", "history", "proxies",
 )
 """The candidate columns that hold an :class:`~core.results.EvaluationResult` (a cached child copies them)."""
 
@@ -318,7 +319,7 @@ def result_columns(result: EvaluationResult) -> dict[str, Any]:
         "val_acc_mean": acc.mean, "val_miou": result.val_miou, "val_loss": result.val_loss,
         "penalty": result.penalty, "epochs_run": result.epochs_run, "train_seconds": result.train_seconds,
         "images_trained": result.n_train * result.epochs_run,
-        "history": [record.model_dump() for record in result.history],
+        "history": [record.model_dump() for record in result.history], "proxies": result.proxies,
     }
 
 

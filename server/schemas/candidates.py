@@ -84,8 +84,9 @@ class CandidateOut(Out):
                                         "null: fresh weights)")
     predicted_accuracy: float | None = Field(description="The mean validation accuracy the search's performance "
                                              "predictor expected before it trained (null: no predictor ranked it)")
-    proxies: dict[str, float] | None = Field(description="Zero-cost proxies of its untrained network, scored on one "
-                                             "batch, by name (null: not computed)")
+    proxies: dict[str, float | None] | None = Field(
+        description="Zero-cost proxies of its untrained network, scored on one training batch before it trained, by "
+                    "name: synflow and naswot (a null score: that proxy failed; null: not computed)")
     pruned: bool = Field(description="Whether its training stopped early because its learning curve could not "
                          "plausibly reach its generation's best (prune); its result is then of epochs_run epochs")
     prune_reason: str | None = Field(description="Why it was pruned: its accuracy, the epochs it trained and the "
