@@ -27,7 +27,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy import stats
 
 from benchmarks.inprocess import dataset_arguments, dataset_spec, results_path
 from benchmarks.records import provenance, write_results
@@ -40,39 +39,57 @@ NAME = "proxies"
 SCORES: tuple[str, ...] = ("synflow", "naswot", "flops", "params")
 """The scores ranked against the trained accuracy: the two proxies, then the two cost baselines."""
 TARGET = "val_accuracy_mean"
-BOOTSTRAP = 2000
+BOOTSTRAP = 1000
 BOOTSTRAP_SEED = 0
 MAX_DRAWS = 1_000_000
 
 
-def sample_band(n: int, low_flops: int, high_flops: int, seed: int) -> list[Genome]:
-    """``n`` distinct uniform draws of the default space with ``low_flops <= Flops <= high_flops``, in draw order."""
+def sample_band(n: int, low_flops: int, high_flops: int, seed: int, max_draws: int = MAX_DRAWS) -> list[Genome]:
+    """``n`` distinct uniform draws of the default space with ``low_flops <= Flops <= high_flops``, in draw order
+    (``ValueError`` after ``max_draws`` draws without them)."""
     rng, found, seen = random.Random(seed), [], set()
-    for _ in range(MAX_DRAWS):
+    for _ in range(max_draws):
         genome = random_genome(rng, DEFAULT_SPACE)
         if genome.hash() not in seen and low_flops <= genome_cost(genome).flops <= high_flops:
             seen.add(genome.hash())
             found.append(genome)
             if len(found) == n:
                 return found
-    raise ValueError(f"genomes: only {len(found)} of {n} drawn in {MAX_DRAWS} draws lie in [{low_flops}, "
+    raise ValueError(f"genomes: only {len(found)} of {n} drawn in {max_draws} draws lie in [{low_flops}, "
                      f"{high_flops}] Flops")
 
 
+def _ranks(values: np.ndarray) -> np.ndarray:
+    """1-based ranks, tied values sharing their average rank (``scipy.stats.rankdata``'s default)."""
+    _, inverse, counts = np.unique(values, return_inverse=True, return_counts=True)
+    ends = np.cumsum(counts)
+    return ((ends - counts + 1 + ends) / 2)[inverse]
+
+
 def _rank_pair(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
-    return float(stats.spearmanr(x, y).statistic), float(stats.kendalltau(x, y).statistic)
+    """Spearman ρ (Pearson's r of the average ranks) and Kendall's tau-b, as ``scipy.stats`` defines them, in numpy
+    (the bootstrap calls this thousands of times)."""
+    rho = float(np.corrcoef(_ranks(x), _ranks(y))[0, 1])
+    upper = np.triu_indices(len(x), 1)
+    dx, dy = np.sign(np.subtract.outer(x, x))[upper], np.sign(np.subtract.outer(y, y))[upper]
+    pairs = len(dx)
+    tau = float((dx * dy).sum() / np.sqrt((pairs - (dx == 0).sum()) * (pairs - (dy == 0).sum())))
+    return rho, tau
 
 
 def correlations(rows: list[dict[str, Any]], score: str, bootstrap: int = BOOTSTRAP,
                  seed: int = BOOTSTRAP_SEED) -> dict[str, Any] | None:
     """Spearman ρ and Kendall τ (tau-b) of ``row[score]`` with ``row[TARGET]`` over the rows that have both, and
     the 2.5th and 97.5th percentiles of each over ``bootstrap`` resamples of those rows (a resample whose scores or
-    accuracies are all tied is left out); ``None`` with fewer than 3 such rows."""
+    accuracies are all tied is left out); ``None`` with fewer than 3 such rows, or when all scores or all accuracies
+    are tied (no ranking to correlate)."""
     pairs = [(float(r[score]), float(r[TARGET])) for r in rows if r.get(score) is not None
              and r.get(TARGET) is not None]
     if len(pairs) < 3:
         return None
     x, y = (np.array(v) for v in zip(*pairs, strict=True))
+    if np.ptp(x) == 0 or np.ptp(y) == 0:
+        return None
     rho, tau = _rank_pair(x, y)
     rng = np.random.default_rng(seed)
     rhos, taus = [], []

@@ -12,7 +12,8 @@ from the newest ``demo-*.json`` (``benchmarks/bench_demo.py``), its time table f
 ``demo-*.json``, the board's file-size table from the newest ``tflm-*.json``
 (``benchmarks/bench_tflm.py --results``), the fit table from the newest ``fit-*.json``
 (``benchmarks.bench_fit``), the pareto table from the newest ``pareto-*.json`` (``benchmarks.bench_pareto``,
-:mod:`benchmarks.table_pareto`). Figures over seeds are mean ± sample sd; the seeds
+:mod:`benchmarks.table_pareto`), the proxies table from the newest ``proxies-*.json``
+(``benchmarks.bench_proxies``, :mod:`benchmarks.table_proxies`). Figures over seeds are mean ± sample sd; the seeds
 column says how many there are.
 """
 
@@ -29,6 +30,7 @@ from typing import Any
 
 from benchmarks.bench_strategies import FIRST_TABLE
 from benchmarks.table_pareto import pareto_rows, pareto_source
+from benchmarks.table_proxies import proxies_rows, proxies_source
 from core.states import TFLiteStatus
 from search_space.classes import ACCURACY_KEYS
 
@@ -316,7 +318,7 @@ def tables(results: Path) -> dict[str, str]:
     """Every table the results give, by marker name (a kind with no results file gives none)."""
     out: dict[str, str] = {}
     strategies, demos, tflm = _load(results, "strategies"), _load(results, "demo"), _load(results, "tflm")
-    fit, pareto = _load(results, "fit"), _load(results, "pareto")
+    fit, pareto, proxies = _load(results, "fit"), _load(results, "pareto"), _load(results, "proxies")
     if strategies:
         name, record = strategies[-1]
         ran = record["settings"]["configs"]
@@ -339,6 +341,9 @@ def tables(results: Path) -> dict[str, str]:
     if pareto:
         name, record = pareto[-1]
         out["pareto"] = "\n".join([*pareto_rows(record), "", pareto_source(record, name, _searches_source)])
+    if proxies:
+        name, record = proxies[-1]
+        out["proxies"] = "\n".join([*proxies_rows(record), "", proxies_source(record, name, _searches_source)])
     return out
 
 

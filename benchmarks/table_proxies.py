@@ -1,0 +1,50 @@
+"""BENCHMARKS.md's proxies table, from a ``benchmarks.bench_proxies`` record: per score (the two zero-cost proxies,
+then Flops and parameters as baselines), Spearman ρ and Kendall τ with the trained validation accuracy and their
+bootstrap 95 % intervals (:func:`benchmarks.bench_proxies.correlations`), then what the genomes' accuracies and the
+proxies' times were."""
+
+from __future__ import annotations
+
+import statistics
+from typing import Any
+
+from benchmarks.bench_proxies import SCORES, TARGET, correlations
+
+LABELS = {"synflow": "synflow", "naswot": "NASWOT", "flops": "Flops (baseline)", "params": "parameters (baseline)"}
+
+
+def _interval(value: float, bounds: list[float]) -> str:
+    return f"{value:+.2f} [{bounds[0]:+.2f}, {bounds[1]:+.2f}]"
+
+
+def proxies_rows(record: dict[str, Any]) -> list[str]:
+    """The table and, under it, the accuracies' spread and the proxies' median times."""
+    rows = record["genomes"]
+    lines = ["| score | genomes | **Spearman ρ** [95 %] | **Kendall τ** [95 %] |", "|---|---|---|---|"]
+    for score in SCORES:
+        c = correlations(rows, score)
+        if c is None:
+            lines.append(f"| {LABELS[score]} | {sum(r.get(score) is not None for r in rows)} | - | - |")
+            continue
+        lines.append(f"| {LABELS[score]} | {c['n']} | {_interval(c['spearman'], c['spearman_95'])} "
+                     f"| {_interval(c['kendall'], c['kendall_95'])} |")
+    accuracies = [r[TARGET] for r in rows if r.get(TARGET) is not None]
+    if not accuracies:
+        return lines
+    majority = sum(abs(a - 1 / 3) < 1e-9 for a in accuracies)
+    times = {name: statistics.median(r["proxy_ms"][name] for r in rows) for name in ("synflow", "naswot")}
+    mflops = [r["flops"] / 1e6 for r in rows]
+    return [*lines, "",
+            f"Trained mean accuracy {min(accuracies):.3f}–{max(accuracies):.3f} (median "
+            f"{statistics.median(accuracies):.3f}; {majority} of {len(accuracies)} at 0.333, the majority class "
+            f"only); {min(mflops):.1f}–{max(mflops):.1f} MFlops. Median time per network, one thread: synflow "
+            f"{times['synflow']:.0f} ms, NASWOT {times['naswot']:.0f} ms; training "
+            f"{statistics.median(r['train_seconds'] for r in rows):.0f} s."]
+
+
+def proxies_source(record: dict[str, Any], name: str, source: Any) -> str:
+    """The line under the table: ``source(record, name, done)`` (:func:`benchmarks.tables._searches_source`)."""
+    settings = record["settings"]
+    return source(record, name, f"{len(record['genomes'])} of {settings['genomes']} genomes of "
+                                f"×{settings['band'][0]:g}–×{settings['band'][1]:g} trained {settings['epochs']} "
+                                f"epochs each")
