@@ -29,7 +29,12 @@ the first :data:`PROXY_BATCH` images of the training split in a permutation draw
 (whatever the recipe's batch size, so that scores compare across recipes).
 The proxies run on networks of their own, under :func:`torch.random.fork_rng`: training is
 not changed by them. A proxy that fails is ``None`` in the scores and the reason is logged;
-it never fails the training.
+it never fails the training. They depend on the genome, the seed and the split only, so a
+halving child's later rung (which goes on from its checkpoint) scores the same figures again.
+
+Cost (``benchmarks.bench_proxies``, one thread): synflow is one forward and backward pass of a
+single image; NASWOT is the forward pass of :data:`PROXY_BATCH` images, nearly all of its time:
+tens to hundreds of ms on networks of ×0.5–×4 of the base Flops, well under 1 % of a child's training.
 """
 
 from __future__ import annotations
