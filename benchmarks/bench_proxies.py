@@ -77,6 +77,15 @@ def _rank_pair(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
     return rho, tau
 
 
+def spearman(rows: list[dict[str, Any]], a: str, b: str) -> float | None:
+    """Spearman ρ of ``row[a]`` with ``row[b]`` over the rows that have both (``None``: fewer than 3, or all tied)."""
+    pairs = [(float(r[a]), float(r[b])) for r in rows if r.get(a) is not None and r.get(b) is not None]
+    if len(pairs) < 3:
+        return None
+    x, y = (np.array(v) for v in zip(*pairs, strict=True))
+    return None if np.ptp(x) == 0 or np.ptp(y) == 0 else _rank_pair(x, y)[0]
+
+
 def correlations(rows: list[dict[str, Any]], score: str, bootstrap: int = BOOTSTRAP,
                  seed: int = BOOTSTRAP_SEED) -> dict[str, Any] | None:
     """Spearman ρ and Kendall τ (tau-b) of ``row[score]`` with ``row[TARGET]`` over the rows that have both, and

@@ -1,14 +1,14 @@
 """BENCHMARKS.md's proxies table, from a ``benchmarks.bench_proxies`` record: per score (the two zero-cost proxies,
 then Flops and parameters as baselines), Spearman ρ and Kendall τ with the trained validation accuracy and their
-bootstrap 95 % intervals (:func:`benchmarks.bench_proxies.correlations`), then what the genomes' accuracies and the
-proxies' times were."""
+bootstrap 95 % intervals (:func:`benchmarks.bench_proxies.correlations`), and its Spearman ρ with the parameter
+count (how much of it is network size); then what the genomes' accuracies and the proxies' times were."""
 
 from __future__ import annotations
 
 import statistics
 from typing import Any
 
-from benchmarks.bench_proxies import SCORES, TARGET, correlations
+from benchmarks.bench_proxies import SCORES, TARGET, correlations, spearman
 
 LABELS = {"synflow": "synflow", "naswot": "NASWOT", "flops": "Flops (baseline)", "params": "parameters (baseline)"}
 
@@ -20,14 +20,16 @@ def _interval(value: float, bounds: list[float]) -> str:
 def proxies_rows(record: dict[str, Any]) -> list[str]:
     """The table and, under it, the accuracies' spread and the proxies' median times."""
     rows = record["genomes"]
-    lines = ["| score | genomes | **Spearman ρ** [95 %] | **Kendall τ** [95 %] |", "|---|---|---|---|"]
+    lines = ["| score | genomes | **Spearman ρ** with accuracy [95 %] | **Kendall τ** with accuracy [95 %] "
+             "| Spearman ρ with parameters |", "|---|---|---|---|---|"]
     for score in SCORES:
-        c = correlations(rows, score)
+        c, with_params = correlations(rows, score), spearman(rows, score, "params")
+        size = "-" if with_params is None else f"{with_params:+.2f}"
         if c is None:
-            lines.append(f"| {LABELS[score]} | {sum(r.get(score) is not None for r in rows)} | - | - |")
+            lines.append(f"| {LABELS[score]} | {sum(r.get(score) is not None for r in rows)} | - | - | {size} |")
             continue
         lines.append(f"| {LABELS[score]} | {c['n']} | {_interval(c['spearman'], c['spearman_95'])} "
-                     f"| {_interval(c['kendall'], c['kendall_95'])} |")
+                     f"| {_interval(c['kendall'], c['kendall_95'])} | {size} |")
     accuracies = [r[TARGET] for r in rows if r.get(TARGET) is not None]
     if not accuracies:
         return lines

@@ -11,7 +11,7 @@ import pytest
 from scipy import stats
 
 from benchmarks import tables
-from benchmarks.bench_proxies import _rank_pair, correlations, sample_band
+from benchmarks.bench_proxies import _rank_pair, correlations, sample_band, spearman
 from benchmarks.table_proxies import proxies_rows
 from search_space.cost import genome_cost
 from search_space.devices import flops_threshold
@@ -50,6 +50,12 @@ def test_the_rank_correlations_are_scipys_with_ties():
     assert tau == pytest.approx(stats.kendalltau(x, y).statistic)
 
 
+def test_spearman_of_two_columns_leaves_out_rows_without_both():
+    rows = [{"a": 1.0, "b": 3.0}, {"a": 2.0, "b": 2.0}, {"a": 3.0, "b": None}, {"a": 4.0, "b": 1.0}]
+    assert spearman(rows, "a", "b") == pytest.approx(-1.0)
+    assert spearman(rows[:2], "a", "b") is None
+
+
 def test_the_interval_brackets_the_estimate_and_nulls_are_left_out():
     accuracies = [0.31, 0.52, 0.40, 0.66, 0.45, 0.71, 0.38, 0.59, 0.50, 0.62]
     scores: list[float | None] = [3.0, 2.0, 4.0, 8.0, 1.0, 9.0, 5.0, 6.0, None, 7.0]
@@ -79,7 +85,8 @@ def test_the_table_has_a_row_per_score_and_says_how_much_ran(tmp_path):
     assert [r.split(" | ")[0] for r in rows] == ["| synflow", "| NASWOT", "| Flops (baseline)",
                                                  "| parameters (baseline)"]
     assert rows[1].startswith("| NASWOT | 6 | -")  # reversed: a negative ρ
-    assert rows[3] == "| parameters (baseline) | 6 | - | - |"  # every network has 5: no ranking
+    assert rows[0].endswith("| - |")  # every network has 5 parameters: no ranking by size
+    assert rows[3] == "| parameters (baseline) | 6 | - | - | - |"
     assert "1 of 6 at 0.333" in lines[-1] and "synflow 10 ms, NASWOT 30 ms" in lines[-1]
     (tmp_path / "proxies-20260101-0000.json").write_text(json.dumps(_record(6)))
     text = tables.tables(tmp_path)["proxies"]
