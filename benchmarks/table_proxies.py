@@ -34,14 +34,17 @@ def proxies_rows(record: dict[str, Any]) -> list[str]:
     if not accuracies:
         return lines
     majority = sum(abs(a - 1 / 3) < 1e-9 for a in accuracies)
-    times = {name: statistics.median(r["proxy_ms"][name] for r in rows) for name in ("synflow", "naswot")}
+    times = {name: [r["proxy_ms"][name] for r in rows] for name in ("synflow", "naswot")}
+    spread = {name: f"{statistics.median(ms):.0f} ms ({min(ms):.0f}–{max(ms):.0f})" for name, ms in times.items()}
+    share = sum(map(sum, times.values())) / 1e3 / sum(r["train_seconds"] for r in rows)
     mflops = [r["flops"] / 1e6 for r in rows]
     return [*lines, "",
             f"Trained mean accuracy {min(accuracies):.3f}–{max(accuracies):.3f} (median "
             f"{statistics.median(accuracies):.3f}; {majority} of {len(accuracies)} at 0.333, the majority class "
-            f"only); {min(mflops):.1f}–{max(mflops):.1f} MFlops. Median time per network, one thread: synflow "
-            f"{times['synflow']:.0f} ms, NASWOT {times['naswot']:.0f} ms; training "
-            f"{statistics.median(r['train_seconds'] for r in rows):.0f} s."]
+            f"only); {min(mflops):.1f}–{max(mflops):.1f} MFlops. Time per network, one thread, median (range): "
+            f"synflow {spread['synflow']}, NASWOT {spread['naswot']}; training "
+            f"{statistics.median(r['train_seconds'] for r in rows):.0f} s; both proxies together "
+            f"{100 * share:.2f} % of the training time."]
 
 
 def proxies_source(record: dict[str, Any], name: str, source: Any) -> str:

@@ -87,7 +87,8 @@ def test_the_table_has_a_row_per_score_and_says_how_much_ran(tmp_path):
     assert rows[1].startswith("| NASWOT | 6 | -")  # reversed: a negative ρ
     assert rows[0].endswith("| - |")  # every network has 5 parameters: no ranking by size
     assert rows[3] == "| parameters (baseline) | 6 | - | - | - |"
-    assert "1 of 6 at 0.333" in lines[-1] and "synflow 10 ms, NASWOT 30 ms" in lines[-1]
+    assert "1 of 6 at 0.333" in lines[-1] and "synflow 10 ms (10–10), NASWOT 30 ms (30–30)" in lines[-1]
+    assert "training 50 s; both proxies together 0.08 % of the training time" in lines[-1]
     (tmp_path / "proxies-20260101-0000.json").write_text(json.dumps(_record(6)))
     text = tables.tables(tmp_path)["proxies"]
     assert "6 of 8 genomes of ×0.5–×4 trained 2 epochs each" in text and "had not finished" in text
