@@ -13,7 +13,8 @@ from the newest ``demo-*.json`` (``benchmarks/bench_demo.py``), its time table f
 (``benchmarks/bench_tflm.py --results``), the fit table from the newest ``fit-*.json``
 (``benchmarks.bench_fit``), the pareto table from the newest ``pareto-*.json`` (``benchmarks.bench_pareto``,
 :mod:`benchmarks.table_pareto`), the cost table from the newest ``cost-*.json`` (``benchmarks.bench_cost``,
-:mod:`benchmarks.table_cost`). Figures over seeds are mean ± sample sd; the seeds
+:mod:`benchmarks.table_cost`), the proxies table from the newest ``proxies-*.json`` (``benchmarks.bench_proxies``,
+:mod:`benchmarks.table_proxies`). Figures over seeds are mean ± sample sd; the seeds
 column says how many there are.
 """
 
@@ -31,6 +32,7 @@ from typing import Any
 from benchmarks.bench_strategies import FIRST_TABLE
 from benchmarks.table_cost import cost_table
 from benchmarks.table_pareto import pareto_rows, pareto_source
+from benchmarks.table_proxies import proxies_rows, proxies_source
 from core.states import TFLiteStatus
 from search_space.classes import ACCURACY_KEYS
 
@@ -319,6 +321,7 @@ def tables(results: Path) -> dict[str, str]:
     out: dict[str, str] = {}
     strategies, demos, tflm = _load(results, "strategies"), _load(results, "demo"), _load(results, "tflm")
     fit, pareto, cost = _load(results, "fit"), _load(results, "pareto"), _load(results, "cost")
+    proxies = _load(results, "proxies")
     if strategies:
         name, record = strategies[-1]
         ran = record["settings"]["configs"]
@@ -343,6 +346,9 @@ def tables(results: Path) -> dict[str, str]:
         out["pareto"] = "\n".join([*pareto_rows(record), "", pareto_source(record, name, _searches_source)])
     if cost:
         out["cost"] = cost_table(cost[-1][1], cost[-1][0], _searches_source)
+    if proxies:
+        name, record = proxies[-1]
+        out["proxies"] = "\n".join([*proxies_rows(record), "", proxies_source(record, name, _searches_source)])
     return out
 
 

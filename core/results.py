@@ -73,6 +73,9 @@ class EvaluationResult(_Frozen):
     prune_reason: str | None = Field(
         default=None, description="Why training stopped early (learning-curve pruning): the result is then of the "
         "epochs it trained, scored at its best epoch so far; None: it was not pruned")
+    proxies: dict[str, float | None] | None = Field(
+        default=None, description="Zero-cost proxies of its untrained network, scored on one training batch before "
+                                  "it trained (name → score; a null score: that proxy failed; null: not computed)")
     checkpoint: bytes | None = Field(
         default=None, exclude=True, repr=False,
         description="The training checkpoint after the last epoch, when the job was asked to keep it")
