@@ -119,6 +119,7 @@ def test_a_childs_training_job_scores_its_proxies(tmp_path):
     recipe = Recipe(epochs=1, batch_size=16)
     task = TrainingTask(job=Job(JobKind.TRAIN, 1, "train-1"), search_id=1, run_id=1, genome=genome, dataset=SMALL,
                         recipe=recipe)
-    result = TorchTrainer(cache_dir=tmp_path, threads=1).train_child(task, lambda epoch, loss: None, lambda: False)
+    result = TorchTrainer(cache_dir=tmp_path, threads=1).train_child(task, lambda *progress: None,
+                                                                     lambda: False)
     assert result.proxies is not None and set(result.proxies) == {"synflow", "naswot"}
     assert None not in result.proxies.values()
