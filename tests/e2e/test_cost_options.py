@@ -19,7 +19,7 @@ import pytest
 from core.predictor import MIN_TRAINING_POINTS
 from core.recipe import Recipe
 from testkit.stack import DATABASES, Stack, open_stack
-from tests.e2e.checks import assert_consistent, assert_nothing_lost, db_rows, wait_for_progress, wait_for_running
+from tests.e2e.checks import assert_consistent, assert_nothing_lost, db_rows, wait_for_running
 
 pytestmark = pytest.mark.slow
 
@@ -52,8 +52,7 @@ def test_predictor_warm_start_sampled_start_and_pruning_survive_a_killed_worker(
     assert (submitted["predictor"], submitted["warm_start"], submitted["start"], submitted["prune"]) == (
         True, True, "sampled", True)
     victim = wait_for_running(stack, submitted["id"], worker="doomed")
-    wait_for_progress(stack, submitted["id"], victim["id"])
-    stack.kill("doomed", signal.SIGKILL)
+    stack.kill("doomed", signal.SIGKILL)  # as soon as it runs: a child of these few crops trains in seconds
     stack.start_worker("w2")
     search = stack.wait(submitted["id"], timeout_s=300)
     assert search["status"] == "succeeded", search
