@@ -227,12 +227,25 @@ def goal_lines(record: dict[str, Any]) -> list[str]:
         met = int(judged[best]["reach_met"]) + int(judged[best]["beat_met"])
         lines.append(f"- Best configuration: `{best}` ({met} of the 2 goals above met; mean retrained test mean "
                      f"{judged[best]['test'] or 0:.3f} over every threshold and seed).")
+    lines.append(_highest_line(record))
     late = [v for c in configs_of(record) for v in _values(record, c, lambda r: (r.get("predictor") or {}).get(
         f"tau_after_{TAU_AFTER}"))]
     tau = f"{statistics.mean(late):.3f}, mean over {len(late)} runs" if late else "no run had one"
     tau_met = "met" if late and statistics.mean(late) >= TAU_GOAL else "missed"
     lines.append(f"- The predictor's τ after {TAU_AFTER} trained candidates ≥ {TAU_GOAL}: **{tau_met}** ({tau}).")
     return lines
+
+
+def _highest_line(record: dict[str, Any]) -> str:
+    """Which configuration of all (the default and the peers too) has the highest mean retrained test mean, over
+    every threshold and seed it ran (a mean over unequal seeds when the run is unfinished: said so)."""
+    means = {c: statistics.mean(t) for c in configs_of(record)
+             if (t := _values(record, c, _test_mean))}
+    if not means:
+        return "- No configuration has a retrained test mean yet."
+    ordered = sorted(means, key=means.__getitem__, reverse=True)
+    return ("- Highest mean retrained test mean, of every configuration: " + ", ".join(
+        f"`{c}` {means[c]:.3f}" for c in ordered) + ".")
 
 
 def cost_source(record: dict[str, Any], name: str, source: Any) -> str:

@@ -70,6 +70,8 @@ def test_the_goals_are_judged_against_the_spread_and_the_best_configuration_name
     assert "counting its earlier search too, it spent 150% of the default's budget" in warm
     assert "random ×0.5 -0.070 ± 0.016 (behind)" in warm and "**missed** (random" in warm
     assert f"- Best configuration: `{BEST}` (2 of the 2 goals above met" in "\n".join(lines)
+    assert ("- Highest mean retrained test mean, of every configuration: `predictor+sampled` 0.700, `random` 0.570, "
+            "`tpe` 0.520, `default` 0.500, `warm` 0.500.") in lines
     assert lines[-1] == "- The predictor's τ after 50 trained candidates ≥ 0.5: **met** (0.550, mean over 10 runs)."
 
 
