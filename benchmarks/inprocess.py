@@ -49,15 +49,12 @@ def epoch_heartbeat(factory: Any, task: Any) -> tuple[Callable[..., None], Calla
     from core.jobs import EpochProgress
     from core.orchestrator import in_transaction
 
-    curve: list[float | None] = []
+    progress = [EpochProgress(0, 0.0)]
     answer: list[str] = []
 
     def on_epoch(epoch: int, loss: float, val_accuracy: float | None = None) -> None:
-        del curve[epoch - 1:]  # the curve by epoch (a resumed rung's earlier epochs are unknown here)
-        curve.extend([None] * (epoch - 1 - len(curve)))
-        curve.append(val_accuracy)
-        progress = EpochProgress(epoch, loss, tuple(curve))
-        liveness = in_transaction(factory, lambda s: planner.beat(s, task.job, task.search_id, progress))
+        progress[0] = progress[0].after(epoch, loss, val_accuracy)
+        liveness = in_transaction(factory, lambda s: planner.beat(s, task.job, task.search_id, progress[0]))
         if liveness.prune_reason is not None:
             answer.append(liveness.prune_reason)
 

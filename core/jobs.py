@@ -90,6 +90,12 @@ class EpochProgress:
     loss: float
     val_accuracy: tuple[float | None, ...] = ()
 
+    def after(self, epoch: int, loss: float, val_accuracy: float | None) -> EpochProgress:
+        """The progress after ``epoch``: this curve up to the epoch before (``None`` for epochs it does not know,
+        a resumed rung's earlier ones), then ``val_accuracy``."""
+        known = self.val_accuracy[:epoch - 1]
+        return EpochProgress(epoch, loss, (*known, *(None,) * (epoch - 1 - len(known)), val_accuracy))
+
 
 @dataclass(frozen=True, slots=True)
 class Liveness:

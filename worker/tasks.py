@@ -130,7 +130,7 @@ class Heartbeat:
         self.lost = False
         self.cancelled = False
         self.prune_reason: str | None = None
-        self._curve: list[float | None] = []
+        self._progress = EpochProgress(0, 0.0)
         self._stop = threading.Event()
         context = contextvars.copy_context()  # the thread's lines carry the job's ids too
         self._thread = threading.Thread(target=context.run, args=(self._run,), name="affnas-heartbeat",
@@ -157,10 +157,8 @@ class Heartbeat:
             self.prune_reason = liveness.prune_reason
 
     def on_epoch(self, epoch: int, loss: float, val_accuracy: float | None = None) -> None:
-        del self._curve[epoch - 1:]  # the curve by epoch (a resumed rung's earlier epochs are unknown here)
-        self._curve.extend([None] * (epoch - 1 - len(self._curve)))
-        self._curve.append(val_accuracy)
-        self.beat(EpochProgress(epoch, loss, tuple(self._curve)))
+        self._progress = self._progress.after(epoch, loss, val_accuracy)
+        self.beat(self._progress)
 
     def should_stop(self) -> bool:
         return self.lost or self.cancelled
