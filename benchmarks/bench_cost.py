@@ -42,6 +42,8 @@ Raw results: ``benchmarks/results/cost-<UTC time>.json``, rewritten after every 
 from __future__ import annotations
 
 import argparse
+import json
+import re
 import sys
 import time
 from dataclasses import dataclass, field
@@ -83,8 +85,12 @@ CONFIGS: dict[str, Config] = {
     "predictor+sampled+prune": Config({"predictor": True, "start": "sampled", "prune": True}),
     "predictor+sampled+prune+warm": Config({"predictor": True, "start": "sampled", "prune": True,
                                             "warm_start": True}, prior=DEFAULT),
+    "predictor+prune+warm after random": Config({"predictor": True, "prune": True, "warm_start": True},
+                                                prior="random"),
 }
-"""Configurations by name, in the order they run and are tabled; adding one is one line."""
+"""Configurations by name, in the order they run and are tabled; adding one is one line. The last is the team's
+second search after a random one: its predictor is fitted on the earlier search's children from its first
+generation, and its evolution starts from the earlier search's best."""
 MULTIPLIERS = (0.5, 2.0, 4.0)
 SHARES = (0.125, 0.25, 0.5)
 """Checkpoints: shares of the planned budget at which the held network is retrained (the run's end is one too)."""
@@ -185,7 +191,7 @@ def run_search(config: str, seed: int, args: dict[str, Any], work: str) -> dict[
 
     if CONFIGS[config].peer == "tpe":
         return run_tpe(seed, args, work)
-    store, team_id = open_store(Path(work) / f"{config.replace('+', '-')}-{seed}")
+    store, team_id = open_store(Path(work) / f"{re.sub(r'[^a-z0-9]+', '-', config)}-{seed}")
     spec, cache = dataset_spec(args["images"]), Path(work) / "cache"
     trainer = TorchTrainer(cache_dir=cache, threads=1)
     record: dict[str, Any] = {"config": config, "settings": CONFIGS[config].fields, "seed": seed}
@@ -252,9 +258,29 @@ def run_tpe(seed: int, args: dict[str, Any], work: str) -> dict[str, Any]:
             "seconds": seconds, "retrain_seconds": retrain_seconds, "runs": runs}
 
 
-def order(configs: list[str], seeds: int) -> list[tuple[str, int]]:
-    """Seed by seed, every configuration in table order (a run stopped early has compared whole seeds)."""
-    return [(config, seed) for seed in range(seeds) for config in configs]
+def order(configs: list[str], seeds: int, done: set[tuple[str, int]] | None = None) -> list[tuple[str, int]]:
+    """Seed by seed, every configuration in table order (a run stopped early has compared whole seeds), but those
+    ``done`` (by a resumed record)."""
+    return [(config, seed) for seed in range(seeds) for config in configs if (config, seed) not in (done or set())]
+
+
+COMPARED = ("generations", "children", "epochs", "retrain_epochs", "images", "multipliers", "shares", "tpe_startup")
+"""The settings a resumed record must share with this run for their searches to be compared."""
+
+
+def resumed(path: Path, args: dict[str, Any]) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """The searches of the earlier record at ``path``, each marked with the record's file and commit, and what the
+    new record says of it; ``ValueError`` naming the setting when it was run with other settings than ``args``."""
+    earlier = json.loads(path.read_text(encoding="utf-8"))
+    if earlier.get("benchmark") != "cost":
+        raise ValueError(f"{path}: not a bench_cost record (benchmark {earlier.get('benchmark')!r})")
+    for key in COMPARED:
+        if earlier["settings"].get(key) != args[key]:
+            raise ValueError(f"{path}: its {key} is {earlier['settings'].get(key)!r}, this run's {args[key]!r}; "
+                             "only searches run with the same settings are compared")
+    origin = {"file": path.name, "commit": earlier["commit"], "dirty": earlier["dirty"],
+              "command": earlier["command"], "started_utc": earlier["started_utc"]}
+    return [s if "from" in s else s | {"from": path.name} for s in earlier["searches"]], origin
 
 
 def _described(r: dict[str, Any]) -> str:
@@ -275,6 +301,8 @@ def main() -> int:
                         help="checkpoints: shares of the planned budget (the run's end is always one)")
     parser.add_argument("--configs", nargs="+", default=list(CONFIGS), choices=list(CONFIGS))
     parser.add_argument("--tpe-startup", type=int, default=10, help="TPE's n_startup_trials (Optuna's default 10)")
+    parser.add_argument("--resume", type=Path, help="an earlier bench_cost record whose searches this run keeps "
+                        "(same settings) and does not run again; the new record names it")
     ns = parser.parse_args()
     if DEFAULT not in ns.configs:
         parser.error(f"--configs: must include {DEFAULT!r} (every measure is against it)")
@@ -285,8 +313,17 @@ def main() -> int:
                               "settings": args | {"seeds": ns.seeds, "processes": ns.processes, "configs": ns.configs,
                                                   "device": "STM32F746G-DISCO"},
                               "finished": False, "searches": []}
+    if ns.resume is not None:
+        try:
+            record["searches"], record["resumes"] = resumed(ns.resume, args)
+        except (OSError, ValueError, KeyError) as exc:
+            parser.error(f"--resume: {exc}")
+        kept = {s["config"] for s in record["searches"]}
+        record["settings"]["configs"] = ns.configs + [c for c in CONFIGS if c in kept and c not in ns.configs]
+    done = {(s["config"], s["seed"]) for s in record["searches"]}
     run_searches(record, results_path(ns.out, "cost"), "The cost options at equal budget", run_search,
-                 [(config, seed, args) for config, seed in order(ns.configs, ns.seeds)], ns.processes, _described)
+                 [(config, seed, args) for config, seed in order(ns.configs, ns.seeds, done)], ns.processes,
+                 _described)
     return 0
 
 

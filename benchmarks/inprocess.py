@@ -130,7 +130,7 @@ def run_searches(record: dict[str, Any], out: Path, title: str, run: Callable[..
     print(f"{title}; results: {out}")
     print(f"  machine: {record['machine']}; commit {record['commit']}")
     write_results(out, record)
-    started = time.perf_counter()
+    started, finished = time.perf_counter(), 0
     with tempfile.TemporaryDirectory(prefix=f"affnas-bench-{record['benchmark']}-") as work, \
             ProcessPoolExecutor(max_workers=processes) as pool:  # tasks start in the order submitted
         futures = [pool.submit(run, *search, work) for search in searches]
@@ -139,8 +139,9 @@ def run_searches(record: dict[str, Any], out: Path, title: str, run: Callable[..
             record["searches"].append(r)
             record["wall_s"] = time.perf_counter() - started
             write_results(out, record)
-            print(f"  {len(record['searches'])}/{len(searches)} {describe(r)}", flush=True)
+            finished += 1
+            print(f"  {finished}/{len(searches)} {describe(r)}", flush=True)
     record["finished"] = True
     record["wall_s"] = time.perf_counter() - started
     write_results(out, record)
-    print(f"{len(record['searches'])} searches in {record['wall_s']:.0f} s; tables: python -m benchmarks.tables")
+    print(f"{finished} searches in {record['wall_s']:.0f} s; tables: python -m benchmarks.tables")

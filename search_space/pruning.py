@@ -5,8 +5,9 @@ generation's *best* (the highest mean validation accuracy among its siblings alr
 trained) and against the *reference curves* of its search (the per-epoch mean validation
 accuracy of children it fully trained, on the same dataset and recipe). At epoch ``e``:
 
-- never before :func:`min_epochs` (at least :data:`MIN_EPOCHS` and :data:`MIN_SHARE` of the
-  recipe's epochs), never at the recipe's last epoch (nothing left to save), never while the
+- never before :func:`min_epochs` (at least :data:`MIN_EPOCHS`, or every epoch but the last
+  in a shorter recipe, and :data:`MIN_SHARE` of the recipe's epochs), never at the recipe's
+  last epoch (nothing left to save), never while the
   generation has no fully trained child (no best) or no reference curve reaches epoch ``e``;
 - the *gain allowed* is the largest gain any reference curve made from its epoch ``e`` to its
   end (its highest accuracy at epoch ``e`` or later, minus its accuracy at ``e``);
@@ -25,7 +26,8 @@ import math
 from collections.abc import Sequence
 
 MIN_EPOCHS = 2
-"""No child is pruned before it trained this many epochs."""
+"""No child is pruned before it trained this many epochs, or all but its last in a recipe of fewer than three (a
+2-epoch child may stop after its first: with two epochs at least, such a recipe could never prune)."""
 MIN_SHARE = 0.25
 """Nor before it trained this share of the recipe's epochs (rounded up)."""
 SLACK = 0.02
@@ -36,8 +38,8 @@ Curve = Sequence[float | None]
 
 
 def min_epochs(epochs: int) -> int:
-    """The epochs a child trains before it may be pruned, of a recipe of ``epochs``."""
-    return max(MIN_EPOCHS, math.ceil(MIN_SHARE * epochs))
+    """The epochs a child trains before it may be pruned, of a recipe of ``epochs`` (at least one)."""
+    return max(min(MIN_EPOCHS, epochs - 1), math.ceil(MIN_SHARE * epochs), 1)
 
 
 def gain_from(curve: Curve, epoch: int) -> float | None:

@@ -3,6 +3,8 @@ earlier search; and, slowly, one tiny search of each kind end to end."""
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
 from benchmarks import bench_cost as bench
@@ -49,3 +51,28 @@ def test_a_warm_started_search_and_the_tpe_baseline_run_end_to_end_with_their_bu
     assert run["tpe"]["trained"] == run["counts"]["trained"] == 2
     assert run["tpe"]["proposals"] == run["tpe"]["trained"] + run["tpe"]["infeasible"] + run["tpe"]["repeated"]
     assert run["budget"]["total"] == run["planned"] and run["retrained"]["test_accuracy"]["mean"] is not None
+
+
+def _record(tmp_path, **settings):
+    args = {**ARGS, **settings}
+    path = tmp_path / "cost-earlier.json"
+    path.write_text(json.dumps({"benchmark": "cost", "commit": "abc", "dirty": False, "started_utc": "t",
+                                "command": ["python", "-m", "benchmarks.bench_cost"], "settings": args,
+                                "searches": [{"config": "default", "seed": 0, "runs": []},
+                                             {"config": "random", "seed": 0, "runs": [], "from": "cost-first.json"}]}))
+    return path
+
+
+def test_a_resumed_record_keeps_its_searches_marked_with_their_file_and_they_are_not_run_again(tmp_path):
+    searches, origin = bench.resumed(_record(tmp_path), ARGS)
+    assert [(s["config"], s["from"]) for s in searches] == [("default", "cost-earlier.json"),
+                                                            ("random", "cost-first.json")]
+    assert origin["file"] == "cost-earlier.json" and origin["commit"] == "abc"
+    done = {(s["config"], s["seed"]) for s in searches}
+    assert bench.order(["default", "random", "tpe"], 2, done) == [("tpe", 0), ("default", 1), ("random", 1),
+                                                                  ("tpe", 1)]
+
+
+def test_a_record_run_with_other_settings_is_refused_naming_the_setting(tmp_path):
+    with pytest.raises(ValueError, match="its epochs is 3, this run's 1"):
+        bench.resumed(_record(tmp_path, epochs=3), ARGS)

@@ -30,9 +30,21 @@ def test_no_reference_curve_reaching_the_epoch_never_prunes() -> None:
     assert prune_reason(HOPELESS, 8, best=0.60, references=[[0.3]]) is None  # it early-stopped at epoch 1
 
 
-@pytest.mark.parametrize(("epochs", "minimum"), [(1, 2), (3, 2), (8, 2), (9, 3), (20, 5), (100, 25)])
+@pytest.mark.parametrize(("epochs", "minimum"), [(3, 2), (4, 2), (8, 2), (9, 3), (20, 5), (100, 25)])
 def test_the_minimum_epochs_are_two_and_a_quarter_of_the_recipe(epochs: int, minimum: int) -> None:
     assert min_epochs(epochs) == minimum >= MIN_EPOCHS
+
+
+@pytest.mark.parametrize(("epochs", "minimum"), [(1, 1), (2, 1)])
+def test_a_recipe_shorter_than_three_epochs_may_prune_after_its_first(epochs: int, minimum: int) -> None:
+    assert min_epochs(epochs) == minimum
+
+
+def test_a_two_epoch_child_is_pruned_after_its_first_epoch_and_never_at_its_last() -> None:
+    two = [0.30, 0.45]  # gained 0.15 from epoch 1
+    assert prune_reason([0.10], 2, best=0.60, references=[two]) is not None  # 0.10 + 0.15 + 0.02 < 0.60
+    assert prune_reason([0.50], 2, best=0.60, references=[two]) is None
+    assert prune_reason([0.10, 0.10], 2, best=0.60, references=[two]) is None  # its last epoch
 
 
 def test_nothing_is_pruned_before_the_minimum_epochs_or_at_the_last_epoch() -> None:
