@@ -251,7 +251,14 @@ def _highest_line(record: dict[str, Any]) -> str:
 def cost_source(record: dict[str, Any], name: str, source: Any) -> str:
     """The line under the tables: ``source(record, name, done)`` (:func:`benchmarks.tables._searches_source`)."""
     planned = len(record["settings"]["configs"]) * record["settings"]["seeds"]
-    return source(record, name, f"{len(record['searches'])} of {planned} searches done")
+    line = source(record, name, f"{len(record['searches'])} of {planned} searches done")
+    resumed = record.get("resumes")
+    if resumed:
+        kept = sum(s.get("from") is not None for s in record["searches"])
+        line += (f" {kept} of its searches were kept from `benchmarks/results/{resumed['file']}` "
+                 f"(`{' '.join(resumed['command'][2:])}`, commit `{resumed['commit'][:7]}`), run with the same "
+                 "settings (`--resume`).")
+    return line
 
 
 def cost_table(record: dict[str, Any], name: str, source: Any) -> str:

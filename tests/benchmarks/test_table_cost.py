@@ -102,3 +102,15 @@ def test_the_table_comes_from_the_newest_cost_results_and_says_how_much_ran(tmp_
     text = tables.tables(tmp_path)["cost"]
     assert "cost-20260102-0000.json" in text and "25 of 30 searches done" in text and "the run finished" in text
     assert text.index("| configuration | × |") < text.index("| configuration | predictor τ") < text.index("Goals")
+
+
+def test_a_resumed_record_names_the_file_and_commit_its_kept_searches_came_from(tmp_path):
+    record = _record()
+    for s in record["searches"][:3]:
+        s["from"] = "cost-20260101-0000.json"
+    record["resumes"] = {"file": "cost-20260101-0000.json", "commit": "0123456789", "dirty": False,
+                         "command": ["python", "-m", "benchmarks.bench_cost", "--seeds", "2"], "started_utc": "t"}
+    (tmp_path / "cost-20260102-0000.json").write_text(json.dumps(record))
+    text = tables.tables(tmp_path)["cost"]
+    assert ("3 of its searches were kept from `benchmarks/results/cost-20260101-0000.json` "
+            "(`benchmarks.bench_cost --seeds 2`, commit `0123456`)") in text
