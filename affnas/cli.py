@@ -23,6 +23,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "affnas.describe",
     "affnas.worker_commands",
     "affnas.server_commands",
+    "affnas.worker_token_commands",
     "affnas.demo",
     "affnas.client_commands",
     "affnas.board_commands",

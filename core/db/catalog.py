@@ -1,4 +1,5 @@
-"""The tables of who searches and on what: ``teams``, ``api_keys``, ``datasets`` and ``device_profiles``.
+"""The tables of who searches and on what: ``teams``, ``api_keys``, ``worker_tokens``, ``datasets`` and
+``device_profiles``.
 
 Re-exported by :mod:`core.db.models`, the schema's one import.
 """
@@ -34,6 +35,23 @@ class ApiKey(Base):
     team_id: Mapped[int] = mapped_column(ForeignKey("teams.id", ondelete="CASCADE"), index=True)
     key_hash: Mapped[str] = mapped_column(String(64), unique=True)
     key_prefix: Mapped[str] = mapped_column(String(16), index=True)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    revoked_at: Mapped[datetime | None] = mapped_column(default=None)
+
+
+class WorkerToken(Base):
+    """A worker's bearer token (``affnas worker-token create``): it may fetch datasets by snapshot, nothing else.
+
+    Only ``token_hash`` (sha256 hex of the token) is stored, and ``token_prefix`` to name it.
+    It belongs to no team: workers train every team's searches.
+    """
+
+    __tablename__ = "worker_tokens"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    name: Mapped[str] = mapped_column(String(100))
+    token_hash: Mapped[str] = mapped_column(String(64), unique=True)
+    token_prefix: Mapped[str] = mapped_column(String(32), index=True)
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     revoked_at: Mapped[datetime | None] = mapped_column(default=None)
 

@@ -1,7 +1,7 @@
 """The SQL schema (SQLAlchemy 2.x typed ORM): the single source of truth of every search.
 
-Tables: ``teams`` and ``api_keys`` (only a sha256 of each key is stored), ``datasets``
-(snapshots of the catalog entries a search named), ``device_profiles`` (snapshots of the
+Tables: ``teams``, ``api_keys`` and ``worker_tokens`` (only a sha256 of each key or token is
+stored), ``datasets`` (snapshots of the catalog entries a search named), ``device_profiles`` (snapshots of the
 built-in boards, and each team's own profiles), ``searches``,
 ``runs`` (one per Flops multiplier), ``generations``, ``candidates`` (every child ever
 proposed, trained, cached or rejected), ``candidate_checkpoints`` (a halving or inheriting
@@ -43,7 +43,7 @@ from sqlalchemy import (
 from sqlalchemy.orm import Mapped, mapped_column
 
 from core.db.base import ID_MAX, NAMING_CONVENTION, Base, name_check, status_check
-from core.db.catalog import ApiKey, Dataset, DeviceProfileRow, Team
+from core.db.catalog import ApiKey, Dataset, DeviceProfileRow, Team, WorkerToken
 from core.db.finals import BoardMeasurement, FinalArtifact, FinalModel
 from core.db.types import StatusType, utcnow
 from core.results import EvaluationResult, ValAccuracy
@@ -333,5 +333,5 @@ def val_accuracy_of(row: Any) -> ValAccuracy | None:
 __all__ = [
     "ID_MAX", "NAMING_CONVENTION", "RESULT_COLUMNS", "ApiKey", "Base", "BoardMeasurement", "Candidate",
     "CandidateCheckpoint", "Dataset", "DeviceProfileRow", "FinalArtifact", "FinalModel", "Generation", "Run",
-    "Search", "Team", "result_columns", "val_accuracy_of",
+    "Search", "Team", "WorkerToken", "result_columns", "val_accuracy_of",
 ]

@@ -41,7 +41,7 @@ def _tables(url):
 def test_upgrade_matches_the_orm_and_downgrade_empties(empty_url):
     assert current_revision(empty_url) is None
     upgrade(empty_url)
-    assert current_revision(empty_url) == head_revision() == "0013"
+    assert current_revision(empty_url) == head_revision() == "0014"
     assert _tables(empty_url) == set(Base.metadata.tables) | {"alembic_version"}
     assert _diff(empty_url) == []
     downgrade(empty_url, "base")
