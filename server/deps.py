@@ -17,8 +17,10 @@ from core.settings import Settings
 from server.store import Store
 from server.store.devices import DeviceStore
 from server.store.teams import TeamInfo
+from server.store.workers import WorkerTokenInfo
 
-__all__ = ["CurrentTeam", "DeviceStoreDep", "SearchControl", "SearchControlDep", "SettingsDep", "StoreDep"]
+__all__ = ["CurrentTeam", "CurrentWorker", "DeviceStoreDep", "SearchControl", "SearchControlDep", "SettingsDep",
+           "StoreDep"]
 
 
 class SearchControl(Protocol):
@@ -38,6 +40,9 @@ class SearchControl(Protocol):
         ...
 
 _bearer = HTTPBearer(auto_error=False, description="A team API key: `Authorization: Bearer affnas_...`")
+_worker_bearer = HTTPBearer(auto_error=False, scheme_name="WorkerToken",
+                            description="A worker token (`affnas worker-token create`): "
+                                        "`Authorization: Bearer affnas_wt_...`")
 
 
 async def get_app_settings(request: Request) -> Settings:
@@ -84,3 +89,24 @@ def get_current_team(
 
 
 CurrentTeam = Annotated[TeamInfo, Depends(get_current_team)]
+
+
+def get_current_worker(
+    store: StoreDep, credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_worker_bearer)]
+) -> WorkerTokenInfo:
+    """The live worker token that is the bearer token; 401 otherwise, 403 for a team's API key."""
+    if credentials is None or credentials.scheme.lower() != "bearer" or not credentials.credentials:
+        raise _unauthorized("missing worker token: send Authorization: Bearer <worker token> "
+                            "(`affnas worker-token create` on the API's machine; AFFNAS_WORKER_TOKEN on a worker)")
+    worker = store.worker_for_token(credentials.credentials)
+    if worker is not None:
+        return worker
+    if store.team_for_key(credentials.credentials) is not None:
+        raise HTTPException(status.HTTP_403_FORBIDDEN,
+                            detail="a team key is not a worker token: this route serves workers only "
+                                   "(`affnas worker-token create` prints one; give it to workers as "
+                                   "AFFNAS_WORKER_TOKEN)")
+    raise _unauthorized("invalid or revoked worker token")
+
+
+CurrentWorker = Annotated[WorkerTokenInfo, Depends(get_current_worker)]

@@ -53,7 +53,7 @@ _memo: dict[tuple[str, str], str] = {}
 
 
 @dataclass(frozen=True)
-class _File:
+class DatasetFile:
     rel: str
     path: Path
     size: int
@@ -96,12 +96,12 @@ def cached_snapshot(spec: DatasetSpec, cache_dir: Path) -> str | None:
         return None
 
 
-def dataset_files(spec: DatasetSpec) -> list[_File]:
+def dataset_files(spec: DatasetSpec) -> list[DatasetFile]:
     """Every file the layout of ``spec`` reads, with its size and mtime, by relative path."""
     sources = list_sources(spec.kind, spec.path)
     root = spec.path
     assert root is not None  # list_sources refused a dataset without a path
-    found: dict[str, _File] = {}
+    found: dict[str, DatasetFile] = {}
     for source in sources:
         for path in (source.image, source.label, source.boxes):
             if path is None:
@@ -113,7 +113,7 @@ def dataset_files(spec: DatasetSpec) -> list[_File]:
                 st = path.stat()
             except (FileNotFoundError, NotADirectoryError):
                 continue  # an optional label or boxes file that is not there (the loader skips or does without)
-            found[rel] = _File(rel, path, st.st_size, st.st_mtime_ns)
+            found[rel] = DatasetFile(rel, path, st.st_size, st.st_mtime_ns)
     return [found[rel] for rel in sorted(found)]
 
 
@@ -145,7 +145,7 @@ def _digest(payload: object) -> str:
     return hashlib.sha256(json.dumps(payload, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
 
 
-def _hash_files(kind: str, files: list[_File]) -> str:
+def _hash_files(kind: str, files: list[DatasetFile]) -> str:
     global hashes_in_process
     hashes_in_process += 1
     entries = []
@@ -174,7 +174,7 @@ def _read_cache(path: Path, stamp: str) -> str | None:
     return None
 
 
-def _cached(spec: DatasetSpec, files: list[_File], stamp: str, cache_dir: Path) -> str:
+def _cached(spec: DatasetSpec, files: list[DatasetFile], stamp: str, cache_dir: Path) -> str:
     """The snapshot cached for ``stamp``, or hashed now (once per host: under the cache file's lock) and cached."""
     path = _cache_file(cache_dir, spec.name)
     found = _read_cache(path, stamp)

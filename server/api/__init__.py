@@ -15,12 +15,14 @@ from server.api import (
     reports,
     searches,
     team,
+    worker_datasets,
 )
 from server.urls import API_PREFIX
 
 
 def api_router() -> APIRouter:
     router = APIRouter(prefix=API_PREFIX)
-    for module in (health, team, datasets, devices, searches, front, candidates, artifacts, measurements, reports):
+    for module in (health, team, datasets, devices, searches, front, candidates, artifacts, measurements, reports,
+                   worker_datasets):
         router.include_router(module.router)
     return router

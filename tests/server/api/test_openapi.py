@@ -21,6 +21,7 @@ ROUTES = {
     ("get", "/searches/{search_id}/report.html"), ("get", "/team"),
     ("get", "/datasets"), ("post", "/datasets"), ("get", "/health"),
     ("get", "/devices"), ("get", "/devices/{name}"), ("post", "/devices"), ("post", "/devices/calibrate"),
+    ("get", "/worker/datasets/{snapshot}"),
 }
 
 
