@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextvars
 import logging
 import threading
+from dataclasses import replace
 from pathlib import Path
 from types import TracebackType
 
@@ -23,6 +24,7 @@ from core.jobs import EpochProgress, Job, JobKind, TrainingTask, cancelled_durin
 from core.orchestrator import Orchestrator
 from core.results import EvaluationResult, Failure, FinalTrainingResult
 from worker.context import WorkerContext, get_context
+from worker.fetch import dataset_to_train
 from worker.progress import TrainingCancelled
 
 log = logging.getLogger(__name__)
@@ -93,7 +95,9 @@ def artifacts_dir(ctx: WorkerContext, task: TrainingTask) -> Path:
 
 
 def _train(ctx: WorkerContext, task: TrainingTask, heartbeat: Heartbeat) -> EvaluationResult | FinalTrainingResult:
-    # refuse a local copy that is not the dataset the search recorded (SnapshotMismatch: the job fails with it)
+    # this machine's copy of the dataset, or the one fetched from the API (worker.fetch) when it lacks it
+    task = replace(task, dataset=dataset_to_train(ctx.settings, task.dataset, task.dataset_snapshot))
+    # refuse a copy that is not the dataset the search recorded (SnapshotMismatch: the job fails with it)
     check_snapshot(task.dataset, task.dataset_snapshot, ctx.settings.cache_dir)
     if task.job.kind is JobKind.TRAIN:
         return ctx.trainer.train_child(task, heartbeat.on_epoch, heartbeat.should_stop, heartbeat.should_prune)
