@@ -13,7 +13,7 @@ from __future__ import annotations
 from functools import lru_cache
 from pathlib import Path
 
-from pydantic import Field, SecretStr
+from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
@@ -84,6 +84,13 @@ class Settings(BaseSettings):
         default=None, description="a worker's: its worker token (`affnas worker-token create` on the API's machine) "
         "for AFFNAS_API_URL; a team key is not one",
     )
+
+    @field_validator("api_url")
+    @classmethod
+    def _an_http_address(cls, value: str | None) -> str | None:
+        if value and not value.startswith(("http://", "https://")):
+            raise ValueError(f"AFFNAS_API_URL must be an http:// or https:// address (got {value!r})")
+        return value or None
 
     @property
     def resolved_data_dir(self) -> Path:

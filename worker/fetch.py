@@ -65,10 +65,18 @@ class FetchSource:
 
     @classmethod
     def of(cls, settings: Settings) -> FetchSource | None:
-        """From ``AFFNAS_API_URL`` and ``AFFNAS_WORKER_TOKEN``; ``None`` unless both are set."""
+        """From ``AFFNAS_API_URL`` and ``AFFNAS_WORKER_TOKEN``; ``None`` when neither is set.
+
+        Raises :class:`DatasetFetchError` naming the one that is missing when only one is set.
+        """
         token = settings.worker_token.get_secret_value() if settings.worker_token is not None else ""
-        if not settings.api_url or not token:
+        if not settings.api_url and not token:
             return None
+        if not settings.api_url or not token:
+            given, missing = ("AFFNAS_WORKER_TOKEN", "AFFNAS_API_URL") if token else ("AFFNAS_API_URL",
+                                                                                      "AFFNAS_WORKER_TOKEN")
+            raise DatasetFetchError(f"this worker has {given} but no {missing}: it needs both to fetch a dataset "
+                                    "from the API; nothing was trained")
         return cls(settings.api_url.rstrip("/"), token)
 
     def url(self, snapshot: str) -> str:

@@ -23,7 +23,7 @@ from pathlib import Path
 import pytest
 from fastapi import Request, Response
 from fastapi.concurrency import run_in_threadpool
-from pydantic import SecretStr
+from pydantic import SecretStr, ValidationError
 from sqlalchemy import select
 
 from core.datasets import snapshot as snap
@@ -48,6 +48,7 @@ from tests.worker.fixtures import write_folder
 from tests.worker.test_tasks_snapshot import run_all
 from worker import tasks
 from worker.context import WorkerContext
+from worker.fetch import DatasetFetchError, dataset_to_train
 
 ROOT = Path(__file__).resolve().parents[2]
 FETCH_ERROR = "worker.fetch.DatasetFetchError: "
@@ -198,7 +199,7 @@ def test_a_refused_or_failed_fetch_fails_the_job_with_the_status_and_detail(sett
 
 SCRIPT = """
 import logging, sys
-from pydantic import SecretStr
+from pydantic import SecretStr, ValidationError
 from core.datasets.catalog import DatasetSpec
 from core.settings import Settings
 from worker.fetch import dataset_to_train
@@ -240,3 +241,17 @@ def test_two_workers_of_one_machine_download_once(settings, orchestrator, store,
     assert len(seen) == 1
     assert sum("was fetched by another worker of this machine" in log.read_text() for log in logs) == 1
     assert sorted(os.listdir(Path(fetched).parent)) == [snapshot, f"{snapshot}.lock"]
+
+
+@pytest.mark.parametrize(("api_url", "token", "missing"), [
+    ("http://127.0.0.1:9", None, "AFFNAS_WORKER_TOKEN"), (None, "affnas_wt_x", "AFFNAS_API_URL")])
+def test_half_of_the_settings_fails_naming_the_other(tmp_path, api_url, token, missing):
+    own = Settings(data_dir=tmp_path / "worker-data", api_url=api_url, worker_token=token)
+    spec = DatasetSpec("pairs", "folder", tmp_path / "not-here")
+    with pytest.raises(DatasetFetchError, match=f"but no {missing}: it needs both"):
+        dataset_to_train(own, spec, "0" * 64)
+
+
+def test_an_api_url_that_is_not_http_is_refused_naming_the_setting(tmp_path):
+    with pytest.raises(ValidationError, match="AFFNAS_API_URL must be an http:// or https:// address"):
+        Settings(data_dir=tmp_path, api_url="api-host:8000", worker_token="affnas_wt_x")
