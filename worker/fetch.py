@@ -92,7 +92,8 @@ def dataset_to_train(settings: Settings, spec: DatasetSpec, recorded: str | None
     """
     if spec.kind == SYNTHETIC or recorded is None or _holds(spec, recorded, settings):
         return spec
-    fetched = replace(spec, path=settings.fetched_dir / recorded)
+    target = settings.fetched_dir / recorded
+    fetched = replace(spec, path=target)
     if _holds(fetched, recorded, settings):
         return fetched
     source = FetchSource.of(settings)
@@ -103,8 +104,7 @@ def dataset_to_train(settings: Settings, spec: DatasetSpec, recorded: str | None
         if _holds(fetched, recorded, settings):  # another worker of this machine fetched it while this one waited
             log.info("dataset %s: snapshot %s was fetched by another worker of this machine", spec.name, recorded)
             return fetched
-        assert fetched.path is not None
-        _download(source, spec, recorded, fetched.path, settings)
+        _download(source, spec, recorded, target, settings)
     return fetched
 
 
