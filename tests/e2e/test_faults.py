@@ -16,9 +16,9 @@ import pytest
 
 from testkit.services import redis_process
 from testkit.stack import SMALL_SEARCH, Stack, open_stack
+from testkit.tcpproxy import tcp_proxy
 from testkit.waiting import wait_until
 from tests.e2e.checks import assert_consistent, assert_nothing_lost, db_rows, wait_for_progress, wait_for_running
-from tests.support.tcpproxy import tcp_proxy
 
 pytestmark = pytest.mark.slow
 

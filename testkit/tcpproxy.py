@@ -1,7 +1,9 @@
-"""A TCP proxy on loopback that a test can cut: every connection through it dies, and new ones are refused.
+"""A TCP proxy that a test can cut: every connection through it dies, and new ones are refused.
 
 Used to make PostgreSQL unreachable for a while without touching the server the other
-tests share: the stack under test connects to the proxy, the proxy to the real server.
+tests share (the stack under test connects to the proxy, the proxy to the real server), and
+to let processes in a network namespace of a test's own reach the host's loopback services
+(:mod:`testkit.netns`: the proxy listens on the host's end of the namespace's link).
 """
 
 from __future__ import annotations
@@ -15,11 +17,14 @@ from contextlib import contextmanager
 
 
 class TcpProxy:
-    """Forwards ``127.0.0.1:<port>`` to ``target``; :meth:`cut` drops and refuses connections for a while."""
+    """Forwards ``<host>:<port>`` to ``target``; :meth:`cut` drops and refuses connections for a while.
 
-    def __init__(self, target: tuple[str, int]) -> None:
+    ``host``: the address it listens on (loopback by default); ``port``: 0 for a free one."""
+
+    def __init__(self, target: tuple[str, int], host: str = "127.0.0.1", port: int = 0) -> None:
         self.target = target
-        self._listener = socket.create_server(("127.0.0.1", 0))
+        self.host = host
+        self._listener = socket.create_server((host, port))
         self.port: int = self._listener.getsockname()[1]
         self._lock = threading.Lock()
         self._open: set[socket.socket] = set()
@@ -87,8 +92,8 @@ def _close(sock: socket.socket) -> None:
 
 
 @contextmanager
-def tcp_proxy(target: tuple[str, int]) -> Iterator[TcpProxy]:
-    proxy = TcpProxy(target)
+def tcp_proxy(target: tuple[str, int], host: str = "127.0.0.1", port: int = 0) -> Iterator[TcpProxy]:
+    proxy = TcpProxy(target, host, port)
     try:
         yield proxy
     finally:
