@@ -76,6 +76,9 @@ class EvaluationResult(_Frozen):
     proxies: dict[str, float | None] | None = Field(
         default=None, description="Zero-cost proxies of its untrained network, scored on one training batch before "
                                   "it trained (name → score; a null score: that proxy failed; null: not computed)")
+    simulated: bool = Field(
+        default=False, description="Whether a simulated trainer made it up (AFFNAS_TRAINER=simulated, for benchmarks "
+                                   "of the orchestration only) instead of training the network")
     checkpoint: bytes | None = Field(
         default=None, exclude=True, repr=False,
         description="The training checkpoint after the last epoch, when the job was asked to keep it")

@@ -129,6 +129,9 @@ class Search(Base):
     prune: Mapped[bool] = mapped_column(Boolean, default=False, server_default=false())
     """Whether a child whose learning curve cannot reach its generation's best stops early
     (:attr:`Candidate.prune_reason`)."""
+    simulated: Mapped[bool] = mapped_column(Boolean, default=False, server_default=false())
+    """Whether any of its results was made up by a simulated trainer (:attr:`Candidate.simulated`): then it ends
+    without final trainings (:mod:`core.planner.simulated`)."""
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     started_at: Mapped[datetime | None] = mapped_column(default=None)
     finished_at: Mapped[datetime | None] = mapped_column(default=None)
@@ -277,6 +280,8 @@ class Candidate(Base):
     prune_reason: Mapped[str | None] = mapped_column(Text, default=None)
     """Why its training stopped early (a ``prune`` search): its curve could not plausibly reach its generation's
     best; its result is then of ``epochs_run`` epochs and it is not ``fully_trained``. NULL: not pruned."""
+    simulated: Mapped[bool] = mapped_column(Boolean, default=False, server_default=false())
+    """Whether its result was made up by a simulated trainer (``AFFNAS_TRAINER=simulated``), not trained."""
     worker: Mapped[str | None] = mapped_column(Text, default=None)
     job_id: Mapped[str | None] = mapped_column(Text, default=None)
     attempts: Mapped[int] = mapped_column(Integer, default=0)
@@ -306,7 +311,7 @@ class CandidateCheckpoint(Base):
 # -- a child's result in its columns -------------------------------------------------------
 RESULT_COLUMNS: tuple[str, ...] = (
     "val_acc_background", "val_acc_grasp", "val_acc_dont_grasp", "val_acc_mean", "val_miou", "val_loss",
-    "penalty", "epochs_run", "train_seconds", "images_trained", "history", "proxies",
+    "penalty", "epochs_run", "train_seconds", "images_trained", "history", "proxies", "simulated",
 )
 """The candidate columns that hold an :class:`~core.results.EvaluationResult` (a cached child copies them)."""
 
@@ -320,6 +325,7 @@ def result_columns(result: EvaluationResult) -> dict[str, Any]:
         "penalty": result.penalty, "epochs_run": result.epochs_run, "train_seconds": result.train_seconds,
         "images_trained": result.n_train * result.epochs_run,
         "history": [record.model_dump() for record in result.history], "proxies": result.proxies,
+        "simulated": result.simulated,
     }
 
 

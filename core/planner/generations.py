@@ -36,8 +36,10 @@ from core.planner.objectives import (
 from core.planner.predicted import choose_children
 from core.planner.rungs import drop_checkpoints, first_rung, next_rung
 from core.planner.runs import fail_run
+from core.planner.simulated import skip_final
 from core.planner.starts import started_members
 from core.recipe import Recipe
+from core.simulated import reusable_by
 from core.states import ACTIVE, BARRIER_DONE, RANKED, CandidateStatus, FinalStatus, GenerationStatus
 from core.transitions import transition, updated
 from search_space.constraints import Limits
@@ -110,7 +112,7 @@ def advance(session: Session, search: Search, run: Run, index: int, parent: Geno
         if selected is None:
             return []
         parent, parent_id, index = selected.parent, selected.parent_id, selected.next_index
-    return _queue_final(session, search, run)
+    return [] if skip_final(session, search, run) else _queue_final(session, search, run)
 
 
 def settle_generation(session: Session, generation: Generation) -> list[Job]:
@@ -169,7 +171,7 @@ def _spawn_generation(
     dataset = session.get_one(Dataset, search.dataset_id).spec().to_dict()
     parents = [child.parent_id if child.parent_id is not None else mutated_from for child in offspring.children]
     keys = _cache_keys(session, search, offspring, parents, dataset, child_training)
-    sources = _trained_with(session, keys)
+    sources = _trained_with(session, keys, search)
     queued: list[Candidate] = []
     rung_columns = first_rung(search)
     for slot, (child, key, parent_of) in enumerate(zip(offspring.children, keys, parents, strict=True)):
@@ -207,8 +209,9 @@ def _cache_keys(session: Session, search: Search, offspring: Offspring, parents:
             for child, parent in zip(offspring.children, parents, strict=True)]
 
 
-def _trained_with(session: Session, keys: list[str]) -> dict[str, Candidate]:
-    """For each dedup key, the first ``succeeded``, fully trained candidate under it (one query for a generation).
+def _trained_with(session: Session, keys: list[str], search: Search) -> dict[str, Candidate]:
+    """For each dedup key, the first ``succeeded``, fully trained candidate under it that ``search`` may reuse (one
+    query for a generation; a simulated result serves only a simulated search: :func:`core.simulated.reusable_by`).
 
     A halving child stopped at a lower rung is ``succeeded`` too, but its result is not the recipe's.
     """
@@ -217,7 +220,7 @@ def _trained_with(session: Session, keys: list[str]) -> dict[str, Candidate]:
     first = session.execute(
         select(Candidate.cache_key, func.min(Candidate.id))
         .where(Candidate.cache_key.in_(set(keys)), Candidate.status == CandidateStatus.SUCCEEDED,
-               Candidate.fully_trained.is_(True))
+               Candidate.fully_trained.is_(True), *reusable_by(search))
         .group_by(Candidate.cache_key)
     ).all()
     ids = {candidate_id: key for key, candidate_id in first if key is not None}

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from core.db.models import Run, Search
 from core.db.types import utcnow
+from core.simulated import final_skipped
 from core.states import ACTIVE, RunStatus, SearchStatus
 from core.transitions import transition
 
@@ -46,5 +49,7 @@ def settle_search(session: Session, search: Search) -> None:
     if failed:
         transition(session, search, SearchStatus.FAILED, finished_at=utcnow(), status_reason="; ".join(
             f"run {r.id} (multiplier {r.multiplier}): {r.error}" for r in failed))
-    else:
-        transition(session, search, SearchStatus.SUCCEEDED, finished_at=utcnow())
+    else:  # a simulated search's runs may have ended without final trainings: it says so
+        reason = final_skipped(session, search)
+        values: dict[str, Any] = {"status_reason": reason} if reason else {}
+        transition(session, search, SearchStatus.SUCCEEDED, finished_at=utcnow(), **values)

@@ -29,6 +29,7 @@ from sqlalchemy.orm import Session
 
 from core.db.models import Candidate, DeviceProfileRow, Run, Search
 from core.planner.objectives import search_strategy
+from core.simulated import reusable_by
 from core.states import RANKED
 from search_space.constraints import Limits
 from search_space.devices import DeviceProfile
@@ -95,7 +96,7 @@ def warm_candidates(session: Session, search: Search, space: SearchSpace, limits
         select(Candidate).join(Search, Search.id == Candidate.search_id)
         .where(Search.team_id == search.team_id, Search.dataset_id == search.dataset_id, Search.id < search.id,
                Candidate.status.in_(RANKED), Candidate.fully_trained.is_(True), Candidate.penalty.is_not(None),
-               Candidate.flops <= limits.flops_threshold)
+               Candidate.flops <= limits.flops_threshold, *reusable_by(search))
         .order_by(Candidate.penalty, Candidate.id).limit(WARM_START_SCANNED)
     )
     chosen: list[Candidate] = []

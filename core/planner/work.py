@@ -26,6 +26,7 @@ from core.planner.measurements import queue_measurements, waiting_measurements
 from core.planner.pruning import prune_decision, pruned_columns
 from core.planner.rungs import child_inputs, store_checkpoint, trained_columns
 from core.planner.runs import fail_run, mark_started, succeed_run
+from core.planner.simulated import mark_simulated
 from core.recipe import Recipe
 from core.results import EvaluationResult, Failure, FinalOutcome, FinalTrainingResult, TrainingOutcome
 from core.states import ACTIVE, CandidateStatus, FinalStatus, SearchStatus
@@ -121,6 +122,8 @@ def finish_candidate(session: Session, job: Job, outcome: TrainingOutcome) -> li
         return []
     if isinstance(outcome, EvaluationResult) and outcome.checkpoint is not None:
         store_checkpoint(session, candidate.id, outcome.epochs_run, outcome.checkpoint)
+    if isinstance(outcome, EvaluationResult) and outcome.simulated:
+        mark_simulated(session, candidate.search_id)
     session.expire_all()
     return settle_generation(session, generation)
 

@@ -22,12 +22,13 @@ from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any
 
-from sqlalchemy import func, select
+from sqlalchemy import ColumnElement, func, select
 from sqlalchemy.orm import Session
 
 from core.db.models import Candidate, Search
 from core.predictor.model import Fitted, TrainingPoint, Unfit, fit_predictor
 from core.recipe import Recipe
+from core.simulated import reusable_by
 from core.states import RANKED
 
 RECIPE_FIELDS: tuple[str, ...] = ("epochs", "batch_size", "lr", "patience", "val_fraction")
@@ -64,25 +65,32 @@ def scope_searches(session: Session, scope: Scope) -> list[int]:
     return [row.id for row in rows if scope_of(row).recipe == scope.recipe]
 
 
-def _points_of(search_ids: list[int]) -> Any:
+Reusable = tuple[ColumnElement[bool], ...]
+"""Further conditions on the points (:func:`core.simulated.reusable_by`: a real search's predictor takes no
+simulated result)."""
+
+
+def _points_of(search_ids: list[int], reusable: Reusable) -> Any:
     return (Candidate.search_id.in_(search_ids), Candidate.status.in_(RANKED), Candidate.fully_trained.is_(True),
-            Candidate.val_acc_mean.is_not(None))
+            Candidate.val_acc_mean.is_not(None), *reusable)
 
 
-def training_points(session: Session, search_ids: list[int]) -> list[TrainingPoint]:
-    """Every ranked, fully trained candidate of these searches as a point (duplicates included, oldest first)."""
+def training_points(session: Session, search_ids: list[int], reusable: Reusable = ()) -> list[TrainingPoint]:
+    """Every ranked, fully trained candidate of these searches (that meets ``reusable``) as a point (duplicates
+    included, oldest first)."""
     if not search_ids:
         return []
-    rows = session.execute(select(Candidate.canonical, Candidate.val_acc_mean).where(*_points_of(search_ids))
-                           .order_by(Candidate.id)).all()
+    rows = session.execute(select(Candidate.canonical, Candidate.val_acc_mean)
+                           .where(*_points_of(search_ids, reusable)).order_by(Candidate.id)).all()
     return [TrainingPoint(canonical, float(value)) for canonical, value in rows if value is not None]
 
 
-def _signature(session: Session, search_ids: list[int]) -> tuple[int, int, int]:
+def _signature(session: Session, search_ids: list[int], reusable: Reusable) -> tuple[int, int, int]:
     if not search_ids:
         return (0, 0, 0)
     count, largest, total = session.execute(
-        select(func.count(), func.max(Candidate.id), func.sum(Candidate.id)).where(*_points_of(search_ids))).one()
+        select(func.count(), func.max(Candidate.id), func.sum(Candidate.id))
+        .where(*_points_of(search_ids, reusable))).one()
     return (int(count or 0), int(largest or 0), int(total or 0))
 
 
@@ -94,14 +102,15 @@ def predictor_for(session: Session, search: Search) -> Fitted | Unfit:
     """The predictor of ``search``'s scope on the points recorded so far (refitted when they changed)."""
     scope = scope_of(search)
     ids = scope_searches(session, scope)
-    signature = _signature(session, ids)
+    reusable = reusable_by(search)
+    signature = _signature(session, ids, reusable)
     key = (session.get_bind().engine.url.render_as_string(hide_password=True), scope)
     with _LOCK:
         cached = _CACHE.get(key)
         if cached is not None and cached[0] == signature:
             _CACHE.move_to_end(key)
             return cached[1]
-    fitted = fit_predictor(training_points(session, ids), WHAT)
+    fitted = fit_predictor(training_points(session, ids, reusable), WHAT)
     with _LOCK:
         _CACHE[key] = (signature, fitted)
         _CACHE.move_to_end(key)

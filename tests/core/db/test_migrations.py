@@ -41,7 +41,7 @@ def _tables(url):
 def test_upgrade_matches_the_orm_and_downgrade_empties(empty_url):
     assert current_revision(empty_url) is None
     upgrade(empty_url)
-    assert current_revision(empty_url) == head_revision() == "0013"
+    assert current_revision(empty_url) == head_revision() == "0014"
     assert _tables(empty_url) == set(Base.metadata.tables) | {"alembic_version"}
     assert _diff(empty_url) == []
     downgrade(empty_url, "base")
@@ -279,5 +279,35 @@ def test_0012_gives_existing_searches_the_threshold_objective_and_runs_room_for_
         with pytest.raises(IntegrityError), engine.begin() as c:  # one final model per run again
             c.execute(text("INSERT INTO final_models (id, run_id, candidate_id, status, attempts, created_at) "
                            "VALUES (9, 1, 2, 'queued', 0, CURRENT_TIMESTAMP)"))
+    finally:
+        engine.dispose()
+
+
+def test_0014_marks_every_existing_search_and_candidate_as_trained_for_real(empty_url):
+    """Rows recorded before 0014 were trained for real: ``simulated`` false (server default, NOT NULL); a new row
+    without the column given is false too; downgrading drops the column and keeps the rows."""
+    from sqlalchemy import text
+    from sqlalchemy.exc import IntegrityError
+
+    upgrade(empty_url, "0003")
+    engine = make_engine(empty_url)
+    try:
+        with engine.begin() as c:
+            _seed_0003(c)
+            before = _references(c)
+        upgrade(empty_url, "0013")
+        upgrade(empty_url)
+        assert _diff(empty_url) == []
+        with engine.begin() as c:
+            assert _references(c) == before
+            assert c.execute(text("SELECT simulated FROM searches")).all() == [(False,)]
+            assert c.execute(text("SELECT simulated FROM candidates ORDER BY id")).all() == [(False,), (False,)]
+        with pytest.raises(IntegrityError), engine.begin() as c:
+            c.execute(text("UPDATE candidates SET simulated = NULL"))
+        downgrade(empty_url, "0013")
+        with engine.begin() as c:
+            assert _references(c) == before
+            for table in ("searches", "candidates"):
+                assert "simulated" not in {col["name"] for col in inspect(c).get_columns(table)}
     finally:
         engine.dispose()
