@@ -87,6 +87,9 @@ def _database_error(exc: Exception) -> CommandError:
 def run_serve(args: argparse.Namespace) -> int:
     import uvicorn
 
+    from affnas.settings_check import checked_settings
+
+    checked_settings()  # a deployment set up with the simulated trainer is refused unless it is a benchmark's
     if not 0 < args.port < 65536:
         raise CommandError(f"--port: {args.port} is not a TCP port")
     if not 1 <= args.processes <= 64:

@@ -130,6 +130,9 @@ def run_evaluate(args: argparse.Namespace) -> int:
 
 
 def run_worker(args: argparse.Namespace) -> int:
+    from affnas.settings_check import checked_settings
+
+    checked_settings()  # AFFNAS_TRAINER=simulated only with AFFNAS_ALLOW_SIMULATED=true
     from worker.runner import work
 
     return work(threads=args.threads or _default_threads(), name=args.name, burst=bool(args.burst))
