@@ -91,6 +91,8 @@ class CandidateOut(Out):
                          "plausibly reach its generation's best (prune); its result is then of epochs_run epochs")
     prune_reason: str | None = Field(description="Why it was pruned: its accuracy, the epochs it trained and the "
                                      "best it could not reach")
+    simulated: bool = Field(description="Whether its result was made up by a simulated trainer (AFFNAS_TRAINER="
+                            "simulated, for benchmarks of the orchestration only) instead of trained: not a real score")
     worker: str | None = Field(description="Name of the worker that trained it")
     progress: Progress | None = Field(description="Training progress while running")
     cached_from: int | None = Field(description="Id of the candidate whose result a cached child reuses")

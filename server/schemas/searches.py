@@ -325,6 +325,9 @@ class _SearchSummaryFields(Out):
     start: StartOut
     warm_start: bool = Field(description="Whether runs started from the team's best trained candidates")
     prune: bool = Field(description="Whether children whose learning curve could not reach the best stopped early")
+    simulated: bool = Field(description="Whether any of its results was made up by a simulated trainer "
+                            "(AFFNAS_TRAINER=simulated, for benchmarks of the orchestration only): its scores are not "
+                            "real, and it ends without final trainings")
     constraints: list[ConstraintOut] = Field(description="What a child had to meet to be trained, in the order "
                                              "they are checked")
     dataset_snapshot: str | None = Field(description=(

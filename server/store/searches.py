@@ -145,7 +145,7 @@ def _progress(session: Session, searches: Sequence[Search]) -> dict[int, SearchP
         queued[run_id] = n
     progress = {}
     for s in searches:
-        per_run = planned_finals(s)
+        per_run = 0 if s.simulated else planned_finals(s)  # a simulated search plans no final training
         search_runs = runs.get(s.id, [])
         progress[s.id] = SearchProgress(
             children_done=done.get(s.id, 0), children_planned=len(search_runs) * s.generations * s.children,

@@ -89,7 +89,8 @@
     const curve = h("div", {id: "training-curve", class: "chart"});
     const history = candidate.history || [];
     affnas.clear(main,
-      h("div", {class: "title-row"}, h("h1", {}, `Candidate #${candidate.id} `, affnas.badge(candidate.status))),
+      h("div", {class: "title-row"}, h("h1", {}, `Candidate #${candidate.id} `, affnas.badge(candidate.status),
+        affnas.simulatedTag(candidate))),
       h("dl", {class: "facts"}, entries.flatMap(([term, value]) => [h("dt", {}, term), h("dd", {}, value)])),
       h("section", {class: "card"}, h("h2", {}, "Validation accuracy"), accuracyTable(candidate.val_accuracy)),
       h("section", {class: "card"}, h("h2", {}, "Network"), h("div", {class: "scroll"}, blockDiagram(candidate.network))),

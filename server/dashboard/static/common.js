@@ -80,6 +80,13 @@ window.affnas = (function () {
     return h("span", {class: "badge status-" + status}, status);
   }
 
+  /** A "simulated" tag for a search or candidate whose results a simulated trainer made up (null for a real one). */
+  function simulatedTag(thing) {
+    if (!thing.simulated) return null;
+    return h("span", {class: "tag simulated", title: "made up by the simulated trainer (AFFNAS_TRAINER=simulated, "
+      + "benchmarks of the orchestration only): not a trained network's score"}, "simulated");
+  }
+
   /** A bar of `done` out of `total`, with its figures. */
   function progressBar(done, total, label) {
     const share = total > 0 ? Math.min(1, done / total) : 0;
@@ -118,5 +125,5 @@ window.affnas = (function () {
     clear(main, h("div", {class: "card narrow problem"}, h("p", {class: "error", role: "alert"}, message), ...extra));
   }
 
-  return {vocabulary, h, append, clear, fmt, badge, progressBar, table, isActive, problem, links, DASH};
+  return {vocabulary, h, append, clear, fmt, badge, simulatedTag, progressBar, table, isActive, problem, links, DASH};
 })();

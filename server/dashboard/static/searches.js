@@ -12,7 +12,7 @@
     const p = search.progress;
     return [
       h("td", {}, h("a", {href: affnas.links.search(search.id), class: "search-link"}, `#${search.id}`)),
-      h("td", {}, affnas.badge(search.status)),
+      h("td", {}, affnas.badge(search.status), affnas.simulatedTag(search)),
       search.dataset,
       h("td", {class: "multipliers"}, search.flops_multipliers.map(fmt.multiplier).join(" ")),
       h("td", {}, affnas.progressBar(p.children_done, p.children_planned, "children trained")),

@@ -80,9 +80,11 @@
     return h("div", {}, bar, h("div", {class: "small muted"}, text));
   }
 
+  /** A link to the candidate's page (and, when its result is simulated, a tag saying so). */
   function candidateLink(search, candidate, href, text) {
-    return h("a", {href: href(affnas.links.candidate(search.id, candidate.id)), class: "candidate-link"},
+    const link = h("a", {href: href(affnas.links.candidate(search.id, candidate.id)), class: "candidate-link"},
       text || `#${candidate.id}`);
+    return candidate.simulated ? [link, affnas.simulatedTag(candidate)] : link;
   }
 
   function runsTable(search, href) {
@@ -220,7 +222,7 @@
       return !last || last.length !== inputs.length || last.some((value, i) => value !== inputs[i]);
     };
     return async function update(search, columns, front) {
-      affnas.clear(nodes.title, `Search #${search.id} `, affnas.badge(search.status));
+      affnas.clear(nodes.title, `Search #${search.id} `, affnas.badge(search.status), affnas.simulatedTag(search));
       affnas.clear(nodes.summary, ...summary(search));
       affnas.clear(nodes.runs, runsTable(search, href));
       nodes.scatterNote.textContent = "Every trained child (open circles do not fit the device), rejected children "

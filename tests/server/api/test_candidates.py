@@ -15,7 +15,8 @@ ITEM_FIELDS = {
     "predicted_latency_s", "flash_bytes", "peak_ram_bytes", "predicted_arena_bytes", "predicted_tflite_bytes",
     "fits_device", "judged_by", "rejection_reason",
     "val_accuracy", "val_miou", "val_loss", "penalty", "epochs_run", "train_seconds", "rung", "epochs_target",
-    "fully_trained", "inherited", "predicted_accuracy", "proxies", "pruned", "prune_reason", "worker", "progress",
+    "fully_trained", "inherited", "predicted_accuracy", "proxies", "pruned", "prune_reason", "simulated", "worker",
+    "progress",
     "cached_from", "error", "created_at", "started_at", "finished_at", "heartbeat_at",
 }
 
