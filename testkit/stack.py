@@ -143,6 +143,7 @@ class Stack:
             search = seen["search"] = self.search(search_id)
             finals_done = all(
                 run["status"] in ("failed", "cancelled")
+                or (run["status"] == "succeeded" and not run.get("finals"))  # a simulated search's: none trained
                 or ((run.get("final") or {}).get("status") in ("succeeded", "failed", "cancelled")
                 and all(f["status"] in ("succeeded", "failed", "cancelled") for f in run.get("finals") or []))
                 for run in search["runs"]
