@@ -149,6 +149,7 @@ class Search(TypedDict):
     constraints: list[str]
     objective: NotRequired[str]  # a server older than objectives leaves it out: threshold
     final_front: NotRequired[int | None]
+    simulated: NotRequired[bool]  # a server older than the simulated trainer leaves it out: every result is real
     progress: SearchProgress
     runs: list[Run]
 

@@ -153,6 +153,10 @@ def run_lines(run: Run, search: Search) -> list[str]:
     return lines
 
 
+SIMULATED_NOTE = ("SIMULATED: its results were made up by the simulated trainer (AFFNAS_TRAINER=simulated, for "
+                  "benchmarks of the orchestration only), not trained")
+
+
 def status_lines(search: Search) -> list[str]:
     """The whole status block of ``search``."""
     progress = search["progress"]
@@ -163,6 +167,8 @@ def status_lines(search: Search) -> list[str]:
         f"  children {bar(progress['children_done'], progress['children_planned'])}, "
         f"final trainings {progress['finals_done']}/{progress['finals_planned']}",
     ]
+    if search.get("simulated"):
+        lines.append(f"  {SIMULATED_NOTE}")
     if search["status_reason"]:
         lines.append(f"  reason: {search['status_reason']}")
     for run in search["runs"]:

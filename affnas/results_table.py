@@ -76,7 +76,8 @@ def search_line(search: Search) -> str:
     """What the table's figures are judged by: ``search 3 on stm32f746g-disco: int8, constraints latency, sram,
     flash``."""
     return (f"search {search['id']} on {search['device']}: {search['precision']}, "
-            f"constraints {', '.join(search['constraints'])}")
+            f"constraints {', '.join(search['constraints'])}"
+            + ("; SIMULATED results, not trained networks" if search.get("simulated") else ""))
 
 
 def has_front(search: Search) -> bool:

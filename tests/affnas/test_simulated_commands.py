@@ -1,6 +1,6 @@
 """``affnas worker`` and ``affnas serve`` with ``AFFNAS_TRAINER=simulated``, run as the real console script: refused
 (exit status 2, naming AFFNAS_ALLOW_SIMULATED) unless it is allowed, then they run; a trainer of no known name is
-refused too."""
+refused too; ``affnas status`` and ``affnas results`` say when a search's results are simulated."""
 
 from __future__ import annotations
 
@@ -14,7 +14,13 @@ from pathlib import Path
 import httpx
 import pytest
 
+from affnas.client_commands import SIMULATED_NOTE
+from core.simulated import FINAL_SKIPPED
+from server.store import Store
 from testkit.waiting import wait_until
+from tests.core.test_planner_simulated import simulated
+from tests.support.cli import run as run_cli
+from tests.support.planning import drive, hashed_result
 
 AFFNAS = Path(sys.executable).parent / "affnas"
 SIMULATED = {"AFFNAS_TRAINER": "simulated"}
@@ -74,3 +80,28 @@ def test_an_allowed_simulated_serve_answers(env: dict[str, str], tmp_path: Path)
     finally:
         proc.send_signal(signal.SIGTERM)
         proc.wait(timeout=30)
+
+
+def test_affnas_status_and_results_say_a_search_is_simulated(capsys: pytest.CaptureFixture[str], base: str,
+                                                             team_key: str, store: Store) -> None:
+    ids = []
+    for seed in (7, 8):
+        status, out, err = run_cli(capsys, "submit", "--url", base, "--key", team_key, "--dataset", "synthetic",
+                                   "--multipliers", "0.5,1", "--generations", "1", "--children", "2", "--epochs", "1",
+                                   "--seed", str(seed))
+        assert status == 0, err
+        ids.append(int(out.strip()))
+    drive(store.session_factory, ids[0], simulated)
+    drive(store.session_factory, ids[1], hashed_result)
+    outputs = {}
+    for search_id in ids:
+        status, said, err = run_cli(capsys, "status", str(search_id), "--url", base, "--key", team_key)
+        assert status == 0, err
+        status, table, err = run_cli(capsys, "results", str(search_id), "--url", base, "--key", team_key)
+        assert status == 0, err
+        outputs[search_id] = (said, table.splitlines()[0])
+    said, first_line = outputs[ids[0]]
+    assert f"  {SIMULATED_NOTE}\n  reason: {FINAL_SKIPPED}\n" in said
+    assert first_line.endswith("; SIMULATED results, not trained networks")
+    said, first_line = outputs[ids[1]]
+    assert "SIMULATED" not in said and "SIMULATED" not in first_line
