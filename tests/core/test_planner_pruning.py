@@ -12,7 +12,7 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
 from core import planner
-from core.db.models import Candidate, FinalModel, Generation, Run
+from core.db.models import Candidate, FinalModel, Generation, Run, Search
 from core.jobs import EpochProgress, Job, JobKind, Liveness, StaleJob
 from core.orchestrator import in_transaction
 from core.planner.generations import _trained_with
@@ -75,7 +75,7 @@ def test_a_hopeless_curve_is_pruned_recorded_and_never_selected(store: Store) ->
         generation = s.scalars(select(Generation).where(Generation.index == 1, Generation.run_id == row.run_id)).one()
         run = s.get_one(Run, row.run_id)
         assert generation.selected_candidate_id == run.parent_candidate_id == run.best_candidate_id == first.target_id
-        assert _trained_with(s, [row.cache_key or ""]) == {}  # never a cache source
+        assert _trained_with(s, [row.cache_key or ""], s.get_one(Search, search_id)) == {}  # never a cache source
         assert s.get_one(Candidate, first.target_id).prune_reason is None
     for job in second_generation:
         run_child(factory, job, 0.5)
