@@ -2,7 +2,9 @@
 
 The job functions (:mod:`worker.tasks`) claim, beat and report; what trains is a
 ``Trainer``. :class:`TorchTrainer` is the real one (PyTorch, imported when it first
-trains); tests of the job functions put a stub in its place. This module is torch-free.
+trains); :class:`worker.simulated.SimulatedTrainer` makes results up for benchmarks of the
+orchestration only (``AFFNAS_TRAINER=simulated``, :func:`worker.context.build_trainer`); tests of
+the job functions put a stub in its place. This module is torch-free.
 """
 
 from __future__ import annotations
