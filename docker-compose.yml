@@ -4,14 +4,14 @@
 #   docker compose up -d --scale worker=4   # four workers (one torch thread each)
 #   docker compose exec api affnas team create NAME
 #
-# Scaling across machines: the API and the workers share nothing but the database, the
-# Redis queue and the data directory. To add workers on another machine, run
-# `affnas worker` there (this image, or a local install) with the same
-# AFFNAS_DATABASE_URL and AFFNAS_REDIS_URL, pointing at this machine's PostgreSQL and
-# Redis (publish their ports below, on a private network only), and give it the same
-# datasets at the same paths under its AFFNAS_DATA_DIR (a shared volume such as NFS, or
-# a copy). Each worker takes one child at a time from the queue; add workers until the
-# CPUs are busy. See docs/deploy.md.
+# Scaling across machines: a worker on another machine shares nothing with the API but
+# the database, the Redis queue and the API's address. Run `affnas worker` there (this
+# image, or a local install) with the same AFFNAS_DATABASE_URL and AFFNAS_REDIS_URL,
+# pointing at this machine's PostgreSQL and Redis (publish their ports below, on a private
+# network only), and with AFFNAS_API_URL and a worker token (`affnas worker-token create`)
+# as AFFNAS_WORKER_TOKEN: it fetches the datasets it lacks from the API, at the snapshot
+# each search recorded. Each worker takes one child at a time from the queue; add workers
+# until the CPUs are busy. See docs/deploy.md ("Three machines, step by step").
 
 x-affnas: &affnas
   build: .
