@@ -1,0 +1,132 @@
+"""BENCHMARKS.md's "dataset of the real size" table, from a ``benchmarks.bench_dataset`` record.
+
+One row per step (registration, preprocessing at each input size, training), with its time and its
+process's peak resident memory (``VmHWM``); then the first epoch's images/s against ``affnas bench-train``'s
+(median and range of its rounds), and the goals judged: the training process's peak within 1.5 GiB, and its
+memory not growing over the epochs (the last quarter's mean VmRSS within the first quarter's min–max range).
+"""
+
+from __future__ import annotations
+
+import statistics
+from typing import Any
+
+GIB_KIB = 2**20
+
+
+def _mib(kib: float) -> str:
+    return f"{kib / 1024:,.0f} MiB"
+
+
+def _seconds(s: float) -> str:
+    return f"{s:,.1f} s"
+
+
+def _memory(step: dict[str, Any]) -> str:
+    memory = step["memory"]
+    return f"{_mib(memory['peak_kib'])} | {_mib(memory.get('peak_anon_sampled_kib', 0))}"
+
+
+def _step_rows(record: dict[str, Any]) -> list[str]:
+    ds = record["dataset"]
+    lines = ["| step | what | time | peak RSS (VmHWM) | peak RssAnon (sampled) |", "|---|---|---|---|---|"]
+    reg = record.get("registration")
+    if reg:
+        files = reg["snapshot"]["files"] if reg.get("snapshot") and "files" in reg["snapshot"] else None
+        hashed = f", hashes {files:,} files" if files is not None else ""
+        lines.append(f"| registration | `affnas dataset add` of {ds['frames']:,} frames (lists{hashed}, snapshot "
+                     f"fingerprint) | {_seconds(reg['seconds'])} | {_memory(reg)} |")
+    pre = record.get("preprocessing")
+    if pre:
+        earlier = False
+        for size in pre["sizes"]:
+            what = ("decodes every frame into the source pool, then resizes" if size["decoded"]
+                    else "resizes the cached source pool")
+            lines.append(f"| preprocessing {size['input_size']} px | {what}: {size['n_train']:,} train, "
+                         f"{size['n_val']:,} val, {size['n_test']:,} test crops | {_seconds(size['seconds'])} "
+                         f"| {'(same process) |' if earlier else _memory(pre)} |")
+            earlier = True
+    tr = record.get("training")
+    if tr:
+        settings = record["settings"]
+        result = tr["result"]
+        lines.append(f"| training | `affnas evaluate`, {len(tr['epochs'])} epoch(s) of {result['n_train']:,} "
+                     f"crops, {settings['genome']['input_size']} px, {settings['threads']} thread(s); data ready in "
+                     f"{_seconds(result['data_seconds'])} | {_seconds(tr['seconds'])} "
+                     f"| {_memory(tr)} |")
+    return lines
+
+
+def _speed_line(record: dict[str, Any]) -> str | None:
+    tr, bench = record.get("training"), record.get("bench_train") or []
+    if not tr or not tr["epochs"] or not bench:
+        return None
+    first = tr["epochs"][0]
+
+    def against(key: str, unit: str) -> str:
+        rates = [b[key] for b in bench]
+        median, mine = statistics.median(rates), first[key]
+        return (f"**{mine:.0f} images/{unit}** against `affnas bench-train`'s {median:.0f} (median of {len(rates)}, "
+                f"{min(rates):.0f}–{max(rates):.0f}): {mine / median:.0%} of the bare loop ({mine / max(rates):.0%}–"
+                f"{mine / min(rates):.0%} over its range)")
+
+    return (f"First epoch: {first['images']:,} images in {_seconds(first['seconds'])} "
+            f"({_seconds(first['cpu_seconds'])} of CPU): {against('images_per_s', 's')}; per CPU second "
+            f"{against('images_per_cpu_s', 'CPU s')}. "
+            f"Same genome, batch {record['settings']['batch']}, {record['settings']['threads']} thread(s); the epoch "
+            "counts its training batches only (the validation pass after it is not in it).")
+
+
+def _goal_lines(record: dict[str, Any]) -> list[str]:
+    tr = record.get("training")
+    if not tr or not tr.get("span") or "vm_rss_growth_kib" not in tr["span"]:
+        return ["Goals not judged: no training memory series in this record."]
+    goal = record["settings"]["goal_rss_kib"]
+    peak = tr["memory"]["peak_kib"]
+    span = tr["span"]
+    low, high = span["vm_rss_first_range_kib"]
+    flat = low <= span["vm_rss_last_kib"] <= high
+    lines = [f"- Resident memory within {goal / GIB_KIB:.1f} GiB: **{'met' if peak <= goal else 'missed'}** — the "
+             f"training process peaked at {_mib(peak)} (VmHWM), "
+             + (f"{_mib(goal - peak)} under." if peak <= goal else f"{_mib(peak - goal)} over."),
+             f"- Not growing over the epoch(s): **{'met' if flat else 'missed'}** — VmRSS "
+             f"{_mib(span['vm_rss_first_kib'])} in the first quarter of the training span (range {_mib(low)}–"
+             f"{_mib(high)}, {span['samples_first']} samples), {_mib(span['vm_rss_last_kib'])} in the last "
+             f"({span['samples_last']} samples): {span['vm_rss_growth_kib'] / 1024:+,.1f} MiB (RssAnon "
+             f"{span['rss_anon_growth_kib'] / 1024:+,.1f} MiB, RssFile "
+             f"{span['rss_file_growth_kib'] / 1024:+,.1f} MiB)."]
+    pre = record.get("preprocessing")
+    if pre:
+        pre_peak = pre["memory"]["peak_kib"]
+        lines.append(f"- The preprocessing process (what a worker does in its own process when it is the host's "
+                     f"first to train the dataset) peaked at {_mib(pre_peak)}: "
+                     f"**{'within' if pre_peak <= goal else 'over'}** {goal / GIB_KIB:.1f} GiB.")
+    return lines
+
+
+def dataset_rows(record: dict[str, Any]) -> list[str]:
+    """The table, the speed line and the goals."""
+    speed = _speed_line(record)
+    return [*_step_rows(record), "", *([speed, ""] if speed else []), *_goal_lines(record)]
+
+
+def dataset_source(record: dict[str, Any], name: str) -> str:
+    """Which file, command, commit, machine and load the record is of, and the dataset it measured."""
+    machine, ds = record["machine"], record["dataset"]
+    gen = ds.get("generator") or {}
+    size = f"{gen['width']} × {gen['height']}, " if gen else ""
+    loads = [machine.get("load_average_at_start") or []]
+    loads += [record[k]["load_average_after"] for k in ("registration", "preprocessing", "training")
+              if k in record and "load_average_after" in record[k]]
+    load = "; ".join(", ".join(f"{v:.1f}" for v in la) for la in loads)
+    state = "finished" if record.get("finished") else "had not finished when the file was written"
+    return (f"From `benchmarks/results/{name}` (`{' '.join(record['command'])}`): commit `{record['commit'][:7]}`"
+            f"{' (with uncommitted changes)' if record.get('dirty') else ''}, {machine['cpus']} CPUs "
+            f"({machine['platform']}, Python {machine['python']}), niceness {record['settings'].get('nice', 0)}; "
+            f"dataset {ds['frames']:,} frames of {ds['instances']} instances ({size}{ds['disk_bytes'] / 2**30:.2f} GiB "
+            f"on disk); load average (1, 5, 15 min) at the start and after each step: {load}; the run {state} after "
+            f"{record.get('wall_s', 0):,.0f} s.")
+
+
+def dataset_table(record: dict[str, Any], name: str) -> str:
+    return "\n".join([*dataset_rows(record), "", dataset_source(record, name)])

@@ -1,0 +1,87 @@
+"""The real-size dataset table from a hand-made ``bench_dataset`` record: its rows, speed line and goals."""
+
+from __future__ import annotations
+
+import copy
+import json
+from pathlib import Path
+from typing import Any
+
+from benchmarks import tables
+from benchmarks.bench_dataset import growth
+from benchmarks.table_dataset import dataset_rows, dataset_source
+
+MIB = 1024
+
+
+def _record() -> dict[str, Any]:
+    samples: list[list[float]] = [[t, 900 * MIB + (5 * MIB if t % 2 else 0), 700 * MIB, 200 * MIB]
+                                  for t in range(10, 51)]
+    return {
+        "command": ["python", "-m", "benchmarks.bench_dataset", "--frames-dir", "/d"],
+        "commit": "abcdef0123", "dirty": False, "finished": True, "wall_s": 600.0,
+        "machine": {"cpus": 2, "platform": "Linux", "python": "3.11", "load_average_at_start": [3.0, 2.5, 2.0]},
+        "settings": {"genome": {"input_size": 46}, "threads": 1, "batch": 64, "goal_rss_kib": 1536 * MIB, "nice": 19},
+        "dataset": {"frames": 10_000, "instances": 105, "disk_bytes": 3 * 2**30,
+                    "generator": {"width": 640, "height": 480}},
+        "registration": {"seconds": 42.0, "snapshot": {"files": 20_000}, "load_average_after": [3.1, 2.6, 2.1],
+                         "memory": {"peak_kib": 120 * MIB, "peak_anon_sampled_kib": 60 * MIB}},
+        "preprocessing": {"seconds": 300.0, "load_average_after": [3.2, 2.7, 2.2],
+                          "memory": {"peak_kib": 1800 * MIB, "peak_anon_sampled_kib": 1700 * MIB},
+                          "sizes": [{"input_size": 32, "seconds": 290.0, "decoded": True, "n_train": 6800,
+                                     "n_val": 1200, "n_test": 2000},
+                                    {"input_size": 46, "seconds": 10.0, "decoded": False, "n_train": 6800,
+                                     "n_val": 1200, "n_test": 2000}]},
+        "training": {"seconds": 100.0, "result": {"n_train": 6800, "data_seconds": 3.0},
+                     "epochs": [{"images": 6784, "seconds": 40.0, "cpu_seconds": 32.0, "images_per_s": 169.6,
+                                 "images_per_cpu_s": 212.0}],
+                     "span": growth(samples, 10, 50),
+                     "memory": {"peak_kib": 1000 * MIB, "peak_anon_sampled_kib": 700 * MIB}},
+        "bench_train": [{"images_per_s": r, "images_per_cpu_s": r * 1.5} for r in (180.0, 200.0, 220.0)],
+    }
+
+
+def test_the_table_gives_each_step_the_speed_against_bench_train_and_the_goals():
+    text = "\n".join(dataset_rows(_record()))
+    assert "| registration | `affnas dataset add` of 10,000 frames (lists, hashes 20,000 files" in text
+    assert "| 42.0 s | 120 MiB | 60 MiB |" in text
+    assert "| preprocessing 32 px | decodes every frame" in text and "| 290.0 s | 1,800 MiB | 1,700 MiB |" in text
+    assert "| preprocessing 46 px | resizes the cached source pool" in text and "(same process) | |" in text
+    assert "| training | `affnas evaluate`, 1 epoch(s) of 6,800 crops, 46 px" in text
+    assert "**170 images/s** against `affnas bench-train`'s 200 (median of 3, 180–220): 85% of the bare loop" in text
+    assert "**212 images/CPU s** against `affnas bench-train`'s 300" in text
+    assert "within 1.5 GiB: **met** — the training process peaked at 1,000 MiB (VmHWM), 536 MiB under." in text
+    assert "Not growing over the epoch(s): **met**" in text and "+0.0 MiB (RssAnon +0.0 MiB" in text
+    assert "peaked at 1,800 MiB: **over** 1.5 GiB" in text
+
+
+def test_a_peak_over_the_goal_and_a_growing_series_are_missed():
+    record = _record()
+    record["training"]["memory"]["peak_kib"] = 1600 * MIB
+    rising: list[list[float]] = [[t, (900 + 4 * t) * MIB, (700 + 4 * t) * MIB, 200 * MIB] for t in range(10, 51)]
+    record["training"]["span"] = growth(rising, 10, 50)
+    text = "\n".join(dataset_rows(record))
+    assert "**missed** — the training process peaked at 1,600 MiB (VmHWM), 64 MiB over." in text
+    assert "Not growing over the epoch(s): **missed**" in text and "+120.0 MiB (RssAnon +120.0 MiB" in text
+
+
+def test_a_record_without_training_says_the_goals_are_not_judged():
+    record = copy.deepcopy(_record())
+    del record["training"], record["bench_train"]
+    assert dataset_rows(record)[-1] == "Goals not judged: no training memory series in this record."
+
+
+def test_the_source_line_names_the_file_command_commit_load_and_dataset():
+    line = dataset_source(_record(), "dataset-20261218-1200.json")
+    assert line.startswith("From `benchmarks/results/dataset-20261218-1200.json` "
+                           "(`python -m benchmarks.bench_dataset --frames-dir /d`): commit `abcdef0`")
+    assert "niceness 19" in line and "10,000 frames of 105 instances (640 × 480, 3.00 GiB on disk)" in line
+    assert "3.0, 2.5, 2.0; 3.1, 2.6, 2.1; 3.2, 2.7, 2.2" in line and "finished after 600 s" in line
+
+
+def test_the_tables_module_fills_the_dataset_marker_from_the_newest_record(tmp_path: Path):
+    (tmp_path / "dataset-20261218-1200.json").write_text(json.dumps(_record()))
+    generated = tables.tables(tmp_path)
+    assert generated["dataset"].startswith("| step | what | time |")
+    doc, missing = tables.regenerate("a\n<!-- table:dataset:begin -->\nold\n<!-- table:dataset:end -->\n", generated)
+    assert not missing and "old" not in doc and "**met**" in doc
