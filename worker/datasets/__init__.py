@@ -61,12 +61,12 @@ def load_splits(
     decoded = False
 
     def build_source() -> Pool:
-        return build_source_pool(list_items(spec), test_fraction, test_seed, where)
+        return build_source_pool(list_items(spec), test_fraction, test_seed, where, spill_dir=cache_dir)
 
     def build() -> Pool:
         nonlocal decoded
         source, decoded = load_or_build(cache_dir, source_pool_key(spec), build_source)
-        return resize_pool(source, input_size)
+        return resize_pool(source, input_size, spill_dir=cache_dir)
 
     key = sized_pool_key(spec, input_size)
     pool, _ = load_or_build(cache_dir, key, build, decodes=False)
