@@ -14,9 +14,9 @@ from the newest ``demo-*.json`` (``benchmarks/bench_demo.py``), its time table f
 (``benchmarks.bench_fit``), the pareto table from the newest ``pareto-*.json`` (``benchmarks.bench_pareto``,
 :mod:`benchmarks.table_pareto`), the cost table from the newest ``cost-*.json`` (``benchmarks.bench_cost``,
 :mod:`benchmarks.table_cost`), the proxies table from the newest ``proxies-*.json`` (``benchmarks.bench_proxies``,
-:mod:`benchmarks.table_proxies`), the dataset table from the newest ``dataset-*.json`` (``benchmarks.bench_dataset``,
-:mod:`benchmarks.table_dataset`). Figures over seeds are mean ± sample sd; the seeds
-column says how many there are.
+:mod:`benchmarks.table_proxies`), the dataset table from the newest ``dataset-*.json`` and the dataset runs table
+from every one (``benchmarks.bench_dataset``, :mod:`benchmarks.table_dataset`). Figures over seeds are mean ±
+sample sd; the seeds column says how many there are.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ from typing import Any
 
 from benchmarks.bench_strategies import FIRST_TABLE
 from benchmarks.table_cost import cost_table
-from benchmarks.table_dataset import dataset_table
+from benchmarks.table_dataset import dataset_runs, dataset_table
 from benchmarks.table_pareto import pareto_rows, pareto_source
 from benchmarks.table_proxies import proxies_rows, proxies_source
 from core.states import TFLiteStatus
@@ -353,6 +353,7 @@ def tables(results: Path) -> dict[str, str]:
         out["proxies"] = "\n".join([*proxies_rows(record), "", proxies_source(record, name, _searches_source)])
     if dataset:
         out["dataset"] = dataset_table(dataset[-1][1], dataset[-1][0])
+        out["dataset-runs"] = "\n".join(dataset_runs(dataset))
     return out
 
 

@@ -9,7 +9,7 @@ from typing import Any
 
 from benchmarks import tables
 from benchmarks.bench_dataset import growth
-from benchmarks.table_dataset import dataset_rows, dataset_source
+from benchmarks.table_dataset import dataset_rows, dataset_runs, dataset_source
 
 MIB = 1024
 
@@ -85,3 +85,14 @@ def test_the_tables_module_fills_the_dataset_marker_from_the_newest_record(tmp_p
     assert generated["dataset"].startswith("| step | what | time |")
     doc, missing = tables.regenerate("a\n<!-- table:dataset:begin -->\nold\n<!-- table:dataset:end -->\n", generated)
     assert not missing and "old" not in doc and "**met**" in doc
+
+
+def test_the_runs_table_has_a_line_per_record_with_its_commit_and_peaks():
+    before = _record()
+    after = copy.deepcopy(before)
+    after["commit"], after["preprocessing"]["memory"]["peak_kib"] = "1234567abc", 400 * MIB
+    lines = dataset_runs([("dataset-a.json", before), ("dataset-b.json", after)])
+    assert len(lines) == 4
+    assert lines[2] == ("| `dataset-a.json` | `abcdef0` | 10,000 | 300.0 s, 1,800 MiB / 1,700 MiB "
+                        "| 1,000 MiB / 700 MiB, +0.0 MiB | 170 |")
+    assert lines[3].startswith("| `dataset-b.json` | `1234567` | 10,000 | 300.0 s, 400 MiB / 1,700 MiB |")
