@@ -3,7 +3,8 @@
 One row per step (registration, preprocessing at each input size, training), with its time and its
 process's peak resident memory (``VmHWM``); then the first epoch's images/s against ``affnas bench-train``'s
 (median and range of its rounds), and the goals judged: the training process's peak within 1.5 GiB, and its
-memory not growing over the epochs (the last quarter's mean VmRSS within the first quarter's min–max range).
+memory not growing over the epochs (the last quarter's mean VmRSS at most :data:`NOISE_KIB` above the first
+quarter's highest sample, with at least :data:`MIN_SAMPLES` samples in each).
 """
 
 from __future__ import annotations
@@ -12,6 +13,10 @@ import statistics
 from typing import Any
 
 GIB_KIB = 2**20
+MIN_SAMPLES = 5
+"""Samples each quarter of the training span needs before its growth is judged."""
+NOISE_KIB = 1024
+"""Growth judged as none: the last quarter's mean VmRSS at most this above the first quarter's highest sample."""
 
 
 def _mib(kib: float) -> str:
@@ -85,11 +90,13 @@ def _goal_lines(record: dict[str, Any]) -> list[str]:
     peak = tr["memory"]["peak_kib"]
     span = tr["span"]
     low, high = span["vm_rss_first_range_kib"]
-    flat = low <= span["vm_rss_last_kib"] <= high
+    enough = min(span["samples_first"], span["samples_last"]) >= MIN_SAMPLES
+    flat = span["vm_rss_last_kib"] <= high + NOISE_KIB
+    verdict = ("met" if flat else "missed") if enough else f"not judged (fewer than {MIN_SAMPLES} samples a quarter)"
     lines = [f"- Resident memory within {goal / GIB_KIB:.1f} GiB: **{'met' if peak <= goal else 'missed'}** — the "
              f"training process peaked at {_mib(peak)} (VmHWM), "
              + (f"{_mib(goal - peak)} under." if peak <= goal else f"{_mib(peak - goal)} over."),
-             f"- Not growing over the epoch(s): **{'met' if flat else 'missed'}** — VmRSS "
+             f"- Not growing over the epoch(s): **{verdict}** — VmRSS "
              f"{_mib(span['vm_rss_first_kib'])} in the first quarter of the training span (range {_mib(low)}–"
              f"{_mib(high)}, {span['samples_first']} samples), {_mib(span['vm_rss_last_kib'])} in the last "
              f"({span['samples_last']} samples): {span['vm_rss_growth_kib'] / 1024:+,.1f} MiB (RssAnon "

@@ -96,3 +96,10 @@ def test_the_runs_table_has_a_line_per_record_with_its_commit_and_peaks():
     assert lines[2] == ("| `dataset-a.json` | `abcdef0` | 10,000 | 300.0 s, 1,800 MiB / 1,700 MiB "
                         "| 1,000 MiB / 700 MiB, +0.0 MiB | 170 |")
     assert lines[3].startswith("| `dataset-b.json` | `1234567` | 10,000 | 300.0 s, 400 MiB / 1,700 MiB |")
+
+
+def test_growth_on_too_few_samples_is_not_judged():
+    record = _record()
+    record["training"]["span"] = growth([[t, 900 * MIB, 700 * MIB, 200 * MIB] for t in (10, 50)], 10, 50)
+    assert "Not growing over the epoch(s): **not judged (fewer than 5 samples a quarter)**" in "\n".join(
+        dataset_rows(record))
