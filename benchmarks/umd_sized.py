@@ -16,7 +16,8 @@ exactly the drawn pixels with the part's UMD affordance id (1 grasp, 2 cut, 3 sc
 deterministic function of ``--seed`` and the frame's instance and index, so a frame is the same whichever
 process writes it. Frames are written by ``--processes`` processes; every file is written under a hidden
 temporary name and renamed, so a frame whose three files exist is complete and a rerun skips it (resumable).
-Prints the frames written and skipped, the size on disk and the time taken.
+Prints, as one JSON object, the frames written and skipped, the size on disk and the time taken, with the
+command line, commit and machine (:func:`benchmarks.records.provenance`).
 
     .venv/bin/python -m benchmarks.umd_sized ROOT [--frames 10000] [--processes 2] [--seed 0]
                                                   [--width 640] [--height 480] [--instances 105]
@@ -39,6 +40,8 @@ from typing import BinaryIO
 import numpy as np
 import scipy.io
 from PIL import Image, ImageDraw
+
+from benchmarks.records import provenance
 
 MANIFEST = "umd-sized.json"
 GENERATOR_VERSION = 1
@@ -231,7 +234,8 @@ def main(argv: list[str] | None = None) -> int:
     written = generate(args.root, settings, args.processes)
     seconds = time.perf_counter() - start
     size = disk_bytes(args.root)
-    print(json.dumps({"root": str(args.root), "frames": settings.frames, "written": written,
+    print(json.dumps({**provenance("umd_sized", ["python", "-m", "benchmarks.umd_sized"]),
+                      "root": str(args.root), "frames": settings.frames, "written": written,
                       "skipped_complete": settings.frames - written, "instances": settings.instances,
                       "processes": args.processes, "seconds": round(seconds, 1), "disk_bytes": size,
                       "disk_gib": round(size / 2**30, 3), "load_average": list(os.getloadavg())}))
