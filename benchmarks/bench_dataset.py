@@ -12,7 +12,12 @@ fresh data directory of its own (``AFFNAS_DATA_DIR``, SQLite) whose memory is sa
    (:mod:`benchmarks.dataset_steps` times each training epoch); its memory series gives the peak and the
    growth over the epochs (mean of the last quarter of the training span minus the first quarter);
 4. ``affnas bench-train GENOME --threads T`` ``--bench-rounds`` times (one before the training, the rest
-   after), the bare training loop on random data of the same size, against the first epoch's images/s.
+   after), the bare training loop on random data of the same size, against the first epoch's images/s;
+5. (unless ``--no-cold``) one epoch of ``affnas evaluate`` in another fresh data directory, on a cold cache:
+   the first child a worker trains on a host decodes the dataset in its own process, then trains.
+
+Steps 2, 3 and 5 set the allocator as ``affnas worker`` does (:mod:`worker.allocator`: freed memory up to
+512 MiB stays with the process).
 
 Writes ``benchmarks/results/dataset-<UTC>.json`` (``--out``), rewritten after each step; the table is
 ``python -m benchmarks.tables`` (:mod:`benchmarks.table_dataset`).
@@ -123,6 +128,14 @@ def growth(samples: list[list[float]], start_s: float, end_s: float) -> dict[str
     return out
 
 
+def train_cold(frames_dir: Path, data_dir: Path, genome: Path, threads: int, interval_s: float) -> dict[str, Any]:
+    """One epoch of ``affnas evaluate`` in a fresh data directory: it decodes the dataset in its own process first,
+    as the first child a worker trains on a host does."""
+    _checked("affnas dataset add", run_sampled(
+        [str(AFFNAS), "dataset", "add", DATASET, "--kind", "umd", "--path", str(frames_dir)], env=_env(data_dir)))
+    return train(data_dir, genome, 1, threads, interval_s)
+
+
 def train(data_dir: Path, genome: Path, epochs: int, threads: int, interval_s: float) -> dict[str, Any]:
     command = [sys.executable, "-m", "benchmarks.dataset_steps", "evaluate", str(genome), "--dataset", DATASET,
                "--epochs", str(epochs), "--threads", str(threads)]
@@ -170,6 +183,8 @@ def _arguments(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--batch", type=int, default=64, help="bench-train's batch (the default recipe's)")
     p.add_argument("--bench-rounds", type=int, default=3)
     p.add_argument("--bench-seconds", type=float, default=10.0)
+    p.add_argument("--no-cold", dest="cold", action="store_false",
+                   help="skip the last step: one epoch of affnas evaluate on a cold cache (it decodes the dataset)")
     p.add_argument("--interval", type=float, default=0.5, help="seconds between memory samples")
     p.add_argument("--work-dir", type=Path, default=None, help="scratch data directory (default: a temporary one)")
     p.add_argument("--out", type=Path, default=None)
@@ -193,7 +208,7 @@ def run(args: argparse.Namespace, work: Path) -> Path:
     record["settings"] = {"genome": json.loads(genome.read_text()), "input_sizes": sizes, "epochs": args.epochs,
                           "threads": args.threads, "batch": args.batch, "bench_rounds": args.bench_rounds,
                           "bench_seconds": args.bench_seconds, "interval_s": args.interval,
-                          "nice": os.nice(0), "goal_rss_kib": GOAL_RSS_KIB}
+                          "nice": os.nice(0), "goal_rss_kib": GOAL_RSS_KIB, "cold": args.cold}
     record["dataset"] = dataset_facts(args.frames_dir)
     start = time.perf_counter()
     steps: tuple[tuple[str, Callable[[], dict[str, Any]]], ...] = (
@@ -201,6 +216,9 @@ def run(args: argparse.Namespace, work: Path) -> Path:
         ("preprocessing", lambda: preprocess(data_dir, sizes, args.interval)),
         ("training", lambda: train(data_dir, genome, args.epochs, args.threads, args.interval)),
     )
+    if args.cold:
+        steps += (("training_cold", lambda: train_cold(args.frames_dir.resolve(), work / "cold", genome, args.threads,
+                                                        args.interval)),)
 
     def bench() -> dict[str, Any]:
         return bench_train(genome, args.threads, args.bench_seconds, args.batch, data_dir)

@@ -1,8 +1,9 @@
 """The steps :mod:`benchmarks.bench_dataset` runs in a process of their own (so that its memory is theirs alone).
 
 ``preprocess``: the worker's own preprocessing, :func:`worker.datasets.load_splits` of a catalog dataset
-at each ``--input-size`` into the data directory's cache (``AFFNAS_DATA_DIR``); prints one JSON object
-with each size's seconds, whether it decoded the files, and the split sizes.
+at each ``--input-size`` into the data directory's cache (``AFFNAS_DATA_DIR``), with the worker's allocator
+setting (:mod:`worker.allocator`); prints one JSON object with each size's seconds, whether it decoded the
+files, and the split sizes.
 
 ``evaluate``: ``affnas evaluate`` itself (:func:`affnas.cli.main`), with :func:`worker.training.train_epoch`
 wrapped to print, on stderr, one ``EPOCH {json}`` line per training epoch: its ``time.time()`` start and end,
@@ -26,9 +27,11 @@ EPOCH_PREFIX = "EPOCH "
 def preprocess(dataset: str, input_sizes: list[int]) -> dict[str, Any]:
     from core.datasets.catalog import get_dataset
     from core.settings import get_settings
+    from worker import allocator
     from worker.datasets import load_splits
 
     settings = get_settings()
+    allocator.configure(settings.worker_keep_freed_memory)  # as `affnas worker` does before it trains anything
     spec = get_dataset(dataset, settings.datasets_dir, every_team=True)
     sizes = []
     for size in input_sizes:

@@ -59,6 +59,12 @@ def _step_rows(record: dict[str, Any]) -> list[str]:
                      f"crops, {settings['genome']['input_size']} px, {settings['threads']} thread(s); data ready in "
                      f"{_seconds(result['data_seconds'])} | {_seconds(tr['seconds'])} "
                      f"| {_memory(tr)} |")
+    cold = record.get("training_cold")
+    if cold:
+        result = cold["result"]
+        lines.append(f"| training, cold cache | `affnas evaluate`, 1 epoch in a fresh data directory: decodes the "
+                     f"dataset in its own process first (data ready in {_seconds(result['data_seconds'])}) "
+                     f"| {_seconds(cold['seconds'])} | {_memory(cold)} |")
     return lines
 
 
@@ -102,6 +108,12 @@ def _goal_lines(record: dict[str, Any]) -> list[str]:
              f"({span['samples_last']} samples): {span['vm_rss_growth_kib'] / 1024:+,.1f} MiB (RssAnon "
              f"{span['rss_anon_growth_kib'] / 1024:+,.1f} MiB, RssFile "
              f"{span['rss_file_growth_kib'] / 1024:+,.1f} MiB)."]
+    cold = record.get("training_cold")
+    if cold:
+        cold_peak = cold["memory"]["peak_kib"]
+        lines.append(f"- The first child on a cold cache (it decodes the dataset in the worker's process, then trains) "
+                     f"peaked at {_mib(cold_peak)}: **{'within' if cold_peak <= goal else 'over'}** "
+                     f"{goal / GIB_KIB:.1f} GiB.")
     pre = record.get("preprocessing")
     if pre:
         pre_peak = pre["memory"]["peak_kib"]

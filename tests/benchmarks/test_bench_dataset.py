@@ -62,6 +62,9 @@ def test_a_tiny_dataset_end_to_end(tmp_path: Path):
     assert training["epochs"][0]["end_s"] <= training["epochs"][1]["start_s"]
     assert training["memory"]["peak_kib"] > 100 * MIB and training["memory"]["samples"]
     assert len(record["bench_train"]) == 2 and all(b["input_size"] == 46 for b in record["bench_train"])
+    cold = record["training_cold"]  # a fresh data directory: this evaluate decoded the dataset itself
+    assert [e["epoch"] for e in cold["epochs"]] == [1] and cold["result"]["n_train"] == training["result"]["n_train"]
+    assert cold["result"]["data_seconds"] > training["result"]["data_seconds"]
 
 
 def test_a_work_dir_that_is_not_empty_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]):

@@ -37,6 +37,8 @@ def _record() -> dict[str, Any]:
                                  "images_per_cpu_s": 212.0}],
                      "span": growth(samples, 10, 50),
                      "memory": {"peak_kib": 1000 * MIB, "peak_anon_sampled_kib": 700 * MIB}},
+        "training_cold": {"seconds": 200.0, "result": {"n_train": 6800, "data_seconds": 150.0}, "epochs": [],
+                          "memory": {"peak_kib": 1400 * MIB, "peak_anon_sampled_kib": 1200 * MIB}},
         "bench_train": [{"images_per_s": r, "images_per_cpu_s": r * 1.5} for r in (180.0, 200.0, 220.0)],
     }
 
@@ -53,6 +55,10 @@ def test_the_table_gives_each_step_the_speed_against_bench_train_and_the_goals()
     assert "within 1.5 GiB: **met** — the training process peaked at 1,000 MiB (VmHWM), 536 MiB under." in text
     assert "Not growing over the epoch(s): **met**" in text and "+0.0 MiB (RssAnon +0.0 MiB" in text
     assert "peaked at 1,800 MiB: **over** 1.5 GiB" in text
+    assert "| training, cold cache | `affnas evaluate`, 1 epoch in a fresh data directory" in text
+    assert "(data ready in 150.0 s) | 200.0 s | 1,400 MiB | 1,200 MiB |" in text
+    assert "The first child on a cold cache (it decodes the dataset in the worker's process, then trains) peaked at " \
+        "1,400 MiB: **within** 1.5 GiB." in text
 
 
 def test_a_peak_over_the_goal_and_a_growing_series_are_missed():
