@@ -90,7 +90,7 @@ def test_the_tables_module_fills_the_dataset_marker_from_the_newest_record(tmp_p
     generated = tables.tables(tmp_path)
     assert generated["dataset"].startswith("| step | what | time |")
     doc, missing = tables.regenerate("a\n<!-- table:dataset:begin -->\nold\n<!-- table:dataset:end -->\n", generated)
-    assert not missing and "old" not in doc and "**met**" in doc
+    assert not missing and "\nold\n" not in doc and "**met**" in doc
 
 
 def test_the_runs_table_has_a_line_per_record_with_its_commit_and_peaks():
