@@ -3,20 +3,25 @@
 One row per step (registration, preprocessing at each input size, training), with its time and its
 process's peak resident memory (``VmHWM``); then the first epoch's images/s against ``affnas bench-train``'s
 (median and range of its rounds), and the goals judged: the training process's peak within 1.5 GiB, and its
-memory not growing over the epochs (the last quarter's mean VmRSS at most :data:`NOISE_KIB` above the first
-quarter's highest sample, with at least :data:`MIN_SAMPLES` samples in each).
+memory not growing over an epoch (within each training epoch, from the raw samples: the last quarter's mean
+VmRSS at most :data:`NOISE_KIB` above the first quarter's highest sample, with at least :data:`MIN_SAMPLES`
+samples in each); the change between epochs (the validation pass) and over the whole span are shown too.
 """
 
 from __future__ import annotations
 
+import itertools
 import statistics
 from typing import Any
+
+from benchmarks.bench_dataset import growth
 
 GIB_KIB = 2**20
 MIN_SAMPLES = 5
 """Samples each quarter of the training span needs before its growth is judged."""
 NOISE_KIB = 1024
-"""Growth judged as none: the last quarter's mean VmRSS at most this above the first quarter's highest sample."""
+"""An epoch's growth judged as none: its last quarter's mean VmRSS at most this above its first quarter's highest
+sample."""
 
 
 def _mib(kib: float) -> str:
@@ -88,26 +93,50 @@ def _speed_line(record: dict[str, Any]) -> str | None:
             "counts its training batches only (the validation pass after it is not in it).")
 
 
+def epoch_growth(training: dict[str, Any]) -> list[dict[str, Any]]:
+    """:func:`benchmarks.bench_dataset.growth` within each training epoch, from the raw memory samples."""
+    samples = training["memory"]["samples"]
+    return [growth(samples, e["start_s"], e["end_s"]) for e in training["epochs"]]
+
+
+def _flat(g: dict[str, Any]) -> bool | None:
+    """Whether an epoch's memory did not grow; ``None``: too few samples to say."""
+    if "vm_rss_growth_kib" not in g or min(g["samples_first"], g["samples_last"]) < MIN_SAMPLES:
+        return None
+    return bool(g["vm_rss_last_kib"] <= g["vm_rss_first_range_kib"][1] + NOISE_KIB)
+
+
+def _growth_line(tr: dict[str, Any]) -> str:
+    per_epoch = epoch_growth(tr)
+    flats = [_flat(g) for g in per_epoch]
+    verdict = ("missed" if False in flats else "met" if flats and None not in flats
+               else f"not judged (an epoch has fewer than {MIN_SAMPLES} samples a quarter)")
+    within = "; ".join(
+        f"epoch {n}: {g['vm_rss_growth_kib'] / 1024:+,.1f} MiB ({_mib(g['vm_rss_first_kib'])} → "
+        f"{_mib(g['vm_rss_last_kib'])}, {g['samples_first']} and {g['samples_last']} samples)"
+        if "vm_rss_growth_kib" in g else f"epoch {n}: too short to sample" for n, g in enumerate(per_epoch, start=1))
+    steps = [f"{(b['vm_rss_first_kib'] - a['vm_rss_last_kib']) / 1024:+,.1f} MiB after epoch {n}"
+             for n, (a, b) in enumerate(itertools.pairwise(per_epoch), start=1)
+             if "vm_rss_first_kib" in a and "vm_rss_first_kib" in b]
+    between = f"; between epochs (the validation pass after one): {', '.join(steps)}" if steps else ""
+    span = tr.get("span") or {}
+    whole = (f". Over the whole training span, first quarter to last: {span['vm_rss_growth_kib'] / 1024:+,.1f} MiB "
+             f"(RssAnon {span['rss_anon_growth_kib'] / 1024:+,.1f} MiB, RssFile "
+             f"{span['rss_file_growth_kib'] / 1024:+,.1f} MiB)" if "vm_rss_growth_kib" in span else "")
+    return (f"- Not growing over an epoch: **{verdict}** — VmRSS from the first quarter of each training epoch to "
+            f"its last: {within}{between}{whole}.")
+
+
 def _goal_lines(record: dict[str, Any]) -> list[str]:
     tr = record.get("training")
-    if not tr or not tr.get("span") or "vm_rss_growth_kib" not in tr["span"]:
+    if not tr or not tr.get("epochs") or not tr["memory"].get("samples"):
         return ["Goals not judged: no training memory series in this record."]
     goal = record["settings"]["goal_rss_kib"]
     peak = tr["memory"]["peak_kib"]
-    span = tr["span"]
-    low, high = span["vm_rss_first_range_kib"]
-    enough = min(span["samples_first"], span["samples_last"]) >= MIN_SAMPLES
-    flat = span["vm_rss_last_kib"] <= high + NOISE_KIB
-    verdict = ("met" if flat else "missed") if enough else f"not judged (fewer than {MIN_SAMPLES} samples a quarter)"
     lines = [f"- Resident memory within {goal / GIB_KIB:.1f} GiB: **{'met' if peak <= goal else 'missed'}** — the "
              f"training process peaked at {_mib(peak)} (VmHWM), "
              + (f"{_mib(goal - peak)} under." if peak <= goal else f"{_mib(peak - goal)} over."),
-             f"- Not growing over the epoch(s): **{verdict}** — VmRSS "
-             f"{_mib(span['vm_rss_first_kib'])} in the first quarter of the training span (range {_mib(low)}–"
-             f"{_mib(high)}, {span['samples_first']} samples), {_mib(span['vm_rss_last_kib'])} in the last "
-             f"({span['samples_last']} samples): {span['vm_rss_growth_kib'] / 1024:+,.1f} MiB (RssAnon "
-             f"{span['rss_anon_growth_kib'] / 1024:+,.1f} MiB, RssFile "
-             f"{span['rss_file_growth_kib'] / 1024:+,.1f} MiB)."]
+             _growth_line(tr)]
     cold = record.get("training_cold")
     if cold:
         cold_peak = cold["memory"]["peak_kib"]

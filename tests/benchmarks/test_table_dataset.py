@@ -34,9 +34,9 @@ def _record() -> dict[str, Any]:
                                      "n_val": 1200, "n_test": 2000}]},
         "training": {"seconds": 100.0, "result": {"n_train": 6800, "data_seconds": 3.0},
                      "epochs": [{"images": 6784, "seconds": 40.0, "cpu_seconds": 32.0, "images_per_s": 169.6,
-                                 "images_per_cpu_s": 212.0}],
+                                 "images_per_cpu_s": 212.0, "start_s": 10, "end_s": 50}],
                      "span": growth(samples, 10, 50),
-                     "memory": {"peak_kib": 1000 * MIB, "peak_anon_sampled_kib": 700 * MIB}},
+                     "memory": {"peak_kib": 1000 * MIB, "peak_anon_sampled_kib": 700 * MIB, "samples": samples}},
         "training_cold": {"seconds": 200.0, "result": {"n_train": 6800, "data_seconds": 150.0}, "epochs": [],
                           "memory": {"peak_kib": 1400 * MIB, "peak_anon_sampled_kib": 1200 * MIB}},
         "bench_train": [{"images_per_s": r, "images_per_cpu_s": r * 1.5} for r in (180.0, 200.0, 220.0)],
@@ -53,7 +53,8 @@ def test_the_table_gives_each_step_the_speed_against_bench_train_and_the_goals()
     assert "**170 images/s** against `affnas bench-train`'s 200 (median of 3, 180–220): 85% of the bare loop" in text
     assert "**212 images/CPU s** against `affnas bench-train`'s 300" in text
     assert "within 1.5 GiB: **met** — the training process peaked at 1,000 MiB (VmHWM), 536 MiB under." in text
-    assert "Not growing over the epoch(s): **met**" in text and "+0.0 MiB (RssAnon +0.0 MiB" in text
+    assert "Not growing over an epoch: **met** — VmRSS from the first quarter of each training epoch to its last: " \
+        "epoch 1: +0.0 MiB (902 MiB → 902 MiB, 11 and 11 samples). Over the whole training span" in text
     assert "peaked at 1,800 MiB: **over** 1.5 GiB" in text
     assert "| training, cold cache | `affnas evaluate`, 1 epoch in a fresh data directory" in text
     assert "(data ready in 150.0 s) | 200.0 s | 1,400 MiB | 1,200 MiB |" in text
@@ -64,11 +65,23 @@ def test_the_table_gives_each_step_the_speed_against_bench_train_and_the_goals()
 def test_a_peak_over_the_goal_and_a_growing_series_are_missed():
     record = _record()
     record["training"]["memory"]["peak_kib"] = 1600 * MIB
-    rising: list[list[float]] = [[t, (900 + 4 * t) * MIB, (700 + 4 * t) * MIB, 200 * MIB] for t in range(10, 51)]
-    record["training"]["span"] = growth(rising, 10, 50)
+    record["training"]["memory"]["samples"] = [[t, (900 + 4 * t) * MIB, (700 + 4 * t) * MIB, 200 * MIB]
+                                               for t in range(10, 51)]
     text = "\n".join(dataset_rows(record))
     assert "**missed** — the training process peaked at 1,600 MiB (VmHWM), 64 MiB over." in text
-    assert "Not growing over the epoch(s): **missed**" in text and "+120.0 MiB (RssAnon +120.0 MiB" in text
+    assert "Not growing over an epoch: **missed** — " in text and "epoch 1: +120.0 MiB" in text
+
+
+def test_a_step_between_flat_epochs_is_shown_apart_from_the_epochs():
+    record = _record()
+    flat_then_step = [[t / 2, (800 if t < 100 else 910) * MIB, 600 * MIB, 200 * MIB] for t in range(0, 200)]
+    record["training"]["memory"]["samples"] = flat_then_step
+    record["training"]["epochs"] = [{**record["training"]["epochs"][0], "start_s": 0, "end_s": 49},
+                                    {**record["training"]["epochs"][0], "start_s": 51, "end_s": 99}]
+    text = "\n".join(dataset_rows(record))
+    assert "Not growing over an epoch: **met**" in text
+    assert "epoch 1: +0.0 MiB (800 MiB → 800 MiB" in text and "epoch 2: +0.0 MiB (910 MiB → 910 MiB" in text
+    assert "between epochs (the validation pass after one): +110.0 MiB after epoch 1" in text
 
 
 def test_a_record_without_training_says_the_goals_are_not_judged():
@@ -106,6 +119,6 @@ def test_the_runs_table_has_a_line_per_record_with_its_commit_and_peaks():
 
 def test_growth_on_too_few_samples_is_not_judged():
     record = _record()
-    record["training"]["span"] = growth([[t, 900 * MIB, 700 * MIB, 200 * MIB] for t in (10, 50)], 10, 50)
-    assert "Not growing over the epoch(s): **not judged (fewer than 5 samples a quarter)**" in "\n".join(
+    record["training"]["memory"]["samples"] = [[t, 900 * MIB, 700 * MIB, 200 * MIB] for t in (10, 50)]
+    assert "Not growing over an epoch: **not judged (an epoch has fewer than 5 samples a quarter)**" in "\n".join(
         dataset_rows(record))
