@@ -137,18 +137,16 @@ def _goal_lines(record: dict[str, Any]) -> list[str]:
              f"training process peaked at {_mib(peak)} (VmHWM), "
              + (f"{_mib(goal - peak)} under." if peak <= goal else f"{_mib(peak - goal)} over."),
              _growth_line(tr)]
-    cold = record.get("training_cold")
-    if cold:
-        cold_peak = cold["memory"]["peak_kib"]
-        lines.append(f"- The first child on a cold cache (it decodes the dataset in the worker's process, then trains) "
-                     f"peaked at {_mib(cold_peak)}: **{'within' if cold_peak <= goal else 'over'}** "
-                     f"{goal / GIB_KIB:.1f} GiB.")
-    pre = record.get("preprocessing")
-    if pre:
-        pre_peak = pre["memory"]["peak_kib"]
-        lines.append(f"- The preprocessing process (what a worker does in its own process when it is the host's "
-                     f"first to train the dataset) peaked at {_mib(pre_peak)}: "
-                     f"**{'within' if pre_peak <= goal else 'over'}** {goal / GIB_KIB:.1f} GiB.")
+    for key, what in (("training_cold", "The first child on a cold cache (it decodes the dataset in the worker's "
+                                         "process, then trains)"),
+                      ("preprocessing", "The preprocessing process (what a worker does in its own process when it "
+                                        "is the host's first to train the dataset)")):
+        if key in record:
+            memory = record[key]["memory"]
+            within = "within" if memory["peak_kib"] <= goal else "over"
+            lines.append(f"- {what} peaked at {_mib(memory['peak_kib'])} (VmHWM; RssAnon at most "
+                         f"{_mib(memory.get('peak_anon_sampled_kib', 0))} in the samples, the rest is file pages: "
+                         f"libraries and the memory-mapped pools): **{within}** {goal / GIB_KIB:.1f} GiB.")
     return lines
 
 

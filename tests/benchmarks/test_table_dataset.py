@@ -55,11 +55,12 @@ def test_the_table_gives_each_step_the_speed_against_bench_train_and_the_goals()
     assert "within 1.5 GiB: **met** — the training process peaked at 1,000 MiB (VmHWM), 536 MiB under." in text
     assert "Not growing over an epoch: **met** — VmRSS from the first quarter of each training epoch to its last: " \
         "epoch 1: +0.0 MiB (902 MiB → 902 MiB, 11 and 11 samples). Over the whole training span" in text
-    assert "peaked at 1,800 MiB: **over** 1.5 GiB" in text
+    assert "peaked at 1,800 MiB (VmHWM; RssAnon at most 1,700 MiB in the samples, the rest is file pages: " \
+        "libraries and the memory-mapped pools): **over** 1.5 GiB." in text
     assert "| training, cold cache | `affnas evaluate`, 1 epoch in a fresh data directory" in text
     assert "(data ready in 150.0 s) | 200.0 s | 1,400 MiB | 1,200 MiB |" in text
     assert "The first child on a cold cache (it decodes the dataset in the worker's process, then trains) peaked at " \
-        "1,400 MiB: **within** 1.5 GiB." in text
+        "1,400 MiB (VmHWM; RssAnon at most 1,200 MiB" in text and "**within** 1.5 GiB." in text
 
 
 def test_a_peak_over_the_goal_and_a_growing_series_are_missed():
