@@ -180,8 +180,9 @@ def dataset_table(record: dict[str, Any], name: str) -> str:
 
 def dataset_runs(records: list[tuple[str, dict[str, Any]]]) -> list[str]:
     """One line per record, oldest first: the commit measured and each process's peak memory and the main times."""
-    lines = ["| record | commit | frames | preprocessing: time, peak RSS / RssAnon | training: peak RSS / RssAnon, "
-             "growth over the epochs | first epoch, images/s |", "|---|---|---|---|---|---|"]
+    lines = ["| record | commit | frames | genome's input | preprocessing: time, peak RSS / RssAnon | training: peak "
+             "RSS / RssAnon; VmRSS growth within an epoch (most), over the span | first epoch, images/s |",
+             "|---|---|---|---|---|---|---|"]
     for name, record in records:
         pre, tr = record.get("preprocessing"), record.get("training")
         pre_cell = (f"{_seconds(sum(s['seconds'] for s in pre['sizes']))}, {_memory(pre).replace(' | ', ' / ')}"
@@ -189,9 +190,13 @@ def dataset_runs(records: list[tuple[str, dict[str, Any]]]) -> list[str]:
         tr_cell, speed = "-", "-"
         if tr:
             span = tr.get("span") or {}
+            within = [g["vm_rss_growth_kib"] for g in epoch_growth(tr) if "vm_rss_growth_kib" in g] \
+                if tr["memory"].get("samples") else []
+            most = f"{max(within) / 1024:+,.1f} MiB" if within else "-"
             grown = f"{span['vm_rss_growth_kib'] / 1024:+,.1f} MiB" if "vm_rss_growth_kib" in span else "-"
-            tr_cell = f"{_memory(tr).replace(' | ', ' / ')}, {grown}"
+            tr_cell = f"{_memory(tr).replace(' | ', ' / ')}; {most}, {grown}"
             speed = f"{tr['epochs'][0]['images_per_s']:.0f}" if tr["epochs"] else "-"
         lines.append(f"| `{name}` | `{record['commit'][:7]}`{' (dirty)' if record.get('dirty') else ''} "
-                     f"| {record['dataset']['frames']:,} | {pre_cell} | {tr_cell} | {speed} |")
+                     f"| {record['dataset']['frames']:,} | {record['settings']['genome']['input_size']} px "
+                     f"| {pre_cell} | {tr_cell} | {speed} |")
     return lines
