@@ -181,8 +181,8 @@ def dataset_table(record: dict[str, Any], name: str) -> str:
 def dataset_runs(records: list[tuple[str, dict[str, Any]]]) -> list[str]:
     """One line per record, oldest first: the commit measured and each process's peak memory and the main times."""
     lines = ["| record | commit | frames | genome's input | preprocessing: time, peak RSS / RssAnon | training: peak "
-             "RSS / RssAnon; VmRSS growth within an epoch (most), over the span | first epoch, images/s |",
-             "|---|---|---|---|---|---|---|"]
+             "RSS / RssAnon; VmRSS growth within an epoch (most), over the span | first epoch, images/s (per CPU s) "
+             "| cold-cache first child: peak RSS / RssAnon |", "|---|---|---|---|---|---|---|---|"]
     for name, record in records:
         pre, tr = record.get("preprocessing"), record.get("training")
         pre_cell = (f"{_seconds(sum(s['seconds'] for s in pre['sizes']))}, {_memory(pre).replace(' | ', ' / ')}"
@@ -195,8 +195,10 @@ def dataset_runs(records: list[tuple[str, dict[str, Any]]]) -> list[str]:
             most = f"{max(within) / 1024:+,.1f} MiB" if within else "-"
             grown = f"{span['vm_rss_growth_kib'] / 1024:+,.1f} MiB" if "vm_rss_growth_kib" in span else "-"
             tr_cell = f"{_memory(tr).replace(' | ', ' / ')}; {most}, {grown}"
-            speed = f"{tr['epochs'][0]['images_per_s']:.0f}" if tr["epochs"] else "-"
+            first = tr["epochs"][0] if tr["epochs"] else None
+            speed = f"{first['images_per_s']:.0f} ({first['images_per_cpu_s']:.0f})" if first else "-"
+        cold = _memory(record["training_cold"]).replace(" | ", " / ") if "training_cold" in record else "-"
         lines.append(f"| `{name}` | `{record['commit'][:7]}`{' (dirty)' if record.get('dirty') else ''} "
                      f"| {record['dataset']['frames']:,} | {record['settings']['genome']['input_size']} px "
-                     f"| {pre_cell} | {tr_cell} | {speed} |")
+                     f"| {pre_cell} | {tr_cell} | {speed} | {cold} |")
     return lines

@@ -111,11 +111,13 @@ def test_the_runs_table_has_a_line_per_record_with_its_commit_and_peaks():
     before = _record()
     after = copy.deepcopy(before)
     after["commit"], after["preprocessing"]["memory"]["peak_kib"] = "1234567abc", 400 * MIB
+    del after["training_cold"]
     lines = dataset_runs([("dataset-a.json", before), ("dataset-b.json", after)])
     assert len(lines) == 4
     assert lines[2] == ("| `dataset-a.json` | `abcdef0` | 10,000 | 46 px | 300.0 s, 1,800 MiB / 1,700 MiB "
-                        "| 1,000 MiB / 700 MiB; +0.0 MiB, +0.0 MiB | 170 |")
+                        "| 1,000 MiB / 700 MiB; +0.0 MiB, +0.0 MiB | 170 (212) | 1,400 MiB / 1,200 MiB |")
     assert lines[3].startswith("| `dataset-b.json` | `1234567` | 10,000 | 46 px | 300.0 s, 400 MiB / 1,700 MiB |")
+    assert lines[3].endswith("| 170 (212) | - |")
 
 
 def test_growth_on_too_few_samples_is_not_judged():
