@@ -14,7 +14,8 @@ from the newest ``demo-*.json`` (``benchmarks/bench_demo.py``), its time table f
 (``benchmarks.bench_fit``), the pareto table from the newest ``pareto-*.json`` (``benchmarks.bench_pareto``,
 :mod:`benchmarks.table_pareto`), the cost table from the newest ``cost-*.json`` (``benchmarks.bench_cost``,
 :mod:`benchmarks.table_cost`), the proxies table from the newest ``proxies-*.json`` (``benchmarks.bench_proxies``,
-:mod:`benchmarks.table_proxies`). Figures over seeds are mean ± sample sd; the seeds
+:mod:`benchmarks.table_proxies`), the scale tables from every ``scale-*.json`` (``benchmarks.bench_scale``,
+:mod:`benchmarks.table_scale`). Figures over seeds are mean ± sample sd; the seeds
 column says how many there are.
 """
 
@@ -33,6 +34,7 @@ from benchmarks.bench_strategies import FIRST_TABLE
 from benchmarks.table_cost import cost_table
 from benchmarks.table_pareto import pareto_rows, pareto_source
 from benchmarks.table_proxies import proxies_rows, proxies_source
+from benchmarks.table_scale import scale_tables
 from core.states import TFLiteStatus
 from search_space.classes import ACCURACY_KEYS
 
@@ -321,7 +323,7 @@ def tables(results: Path) -> dict[str, str]:
     out: dict[str, str] = {}
     strategies, demos, tflm = _load(results, "strategies"), _load(results, "demo"), _load(results, "tflm")
     fit, pareto, cost = _load(results, "fit"), _load(results, "pareto"), _load(results, "cost")
-    proxies = _load(results, "proxies")
+    proxies, scale = _load(results, "proxies"), _load(results, "scale")
     if strategies:
         name, record = strategies[-1]
         ran = record["settings"]["configs"]
@@ -349,6 +351,7 @@ def tables(results: Path) -> dict[str, str]:
     if proxies:
         name, record = proxies[-1]
         out["proxies"] = "\n".join([*proxies_rows(record), "", proxies_source(record, name, _searches_source)])
+    out.update(scale_tables(scale))
     return out
 
 
