@@ -197,6 +197,10 @@ class Generation(Base):
     closed_at: Mapped[datetime | None] = mapped_column(default=None)
 
 
+STATUS_INDEX_INCLUDES = ("run_id", "slot", "penalty", "val_acc_mean", "images_trained", "train_seconds")
+"""The columns the ``(search_id, status)`` index of candidates carries besides its keys (PostgreSQL)."""
+
+
 class Candidate(Base):
     """One child: its genome and cost, and (once trained or cached) its validation result.
 
@@ -209,7 +213,9 @@ class Candidate(Base):
         status_check(CandidateStatus),
         UniqueConstraint("generation_id", "slot"),
         Index(None, "search_id", "run_id", "generation"),
-        Index(None, "search_id", "status"),
+        # Covering (PostgreSQL): a search's counts, progress and budget (GET /searches/{id}) and a page's
+        # status filter with its sort by accuracy or penalty read the index alone (migration 0015).
+        Index(None, "search_id", "status", postgresql_include=list(STATUS_INDEX_INCLUDES)),
         Index(None, "search_id", "id"),
         Index(None, "search_id", "flops"),
         Index(None, "search_id", "penalty"),

@@ -41,7 +41,7 @@ def _tables(url):
 def test_upgrade_matches_the_orm_and_downgrade_empties(empty_url):
     assert current_revision(empty_url) is None
     upgrade(empty_url)
-    assert current_revision(empty_url) == head_revision() == "0014"
+    assert current_revision(empty_url) == head_revision() == "0015"
     assert _tables(empty_url) == set(Base.metadata.tables) | {"alembic_version"}
     assert _diff(empty_url) == []
     downgrade(empty_url, "base")
@@ -309,5 +309,45 @@ def test_0014_marks_every_existing_search_and_candidate_as_trained_for_real(empt
             assert _references(c) == before
             for table in ("searches", "candidates"):
                 assert "simulated" not in {col["name"] for col in inspect(c).get_columns(table)}
+    finally:
+        engine.dispose()
+
+
+def _included(c, index):
+    from sqlalchemy import text
+
+    return c.execute(text(
+        "SELECT array_agg(a.attname ORDER BY k.n) FROM pg_index i CROSS JOIN LATERAL unnest(i.indkey) WITH ORDINALITY "
+        "AS k(attnum, n) JOIN pg_attribute a ON a.attrelid = i.indrelid AND a.attnum = k.attnum "
+        "WHERE i.indexrelid = CAST(:index AS regclass) AND k.n > i.indnkeyatts"), {"index": index}).scalar()
+
+
+def test_0015_makes_the_search_status_index_cover_the_summary_on_postgresql(empty_url):
+    """PostgreSQL: the ``(search_id, status)`` index carries the columns a search's summary and a filtered page
+    read, and a search's budget is then answered from the index alone; downgrading gives the plain index back.
+    SQLite keeps the plain index throughout."""
+    from sqlalchemy import text
+
+    from core.db.models import STATUS_INDEX_INCLUDES
+
+    upgrade(empty_url, "0014")
+    upgrade(empty_url)
+    assert _diff(empty_url) == []
+    engine = make_engine(empty_url)
+    try:
+        with engine.begin() as c:
+            names = {ix["name"] for ix in inspect(c).get_indexes("candidates")}
+            assert "ix_candidates_search_id_status" in names
+            if not empty_url.startswith("postgresql"):
+                return
+            assert _included(c, "ix_candidates_search_id_status") == list(STATUS_INDEX_INCLUDES)
+            c.execute(text("SET LOCAL enable_seqscan = off"))
+            plan = "\n".join(r[0] for r in c.execute(text(
+                "EXPLAIN SELECT count(*), sum(images_trained), sum(train_seconds) FROM candidates "
+                "WHERE search_id = 1 AND status = 'succeeded'")))
+            assert "Index Only Scan using ix_candidates_search_id_status" in plan, plan
+        downgrade(empty_url, "0014")
+        with engine.begin() as c:
+            assert _included(c, "ix_candidates_search_id_status") is None
     finally:
         engine.dispose()
