@@ -131,7 +131,9 @@ def run_evaluate(args: argparse.Namespace) -> int:
 
 def run_worker(args: argparse.Namespace) -> int:
     from affnas.settings_check import checked_settings
+    from core.db.session import use_worker_pool
 
+    use_worker_pool()  # before any engine of this process
     checked_settings()  # AFFNAS_TRAINER=simulated only with AFFNAS_ALLOW_SIMULATED=true
     from worker.runner import work
 

@@ -44,7 +44,22 @@ def make_engine(url: str) -> Engine:
         engine = create_engine(url, connect_args={"check_same_thread": False, "timeout": SQLITE_BUSY_TIMEOUT_MS / 1000})
         event.listen(engine, "connect", _sqlite_pragmas)
         return engine
-    return create_engine(url, pool_pre_ping=True, pool_size=10, max_overflow=20)
+    return create_engine(url, pool_pre_ping=True, pool_size=_POOL["size"], max_overflow=_POOL["overflow"])
+
+
+POOL_SIZE, MAX_OVERFLOW = 10, 20
+"""PostgreSQL connections a process keeps open, and how many more it may open at once (the API's threads)."""
+WORKER_POOL_SIZE, WORKER_MAX_OVERFLOW = 1, 1
+"""A worker's: its job and its heartbeat thread use at most two connections at once, and it keeps one open. With
+the API's pool, 64 workers kept two each (128) and PostgreSQL's default ``max_connections`` (100) refused the
+rest; now they keep about 64 (BENCHMARKS.md, *The orchestration at scale*)."""
+_POOL = {"size": POOL_SIZE, "overflow": MAX_OVERFLOW}
+
+
+def use_worker_pool() -> None:
+    """Make this process's PostgreSQL engines from now on keep :data:`WORKER_POOL_SIZE` connections (``affnas worker``,
+    before its first engine)."""
+    _POOL.update(size=WORKER_POOL_SIZE, overflow=WORKER_MAX_OVERFLOW)
 
 
 _ENGINES: dict[str, Engine] = {}
