@@ -197,7 +197,7 @@ class Generation(Base):
     closed_at: Mapped[datetime | None] = mapped_column(default=None)
 
 
-STATUS_INDEX_INCLUDES = ("run_id", "slot", "penalty", "val_acc_mean", "images_trained", "train_seconds")
+STATUS_INDEX_INCLUDES = ("id", "run_id", "slot", "penalty", "val_acc_mean", "images_trained", "train_seconds")
 """The columns the ``(search_id, status)`` index of candidates carries besides its keys (PostgreSQL)."""
 
 

@@ -4,9 +4,9 @@
 training budget, and a candidates page filtered by status sorts by accuracy or penalty. With the
 index on ``(search_id, status)`` alone each of those read every row of the search from the table:
 with 100,000 candidates in one search (of a million in the store) the search took 0.7 s, a page
-0.3 s. On PostgreSQL the index now also carries (``INCLUDE``) the run, slot, penalty, mean accuracy,
-images trained and training seconds, so they are answered from the index; SQLite has no ``INCLUDE``
-and keeps the plain index.
+0.3 s. On PostgreSQL the index now also carries (``INCLUDE``) the id, run, slot, penalty, mean
+accuracy, images trained and training seconds, so they are answered from the index (the id too: a
+page picks its ids first); SQLite has no ``INCLUDE`` and keeps the plain index.
 
 Revision ID: 0015
 Revises: 0014
@@ -25,7 +25,7 @@ branch_labels: str | Sequence[str] | None = None
 depends_on: str | Sequence[str] | None = None
 
 NAME = "ix_candidates_search_id_status"
-INCLUDES = ["run_id", "slot", "penalty", "val_acc_mean", "images_trained", "train_seconds"]
+INCLUDES = ["id", "run_id", "slot", "penalty", "val_acc_mean", "images_trained", "train_seconds"]
 
 
 def upgrade() -> None:
