@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from sqlalchemy import text
+from sqlalchemy import QueuePool, text
 from sqlalchemy.exc import TimeoutError as PoolTimeout
 
 from core.db import session
@@ -14,6 +14,7 @@ def test_a_worker_keeps_one_connection_and_opens_at_most_two(pg_session_url, mon
     api = session.make_engine(pg_session_url)
     session.use_worker_pool()
     worker = session.make_engine(pg_session_url)
+    assert isinstance(api.pool, QueuePool) and isinstance(worker.pool, QueuePool)
     worker.pool._timeout = 0.5  # a third connection waits this long, then fails
     try:
         assert api.pool.size() == session.POOL_SIZE == 10
