@@ -27,12 +27,12 @@ def test_redis_and_planner_measure_on_the_real_stores_and_make_their_tables(tmp_
                   "--passes", "2", "--finishes", "2")
     redis, planner = record["results"]["redis"], record["results"]["planner/2"]
     assert redis["keys_in_db"] >= 50 and 100 < redis["bytes_per_job"] < 10_000
-    assert planner["candidates_by_status"] == {"queued": 12, "running": 4}  # 2 × (2 runs × 8), a quarter claimed
+    assert planner["candidates_by_status"] == {"queued": 24, "running": 8}  # 2 × (2 runs × 8), a quarter claimed
     assert planner["reconciler_pass"]["n"] == 2 and planner["reconciler_pass"]["passes_that_changed_something"] == 0
     assert planner["planner_finish"]["n"] == 2 and planner["planner_finish"]["median_ms"] > 0
     made = scale_tables([("scale-test.json", record)])
     assert set(made) == {"scale-redis", "scale-planner"}
-    assert "| 2 | 12 / 4 |" in made["scale-planner"]
+    assert "| 2 | 24 / 8 |" in made["scale-planner"]
 
 
 @pytest.mark.slow

@@ -211,5 +211,5 @@ def test_a_marked_table_without_results_fails(tmp_path):
 def test_the_committed_benchmarks_md_is_what_the_committed_results_give():
     marked = {m["name"] for m in tables.MARKER.finditer(tables.DEFAULT_DOC.read_text(encoding="utf-8"))}
     assert marked == {"strategies", "halving", "demo-runs", "demo-tflite", "demo-times", "tflite-size", "fit",
-                      "pareto", "proxies", "cost"}
+                      "pareto", "proxies", "cost", "scale-throughput", "scale-planner", "scale-reads", "scale-redis"}
     assert tables.main(["--check"]) == 0
