@@ -15,7 +15,8 @@ from the newest ``demo-*.json`` (``benchmarks/bench_demo.py``), its time table f
 :mod:`benchmarks.table_pareto`), the cost table from the newest ``cost-*.json`` (``benchmarks.bench_cost``,
 :mod:`benchmarks.table_cost`), the proxies table from the newest ``proxies-*.json`` (``benchmarks.bench_proxies``,
 :mod:`benchmarks.table_proxies`), the dataset table from the newest ``dataset-*.json`` and the dataset runs table
-from every one (``benchmarks.bench_dataset``, :mod:`benchmarks.table_dataset`). Figures over seeds are mean ±
+from every one (``benchmarks.bench_dataset``, :mod:`benchmarks.table_dataset`), the scale tables from every
+``scale-*.json`` (``benchmarks.bench_scale``, :mod:`benchmarks.table_scale`). Figures over seeds are mean ±
 sample sd; the seeds column says how many there are.
 """
 
@@ -35,6 +36,7 @@ from benchmarks.table_cost import cost_table
 from benchmarks.table_dataset import dataset_runs, dataset_table
 from benchmarks.table_pareto import pareto_rows, pareto_source
 from benchmarks.table_proxies import proxies_rows, proxies_source
+from benchmarks.table_scale import scale_tables
 from core.states import TFLiteStatus
 from search_space.classes import ACCURACY_KEYS
 
@@ -323,7 +325,7 @@ def tables(results: Path) -> dict[str, str]:
     out: dict[str, str] = {}
     strategies, demos, tflm = _load(results, "strategies"), _load(results, "demo"), _load(results, "tflm")
     fit, pareto, cost = _load(results, "fit"), _load(results, "pareto"), _load(results, "cost")
-    proxies, dataset = _load(results, "proxies"), _load(results, "dataset")
+    proxies, dataset, scale = _load(results, "proxies"), _load(results, "dataset"), _load(results, "scale")
     if strategies:
         name, record = strategies[-1]
         ran = record["settings"]["configs"]
@@ -354,6 +356,7 @@ def tables(results: Path) -> dict[str, str]:
     if dataset:
         out["dataset"] = dataset_table(dataset[-1][1], dataset[-1][0])
         out["dataset-runs"] = "\n".join(dataset_runs(dataset))
+    out.update(scale_tables(scale))
     return out
 
 
