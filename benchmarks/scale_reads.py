@@ -33,7 +33,7 @@ from server.store.candidates import CandidateQuery, _candidate_filters, _candida
 from testkit.stack import open_stack
 
 SORT = "-val_accuracy.mean"
-PAGE: dict[str, Any] = {"status": "succeeded", "sort": SORT, "limit": 50}
+PAGE: dict[str, Any] = {"status": str(CandidateStatus.SUCCEEDED), "sort": SORT, "limit": 50}
 
 
 def _routes(big: int, typical: int, deep_offset: int) -> dict[str, tuple[str, dict[str, Any]]]:

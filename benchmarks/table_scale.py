@@ -10,6 +10,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+from core.states import CandidateStatus
+
 Records = list[tuple[str, dict[str, Any]]]
 GOAL_UTILISATION = 0.90
 GOAL_PASS_MS = 1000.0
@@ -66,7 +68,8 @@ def planner_rows(records: Records) -> list[str]:
              "|---|---|---|---|---|---|---|"]
     for name, record, _, r in _with(records, "planner"):
         c, p, f = r["candidates_by_status"], r["reconciler_pass"], r["planner_finish"]
-        lines.append(f"| {r['searches']:,} | {c.get('queued', 0):,} / {c.get('running', 0):,} "
+        queued, running = c.get(CandidateStatus.QUEUED, 0), c.get(CandidateStatus.RUNNING, 0)
+        lines.append(f"| {r['searches']:,} | {queued:,} / {running:,} "
                      f"| {p['median_ms']:,.1f} / **{p['p95_ms']:,.1f} ms** ({p['n']}) "
                      f"| {f['median_ms']:,.1f} / {f['p95_ms']:,.1f} ms ({f['n']}) "
                      f"| {r['setup_s'] + r['claim_s']:,.0f} s "
