@@ -44,7 +44,10 @@ def make_engine(url: str) -> Engine:
         engine = create_engine(url, connect_args={"check_same_thread": False, "timeout": SQLITE_BUSY_TIMEOUT_MS / 1000})
         event.listen(engine, "connect", _sqlite_pragmas)
         return engine
-    return create_engine(url, pool_pre_ping=True, pool_size=_POOL["size"], max_overflow=_POOL["overflow"])
+    connect_args = {"options": f"-c idle_in_transaction_session_timeout={_POOL['idle_in_transaction_ms']}"} \
+        if _POOL["idle_in_transaction_ms"] else {}
+    return create_engine(url, pool_pre_ping=True, pool_size=_POOL["size"], max_overflow=_POOL["overflow"],
+                         connect_args=connect_args)
 
 
 POOL_SIZE, MAX_OVERFLOW = 10, 20
@@ -53,13 +56,19 @@ WORKER_POOL_SIZE, WORKER_MAX_OVERFLOW = 1, 1
 """A worker's: its job and its heartbeat thread use at most two connections at once, and it keeps one open. With
 the API's pool, 64 workers kept two each (128) and PostgreSQL's default ``max_connections`` (100) refused the
 rest; now they keep about 64 (BENCHMARKS.md, *The orchestration at scale*)."""
-_POOL = {"size": POOL_SIZE, "overflow": MAX_OVERFLOW}
+WORKER_IDLE_IN_TRANSACTION_MS = 60_000
+"""A worker's PostgreSQL sessions end when they sit this long inside a transaction: a worker whose network went away
+mid-transaction would otherwise hold its row locks until the server notices the dead peer (TCP's timeouts: hours),
+and the reconciler could not retry its child (``tests/e2e/test_netns.py`` cuts a link at such a moment). A worker's
+transactions last milliseconds to seconds."""
+_POOL = {"size": POOL_SIZE, "overflow": MAX_OVERFLOW, "idle_in_transaction_ms": 0}
 
 
 def use_worker_pool() -> None:
-    """Make this process's PostgreSQL engines from now on keep :data:`WORKER_POOL_SIZE` connections (``affnas worker``,
-    before its first engine)."""
-    _POOL.update(size=WORKER_POOL_SIZE, overflow=WORKER_MAX_OVERFLOW)
+    """Make this process's PostgreSQL engines from now on keep :data:`WORKER_POOL_SIZE` connections and end a session
+    idle in a transaction after :data:`WORKER_IDLE_IN_TRANSACTION_MS` (``affnas worker``, before its first engine)."""
+    _POOL.update(size=WORKER_POOL_SIZE, overflow=WORKER_MAX_OVERFLOW,
+                 idle_in_transaction_ms=WORKER_IDLE_IN_TRANSACTION_MS)
 
 
 _ENGINES: dict[str, Engine] = {}

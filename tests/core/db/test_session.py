@@ -27,3 +27,21 @@ def test_a_worker_keeps_one_connection_and_opens_at_most_two(pg_session_url, mon
     finally:
         api.dispose()
         worker.dispose()
+
+
+def test_a_workers_session_idle_in_a_transaction_is_ended_by_the_server(pg_session_url, monkeypatch):
+    """A worker cut off mid-transaction must not hold its row locks until TCP gives up: the server ends the
+    session after WORKER_IDLE_IN_TRANSACTION_MS; the API's sessions have no such limit."""
+    monkeypatch.setattr(session, "_POOL", dict(session._POOL))
+    api = session.make_engine(pg_session_url)
+    session.use_worker_pool()
+    worker = session.make_engine(pg_session_url)
+    try:
+        setting = text("SELECT setting FROM pg_settings WHERE name = 'idle_in_transaction_session_timeout'")  # in ms
+        with worker.connect() as c:
+            assert c.execute(setting).scalar() == str(session.WORKER_IDLE_IN_TRANSACTION_MS)
+        with api.connect() as c:
+            assert c.execute(setting).scalar() == "0"
+    finally:
+        api.dispose()
+        worker.dispose()
