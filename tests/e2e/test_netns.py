@@ -33,12 +33,13 @@ pytestmark = [pytest.mark.slow,
 
 DATASET = "netns-upload"
 WORKERS = ("w0", "w1")
+# Children long enough (about 20 s) for the test to see one train, cut its link and watch it move.
 SEARCH: dict[str, Any] = {"dataset": DATASET, "flops_multipliers": [0.25], "generations": 2, "children": 3,
-                          "epochs": 6, "patience": 6, "final_epochs": 1}
+                          "epochs": 80, "patience": 80, "final_epochs": 1}
 
 
 def _upload(stack: Stack, source: Path, tmp_path: Path) -> None:
-    archive = tree_archive(write_folder(source, n=40), tmp_path / "upload.zip")
+    archive = tree_archive(write_folder(source, n=300), tmp_path / "upload.zip")
     with stack.client as c:
         response = c.post("/datasets", data={"name": DATASET, "kind": "folder"},
                           files={"archive": ("upload.zip", archive.read_bytes(), "application/zip")})
