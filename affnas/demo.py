@@ -25,38 +25,48 @@ from affnas.client_commands import bar
 from affnas.errors import CommandError
 from core.states import ACTIVE, BARRIER_DONE, FINISHED, CandidateStatus, RunStatus, SearchStatus
 from search_space.classes import ACCURACY_KEYS
-from search_space.fidelity import FIDELITIES, FULL
+from search_space.fidelity import FIDELITIES
 from search_space.precisions import PRECISIONS
-from search_space.reaches import REACHES, RESAMPLE
-from search_space.strategies import EVOLUTION, STRATEGIES
+from search_space.reaches import REACHES
+from search_space.starts import STARTS
+from search_space.strategies import EVOLUTION, RANDOM, STRATEGIES
+
+DEMO_BASIS = "predictor+prune+warm after random"
+"""The configuration of BENCHMARKS.md's cost table (``benchmarks.bench_cost.CONFIGS``) the demo runs: the one that
+table shows best. It is a team's second search: a ``random`` search first (:data:`DEMO_PRIOR`), then an evolution
+whose predictor is fitted on what the first trained and whose runs start from its best (:data:`DEMO_SEARCH`).
+``tests/affnas/test_demo_basis.py`` checks these three constants against the newest committed cost record: a newer
+record that shows another configuration best fails it until the demo follows."""
+DEMO_BASIS_RECORD = "cost-20261218-1358.json"
+"""The cost record (``benchmarks/results/``) that chose :data:`DEMO_BASIS`."""
+DEMO_BASIS_FIGURE = "(figure pending)"
+"""What the demo prints as the reason for its configuration: :func:`benchmarks.table_cost.demo_figure` of the
+record."""
 
 DEMO_SEARCH: dict[str, Any] = {
     "dataset": "synthetic",
     "flops_multipliers": [0.25, 1.0],
-    "generations": 6,
+    "generations": 4,
     "children": 4,
     "epochs": 2,
-    "batch_size": 32,
     "seed": 0,
     "final_epochs": 15,
     "strategy": EVOLUTION,
-    "mutation": RESAMPLE,
-    "fidelity": FULL,
-    "inherit": True,
+    "predictor": True,
+    "prune": True,
+    "warm_start": True,
 }
-"""A search that ends with a network worth deploying (the ×1 network's test grasp accuracy is above 0.4), aiming at
-about 6 minutes on two idle cores, set-up included (BENCHMARKS.md, "The demo", has the measured runs and their
-conditions: so far on a busy host, and longer).
+"""The search whose networks the demo delivers (the team's second): ``evolution`` with a performance predictor,
+learning-curve pruning and a warm start from the team's first search (:data:`DEMO_BASIS`), 4 generations of 4
+children of 2 epochs per threshold, as the cost benchmark ran it, at ×0.25 and ×1; then up to 15 epochs of final
+training, which ends the demo. Its quality goal (the ×1 network's test grasp accuracy above 0.4) and time are in
+BENCHMARKS.md, "The demo"."""
 
-``evolution`` with ``resample`` mutations, so a short search can reach its budget from the minimal
-network, and children that start from their parent's trained weights, so a child's two epochs go
-on from where its parent stopped. The configuration was chosen for the demo; the strategies
-benchmark (BENCHMARKS.md, "strategies") never ran it: it compares shorter searches, where
-``random`` led at ×2 and evolution with ±1-step mutations came last at both thresholds. With four
-children of two epochs halving has a single rung, so the fidelity stays ``full``. Final training
-stops at 15 epochs: the ×1 network's final training is what ends the demo.
-"""
-
+DEMO_PRIOR: dict[str, Any] = {"strategy": RANDOM, "seed_offset": 1000, "final_epochs": 1}
+"""The team's first search, which :data:`DEMO_SEARCH` learns from: :data:`DEMO_SEARCH`'s dataset, thresholds and
+recipe with ``strategy`` (as the benchmark's ``prior``) and the seed moved by ``seed_offset`` (the benchmark's
+``PRIOR_SEED``). Its networks are not the demo's: their final training stops after ``final_epochs``.
+``--no-prior`` runs the one search."""
 
 def add_parser(sub: Any) -> None:
     p: argparse.ArgumentParser = sub.add_parser("demo", help="run a small search end to end on embedded defaults")
@@ -74,12 +84,21 @@ def add_parser(sub: Any) -> None:
                    help="Flops threshold multipliers, one run each (default: %(default)s)")
     p.add_argument("--strategy", choices=STRATEGIES.names(), default=DEMO_SEARCH["strategy"],
                    help="how runs propose children (default: %(default)s)")
-    p.add_argument("--mutation", choices=REACHES.names(), default=DEMO_SEARCH["mutation"],
+    p.add_argument("--mutation", choices=REACHES.names(), default=DEMO_SEARCH.get("mutation", REACHES.default),
                    help="how far a mutation moves (default: %(default)s)")
-    p.add_argument("--fidelity", choices=FIDELITIES.names(), default=DEMO_SEARCH["fidelity"],
+    p.add_argument("--fidelity", choices=FIDELITIES.names(), default=DEMO_SEARCH.get("fidelity", FIDELITIES.default),
                    help="how long children train (default: %(default)s)")
-    p.add_argument("--inherit", action=argparse.BooleanOptionalAction, default=DEMO_SEARCH["inherit"],
-                   help="children start from their parent's trained weights (default: %(default)s)")
+    p.add_argument("--start", choices=STARTS.names(), default=DEMO_SEARCH.get("start", STARTS.default),
+                   help="where each run's evolution starts (default: %(default)s)")
+    for option, text in (("inherit", "children start from their parent's trained weights"),
+                         ("predictor", "a performance predictor chooses which proposed children train"),
+                         ("prune", "children whose learning curve cannot reach the best stop early"),
+                         ("warm_start", "runs start from the team's best trained candidates")):
+        p.add_argument(f"--{option.replace('_', '-')}", action=argparse.BooleanOptionalAction,
+                       default=DEMO_SEARCH.get(option, False), help=f"{text} (default: %(default)s)")
+    p.add_argument("--prior", action=argparse.BooleanOptionalAction, default=True,
+                   help=f"first run the team's earlier search ({DEMO_PRIOR['strategy']}), which the demo's search "
+                   "learns from (default: %(default)s)")
     p.add_argument("--serve", action="store_true", help="keep the API and workers running after the search")
     p.add_argument("--timeout", type=float, default=900.0, help="give up after this many seconds")
     p.set_defaults(handler=run_demo)
@@ -159,15 +178,14 @@ def run_demo(args: argparse.Namespace) -> int:
             procs.start(f"worker-{i + 1}", "worker", "--name", f"demo-worker-{i + 1}")
         _wait_healthy(base, procs)
         print(f"  API       {base}/api/v1 (OpenAPI: {base}/docs), {args.workers} workers, logs in {logs_dir}")
-        body = {**DEMO_SEARCH, "generations": args.generations, "children": args.children, "epochs": args.epochs,
-                "final_epochs": args.final_epochs, "flops_multipliers": args.multipliers, "strategy": args.strategy,
-                "mutation": args.mutation, "fidelity": args.fidelity, "inherit": args.inherit}
+        body = _search_body(args)
         client = httpx.Client(base_url=f"{base}/api/v1", headers={"Authorization": f"Bearer {key}"}, timeout=30)
-        response = client.post("/searches", json=body)
-        if response.status_code != 201:
-            raise CommandError(f"the API refused the demo search: {response.status_code} {response.text}")
-        search = response.json()
-        print(f"\nsearch {search['id']} submitted: {json.dumps(body)}\n")
+        print(f"\nconfiguration: {_configuration(args)}")
+        if args.prior:
+            prior = _submit(client, _prior_body(body), "the team's first search, which the next one learns from")
+            prior = _follow(client, prior["id"], procs, args.timeout, _prior_body(body), finals=False)
+            _end_prior(client, prior)
+        search = _submit(client, body, "the demo's search")
         search = _follow(client, search["id"], procs, args.timeout, body)
         report = _report(client, search, data_dir)
         print(report)
@@ -187,6 +205,63 @@ def run_demo(args: argparse.Namespace) -> int:
         return 130
     finally:
         procs.stop()
+
+
+def _search_body(args: argparse.Namespace) -> dict[str, Any]:
+    """The request of the demo's search: :data:`DEMO_SEARCH` as the command line changed it."""
+    return {**DEMO_SEARCH, "generations": args.generations, "children": args.children, "epochs": args.epochs,
+            "final_epochs": args.final_epochs, "flops_multipliers": args.multipliers, "strategy": args.strategy,
+            "mutation": args.mutation, "fidelity": args.fidelity, "start": args.start, "inherit": args.inherit,
+            "predictor": args.predictor, "prune": args.prune, "warm_start": args.warm_start}
+
+
+def _prior_body(body: dict[str, Any]) -> dict[str, Any]:
+    """The request of the team's first search (:data:`DEMO_PRIOR`): ``body``'s dataset, thresholds and recipe."""
+    prior = DEMO_PRIOR
+    shared = ("dataset", "flops_multipliers", "generations", "children", "epochs")
+    return {**{k: body[k] for k in shared}, "seed": body["seed"] + prior["seed_offset"],
+            "strategy": prior["strategy"], "final_epochs": prior["final_epochs"]}
+
+
+def _configuration(args: argparse.Namespace) -> str:
+    """What the demo runs and why, in a line: the benchmark's figure when it runs :data:`DEMO_BASIS` unchanged."""
+    defaults = _search_body(argparse.Namespace(**{**vars(args), **_demo_defaults()}))
+    if _search_body(args) != defaults or not args.prior:
+        return "as given on the command line (the demo's own is " + DEMO_BASIS + ")"
+    return (f"{DEMO_BASIS}, the best of BENCHMARKS.md's cost table ({DEMO_BASIS_FIGURE}; "
+            f"benchmarks/results/{DEMO_BASIS_RECORD})")
+
+
+def _demo_defaults() -> dict[str, Any]:
+    """The command line's defaults of the options that make the configuration (not the search's size)."""
+    return {"strategy": DEMO_SEARCH["strategy"], "mutation": DEMO_SEARCH.get("mutation", REACHES.default),
+            "fidelity": DEMO_SEARCH.get("fidelity", FIDELITIES.default),
+            "start": DEMO_SEARCH.get("start", STARTS.default),
+            **{o: DEMO_SEARCH.get(o, False) for o in ("inherit", "predictor", "prune", "warm_start")}}
+
+
+def _submit(client: httpx.Client, body: dict[str, Any], what: str) -> dict[str, Any]:
+    response = client.post("/searches", json=body)
+    if response.status_code != 201:
+        raise CommandError(f"the API refused {what}: {response.status_code} {response.text}")
+    search: dict[str, Any] = response.json()
+    print(f"\nsearch {search['id']} submitted ({what}): {json.dumps(body)}\n")
+    return search
+
+
+def _end_prior(client: httpx.Client, prior: dict[str, Any]) -> None:
+    """Once the team's first search has trained its children, cancel its final trainings: the demo delivers the
+    next search's networks, and the first search's trained candidates are what that search learns from."""
+    failed = [r for r in prior["runs"] if r["status"] in (RunStatus.FAILED, RunStatus.CANCELLED)]
+    if failed:
+        print(f"search {prior['id']}: {len(failed)} of its runs did not succeed; the next search learns from what "
+              "the others trained")
+    if prior["status"] in ACTIVE:
+        response = client.post(f"/searches/{prior['id']}/cancel")
+        if response.status_code not in (200, 409):  # 409: it finished meanwhile
+            raise CommandError(f"the API did not cancel search {prior['id']}: {response.status_code} {response.text}")
+        print(f"search {prior['id']}: children trained; its final trainings are cancelled (the demo delivers the "
+              "next search's networks)")
 
 
 def _stop_on_sigterm(signum: int, frame: object) -> None:
@@ -225,7 +300,8 @@ def _progress_lines(client: httpx.Client, search: dict[str, Any], body: dict[str
 
 
 def _follow(client: httpx.Client, search_id: int, procs: Processes, timeout_s: float,
-            body: dict[str, Any]) -> dict[str, Any]:
+            body: dict[str, Any], *, finals: bool = True) -> dict[str, Any]:
+    """Show the search's progress until it ends, and (with ``finals``) its runs' final trainings too."""
     deadline = time.monotonic() + timeout_s
     tty = sys.stdout.isatty()
     shown = 0
@@ -246,7 +322,8 @@ def _follow(client: httpx.Client, search_id: int, procs: Processes, timeout_s: f
         finished = search["status"] not in ACTIVE
         finals_done = all((r.get("final") or {}).get("status") in FINISHED
                           or r["status"] in (RunStatus.FAILED, RunStatus.CANCELLED) for r in search["runs"])
-        if finished and finals_done:
+        searched = all(r["status"] not in ACTIVE or r.get("final") for r in search["runs"])  # children done
+        if (finished and finals_done) or (searched and not finals):
             return search
         if time.monotonic() > deadline:
             raise CommandError(f"search {search_id} did not finish within {timeout_s:.0f} s")

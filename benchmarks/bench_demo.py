@@ -69,26 +69,32 @@ def phases(db: sqlite3.Connection, started: datetime, ended: datetime) -> dict[s
 
 
 def search_settings(db: sqlite3.Connection) -> dict[str, Any]:
-    """What the demo searched with (its first search), and the device it judged fits on."""
+    """What the demo searched with (its last search, the one it reports; ``prior``: the team's searches before it),
+    and the device it judged fits on."""
     db.row_factory = sqlite3.Row
-    row = db.execute("SELECT s.*, d.name AS device, d.sram_bytes, d.flash_bytes AS device_flash_bytes "
-                     "FROM searches s JOIN device_profiles d ON d.id = s.device_id ORDER BY s.id LIMIT 1").fetchone()
+    rows = db.execute("SELECT s.*, d.name AS device, d.sram_bytes, d.flash_bytes AS device_flash_bytes "
+                      "FROM searches s JOIN device_profiles d ON d.id = s.device_id ORDER BY s.id").fetchall()
     db.row_factory = None
-    if row is None:
+    if not rows:
         return {}
-    keys = ("strategy", "mutation_reach", "fidelity", "inherit", "generations", "children", "epochs", "seed",
+    keys = ("strategy", "mutation_reach", "fidelity", "generations", "children", "epochs", "seed",
             "device", "sram_bytes", "device_flash_bytes")
-    settings = {k: row[k] for k in keys}
-    settings |= {"flops_multipliers": json.loads(row["flops_multipliers"]), "recipe": json.loads(row["recipe"]),
-                 "inherit": bool(row["inherit"])}
-    return settings
+    flags = ("inherit", "predictor", "prune", "warm_start")
+
+    def settings_of(row: sqlite3.Row) -> dict[str, Any]:
+        return ({k: row[k] for k in keys} | {k: bool(row[k]) for k in flags} | {"start": row["start"]}
+                | {"flops_multipliers": json.loads(row["flops_multipliers"]), "recipe": json.loads(row["recipe"])})
+
+    return settings_of(rows[-1]) | {"prior": [settings_of(row) for row in rows[:-1]]}
 
 
 def runs(db: sqlite3.Connection, data_dir: Path) -> list[dict[str, Any]]:
-    """Per threshold: the best network, its final training and its test scores (``metrics.json``)."""
+    """Per threshold of the demo's (last) search: the best network, its final training and its test scores
+    (``metrics.json``)."""
     rows = db.execute(
         "SELECT r.id, r.search_id, r.multiplier, r.status, c.canonical, c.generation, c.flops, c.peak_ram_bytes "
-        "FROM runs r LEFT JOIN candidates c ON c.id = r.best_candidate_id ORDER BY r.multiplier").fetchall()
+        "FROM runs r LEFT JOIN candidates c ON c.id = r.best_candidate_id "
+        "WHERE r.search_id = (SELECT max(id) FROM searches) ORDER BY r.multiplier").fetchall()
     out = []
     for run_id, search_id, multiplier, status, canonical, generation, flops, peak_ram in rows:
         found = sorted((data_dir / "artifacts" / f"search-{search_id}" / f"run-{run_id}").glob("final-*/metrics.json"),

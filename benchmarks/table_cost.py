@@ -212,18 +212,40 @@ def _goal_line(config: str, goals: dict[str, Any]) -> str:
             f"**{'met' if goals['beat_met'] else 'missed'}** ({beat_text}).")
 
 
+def _judged(record: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """The goals of every configuration the record ran but the default and the peers."""
+    return {c: goals_of(record, c) for c in configs_of(record) if c != DEFAULT and c not in PEERS}
+
+
+def best_configuration(record: dict[str, Any], judged: dict[str, dict[str, Any]] | None = None) -> str | None:
+    """The configuration the record shows best (``None`` when it ran only the default and the peers): most goals
+    met, then most thresholds reached within :data:`REACH_SHARE` in enough seeds, then the highest mean retrained
+    test mean. The demo runs it (``affnas.demo.DEMO_BASIS``, checked against the newest record by a test)."""
+    judged = _judged(record) if judged is None else judged
+    if not judged:
+        return None
+
+    def key(config: str) -> tuple[int, int, float]:
+        g = judged[config]
+        return (int(g["reach_met"]) + int(g["beat_met"]), sum(w >= need for _, w, _, need in g["counts"]),
+                g["test"] if g["test"] is not None else -1.0)
+
+    return max(judged, key=key)
+
+
+def mean_test(record: dict[str, Any], config: str) -> float | None:
+    """``config``'s retrained test mean, averaged over every threshold and seed it ran."""
+    values = _values(record, config, _test_mean)
+    return statistics.mean(values) if values else None
+
+
 def goal_lines(record: dict[str, Any]) -> list[str]:
     """The goals judged, a line per configuration (the default and the peers apart), the best configuration (most
     goals met, then most thresholds reached, then the highest mean test mean), then the predictor's τ."""
-    judged = {c: goals_of(record, c) for c in configs_of(record) if c != DEFAULT and c not in PEERS}
+    judged = _judged(record)
     lines = [_goal_line(config, goals) for config, goals in judged.items()]
-    if judged:
-        def key(config: str) -> tuple[int, int, float]:
-            g = judged[config]
-            return (int(g["reach_met"]) + int(g["beat_met"]), sum(w >= need for _, w, _, need in g["counts"]),
-                    g["test"] if g["test"] is not None else -1.0)
-
-        best = max(judged, key=key)
+    best = best_configuration(record, judged)
+    if best is not None:
         met = int(judged[best]["reach_met"]) + int(judged[best]["beat_met"])
         lines.append(f"- Best configuration: `{best}` ({met} of the 2 goals above met; mean retrained test mean "
                      f"{judged[best]['test'] or 0:.3f} over every threshold and seed).")
@@ -239,8 +261,7 @@ def goal_lines(record: dict[str, Any]) -> list[str]:
 def _highest_line(record: dict[str, Any]) -> str:
     """Which configuration of all (the default and the peers too) has the highest mean retrained test mean, over
     every threshold and seed it ran (a mean over unequal seeds when the run is unfinished: said so)."""
-    means = {c: statistics.mean(t) for c in configs_of(record)
-             if (t := _values(record, c, _test_mean))}
+    means = {c: m for c in configs_of(record) if (m := mean_test(record, c)) is not None}
     if not means:
         return "- No configuration has a retrained test mean yet."
     ordered = sorted(means, key=means.__getitem__, reverse=True)
@@ -265,3 +286,16 @@ def cost_table(record: dict[str, Any], name: str, source: Any) -> str:
     """Everything between the cost table's markers: both tables, the goals and the source line."""
     return "\n".join([*cost_rows(record), "", *rank_rows(record), "", "Goals (issue 23):", "", *goal_lines(record),
                       "", cost_source(record, name, source)])
+
+
+def demo_figure(record: dict[str, Any], config: str) -> str:
+    """The figure the demo prints for running ``config``: its mean retrained test mean over every threshold and
+    seed, and the default's and the peers' (``affnas.demo.DEMO_BASIS_FIGURE``)."""
+    def mean(c: str) -> str:
+        m = mean_test(record, c)
+        return "-" if m is None else f"{m:.3f}"
+
+    seeds = len({s["seed"] for s in record["searches"] if s["config"] == config})
+    others = [f"{c} {mean(c)}" for c in PEERS if any(s["config"] == c for s in record["searches"])]
+    return (f"retrained test mean {mean(config)} over {seeds} seeds × {len(record['settings']['multipliers'])} "
+            f"thresholds, against {', '.join(others)} and the default {mean(DEFAULT)}")
