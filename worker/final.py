@@ -40,7 +40,8 @@ from worker.final_tflite import tflite_stage
 from worker.metrics import BETA2, confusion_matrix, mean_iou, per_class_accuracy, per_class_iou, weighted_f_per_class
 from worker.overlay import save_overlay
 from worker.progress import EpochCallback, ShouldStop
-from worker.training import TensorData, fit, make_optimizer, predict
+from worker.tensor_data import tensor_splits
+from worker.training import fit, make_optimizer, predict
 
 LR_FACTOR = 0.5
 LR_PATIENCE = 3
@@ -92,7 +93,7 @@ def train_final_model(
     torch.set_num_threads(threads)
     splits = load_splits(spec, genome.input_size, cache_dir=cache_dir, seed=recipe.seed,
                          val_fraction=recipe.val_fraction)
-    train, val, test = TensorData(splits.train), TensorData(splits.val), TensorData(splits.test)
+    train, val, test = tensor_splits(splits.train, splits.val, splits.test)
     torch.manual_seed(recipe.seed)
     model = build_model(genome, channels_last=True)
     optimizer = make_optimizer(model, recipe.lr)
@@ -113,7 +114,7 @@ def train_final_model(
     metrics_path, overlay_path = out_dir / ARTIFACT_FILES["metrics"].name, out_dir / ARTIFACT_FILES["overlay"].name
     torch.save(model.state_dict(), weights_path)
     onnx_check = export_onnx(model, genome.input_size, test.batch(torch.arange(min(len(test), 16)))[0], onnx_path)
-    save_overlay(np.asarray(splits.test.images), targets, preds, overlay_path)
+    save_overlay(splits.test.images, targets, preds, overlay_path)
     tflite = tflite_stage(model, genome, lambda i: train.batch(i)[0], len(train), lambda i: test.batch(i)[0],
                           targets, out_dir)
     metrics = _clean({

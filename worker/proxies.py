@@ -51,8 +51,8 @@ from torch import nn
 from search_space.build import build_model
 from search_space.genome import Genome
 
-if TYPE_CHECKING:  # worker.training scores the proxies before it trains
-    from worker.training import TensorData
+if TYPE_CHECKING:
+    from worker.tensor_data import TensorData
 
 log = logging.getLogger(__name__)
 

@@ -1,11 +1,11 @@
 """Child training: the recipe, the training step, the epoch loop, and :func:`evaluate`.
 
-The step is a bare tuned PyTorch loop: the whole split lives in memory as one
-contiguous NHWC float tensor (built once from the cached uint8 crops), each batch is an
-``index_select`` of shuffled indices whose NCHW view is already channels_last, and
-:func:`make_train_step` does ``zero_grad(set_to_none=True)``, forward, cross-entropy on
-the logits at mask size, backward and an Adam step. No DataLoader, no worker processes.
-``affnas bench-train`` times this very step function.
+The step is a bare tuned PyTorch loop: each batch comes from :class:`worker.tensor_data.TensorData`
+(shuffled indices of a split held in memory as one contiguous NHWC float tensor when it is small,
+otherwise read from the memory-mapped cache per batch; either way an NCHW view that is already
+channels_last), and :func:`make_train_step` does ``zero_grad(set_to_none=True)``, forward,
+cross-entropy on the logits at mask size, backward and an Adam step. No DataLoader, no worker
+processes. ``affnas bench-train`` times this very step function.
 """
 
 from __future__ import annotations
@@ -29,48 +29,16 @@ from core.results import EpochRecord, EvaluationResult, ValAccuracy
 from search_space.build import build_model
 from search_space.genome import Genome
 from worker import checkpoints
-from worker.datasets import SplitArrays, load_splits
+from worker.datasets import load_splits
 from worker.metrics import confusion_matrix, mean_iou, per_class_accuracy
 from worker.progress import EpochCallback, ShouldPrune, ShouldStop, TrainingCancelled
 from worker.proxies import score_proxies
+from worker.tensor_data import TensorData, tensor_splits
 from worker.training_state import FitState
 
 EVAL_BATCH = 256
-MAX_FLOAT_BYTES = 1 << 30
-"""A split whose float32 copy would exceed this stays uint8 and is converted per batch."""
 
 TrainStep = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
-
-
-def normalize_images(images: torch.Tensor) -> torch.Tensor:
-    """uint8 RGB → float32 in [-1, 1] (the network's input convention; the ONNX model expects it too)."""
-    return images.to(torch.float32).mul_(1 / 127.5).sub_(1.0)
-
-
-def _writable(array: np.ndarray) -> np.ndarray:
-    """A C-contiguous array torch may wrap: read-only memory maps (the test split) are copied."""
-    array = np.ascontiguousarray(array)
-    return array if array.flags.writeable else np.array(array)
-
-
-class TensorData:
-    """One split as tensors: NHWC images (float when it fits in :data:`MAX_FLOAT_BYTES`) and int64 masks."""
-
-    def __init__(self, split: SplitArrays) -> None:
-        images = torch.from_numpy(_writable(split.images))
-        self.float_images = images.numel() * 4 <= MAX_FLOAT_BYTES
-        self.images = normalize_images(images) if self.float_images else images
-        self.masks = torch.from_numpy(_writable(split.masks)).to(torch.int64)
-
-    def __len__(self) -> int:
-        return int(self.images.shape[0])
-
-    def batch(self, index: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Images as a channels_last NCHW view and masks, for the given sample indices."""
-        x = torch.index_select(self.images, 0, index)
-        if not self.float_images:
-            x = normalize_images(x)
-        return x.permute(0, 3, 1, 2), torch.index_select(self.masks, 0, index)
 
 
 def make_optimizer(model: nn.Module, lr: float) -> torch.optim.Optimizer:
@@ -112,7 +80,7 @@ def predict(model: nn.Module, data: TensorData, batch_size: int = EVAL_BATCH) ->
         loss_sum += float(F.cross_entropy(logits, y, reduction="sum"))
         preds.append(logits.argmax(dim=1).to(torch.uint8).numpy())
     model.train()
-    return loss_sum / data.masks.numel(), np.concatenate(preds)
+    return loss_sum / data.pixels, np.concatenate(preds)
 
 
 def fit(
@@ -150,7 +118,7 @@ def fit(
         state.train_loss = train_epoch(step, train, batch_size, generator)
         val_loss, preds = predict(model, val)
         state.epochs_run = epoch
-        confusion = confusion_matrix(val.masks.numpy(), preds)
+        confusion = confusion_matrix(val.targets(), preds)
         record = EpochRecord(epoch=epoch, train_loss=state.train_loss, val_loss=val_loss,
                              val_accuracy_mean=per_class_accuracy(confusion)["mean"])
         state.history.append(record)
@@ -189,14 +157,16 @@ def prepared_splits(
     """(skipped, train, val) tensors, reused across the children a worker process trains.
 
     A worker trains child after child on the same dataset and, mostly, the same input
-    size; the tensors are read-only, so the last :data:`PREPARED_CACHE_SIZE` are kept.
+    size; the tensors are read-only, so the last :data:`PREPARED_CACHE_SIZE` are kept. Each pair
+    holds at most :data:`worker.tensor_data.DENSE_MAX_BYTES` in memory (:func:`tensor_splits`).
     """
     key = json.dumps([spec.to_dict(), input_size, str(cache_dir), seed, val_fraction], sort_keys=True)
     if key in _prepared:
         _prepared.move_to_end(key)
         return _prepared[key]
     splits = load_splits(spec, input_size, cache_dir=cache_dir, seed=seed, val_fraction=val_fraction)
-    entry = (splits.skipped, TensorData(splits.train), TensorData(splits.val))
+    train, val = tensor_splits(splits.train, splits.val)
+    entry = (splits.skipped, train, val)
     _prepared[key] = entry
     while len(_prepared) > PREPARED_CACHE_SIZE:
         _prepared.popitem(last=False)

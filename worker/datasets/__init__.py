@@ -3,15 +3,13 @@
 :func:`load_splits` is the one entry point: it resolves a catalog spec to its reader
 (``synthetic``, ``umd``, ``iit_aff``, ``folder``), decodes and crops every object once
 per dataset into the shared on-disk cache (the source pool), resizes that once per
-input size, and returns train / validation / test arrays. Class ids: 0 background,
-1 grasp, 2 dont_grasp.
+input size, and returns train / validation / test splits: rows of the memory-mapped pool,
+not copies. Class ids: 0 background, 1 grasp, 2 dont_grasp.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
-
-import numpy as np
 
 from core.datasets.catalog import DatasetSpec
 from search_space.resolve import mask_size_for
@@ -75,8 +73,8 @@ def load_splits(
     train_idx += n_test
     val_idx += n_test
     return Splits(
-        train=SplitArrays(np.take(pool.images, train_idx, axis=0), np.take(pool.masks, train_idx, axis=0)),
-        val=SplitArrays(np.take(pool.images, val_idx, axis=0), np.take(pool.masks, val_idx, axis=0)),
+        train=SplitArrays(pool.images, pool.masks, train_idx),  # rows of the mapped pool, not copies
+        val=SplitArrays(pool.images, pool.masks, val_idx),
         test=SplitArrays(pool.images[:n_test], pool.masks[:n_test]),
         skipped=pool.skipped,
         source=f"{where}; cache {cache_dir / key}",

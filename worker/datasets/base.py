@@ -43,13 +43,41 @@ class Item:
 
 @dataclass(frozen=True)
 class SplitArrays:
-    """One split: ``images`` uint8 ``NxSxSx3`` (NHWC) and ``masks`` uint8 ``Nxmxm`` of class ids."""
+    """One split: rows of uint8 ``NxSxSx3`` (NHWC) images and uint8 ``Nxmxm`` masks of class ids.
 
-    images: np.ndarray
-    masks: np.ndarray
+    ``source_images`` and ``source_masks`` are the arrays the rows are in (a memory-mapped pool, or
+    any arrays); ``rows`` picks the split's rows out of them, in order (``None``: all of them). A
+    split of a cached pool is described, not copied: :attr:`images` and :attr:`masks` gather a
+    dense copy on every access (for tests and small uses); training reads the rows per batch
+    (:class:`worker.tensor_data.TensorData`).
+    """
+
+    source_images: np.ndarray
+    source_masks: np.ndarray
+    rows: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if len(self.source_images) != len(self.source_masks):
+            raise ValueError(f"{len(self.source_images)} images but {len(self.source_masks)} masks")
+        if self.rows is not None:
+            object.__setattr__(self, "rows", np.asarray(self.rows, dtype=np.int64).reshape(-1))
 
     def __len__(self) -> int:
-        return int(self.images.shape[0])
+        return int(self.source_images.shape[0]) if self.rows is None else len(self.rows)
+
+    @property
+    def images(self) -> np.ndarray:
+        """The split's images, ``len(self) x S x S x 3`` (a gathered copy unless ``rows`` is ``None``)."""
+        return self.source_images if self.rows is None else np.take(self.source_images, self.rows, axis=0)
+
+    @property
+    def masks(self) -> np.ndarray:
+        """The split's masks, ``len(self) x m x m`` (a gathered copy unless ``rows`` is ``None``)."""
+        return self.source_masks if self.rows is None else np.take(self.source_masks, self.rows, axis=0)
+
+    def row_index(self) -> np.ndarray:
+        """The split's rows in the source arrays (int64)."""
+        return np.arange(len(self), dtype=np.int64) if self.rows is None else self.rows
 
 
 @dataclass(frozen=True)

@@ -60,3 +60,14 @@ def test_two_processes_share_one_build(tmp_path):
     assert sorted(decoded for decoded, _ in results) == [False, True]
     assert results[0][1] == results[1][1]
     assert len([p for p in (tmp_path / "cache").iterdir() if p.is_dir()]) == 2  # the source and one size
+
+
+def test_training_and_validation_splits_are_rows_of_the_mapped_pool_not_copies(tmp_path):
+    splits = load_splits(DatasetSpec("umd-mini", "umd", write_umd(tmp_path / "umd")), 32, cache_dir=tmp_path / "cache")
+    for split in (splits.train, splits.val):
+        assert isinstance(split.source_images, np.memmap) and isinstance(split.source_masks, np.memmap)
+        assert split.rows is not None and len(split) == len(split.rows) < len(split.source_images)
+        assert np.array_equal(split.images, np.asarray(split.source_images)[split.rows])
+    n_test = len(splits.test)
+    rows = np.sort(np.concatenate([splits.train.row_index(), splits.val.row_index()]))
+    assert np.array_equal(rows, np.arange(n_test, n_test + len(splits.train) + len(splits.val)))
