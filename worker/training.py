@@ -36,7 +36,11 @@ from worker.proxies import score_proxies
 from worker.tensor_data import TensorData, tensor_splits
 from worker.training_state import FitState
 
-EVAL_BATCH = 256
+EVAL_BATCH = 64
+"""Images per forward pass of :func:`predict` (the validation pass, the test split): the default recipe's training
+batch. At 256 the validation pass of a 64 px child on the real-size dataset raised the process's resident memory by
+about 120 MiB (freed activations stay with a worker: :mod:`worker.allocator`) and took more CPU time, not less
+(0.6 s against 0.7-1.3 s for 1,237 crops); at 64 it adds nothing to the training's high-water mark."""
 
 TrainStep = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 
