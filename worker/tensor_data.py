@@ -7,7 +7,7 @@ serves batches of it in one of two ways, with the same tensors either way (bit f
   (:data:`DENSE_MAX_BYTES`, shared by the splits built together: :func:`tensor_splits`): the
   whole split is read once, normalised, and each batch is an ``index_select`` of it. The
   synthetic dataset's splits (3,000 images: about 130 MiB for train and validation at 64 px)
-  stay on this path, and so do the real-size dataset's at 46 px (about 230 MiB);
+  stay on this path, and so do the real-size dataset's at 46 px (about 226 MiB);
 - **per batch** otherwise: each batch's rows are read from the cache file with ``os.preadv``
   into a buffer reused from batch to batch (:class:`worker.datasets.rows.RowReader`), then
   normalised (:func:`normalize_images`) and the uint8 masks widened to int64. Memory is the
@@ -18,8 +18,10 @@ resident memory (``RssFile``), and random batches touch the whole pool within th
 VmRSS would grow through that epoch by the pool's size. Read with ``preadv``, the rows come from the
 page cache and nothing is mapped: RSS stays flat (``tests/worker/test_tensor_data.py`` measures
 RssAnon and RssFile over a 300 MB pool). A row is 6 KiB (46 px) to 12 KiB (64 px): a batch of 64 is
-64 system calls at most, tens of microseconds against a training step of about 100 ms or more;
-``benchmarks.bench_dataset`` compares the first epoch with ``affnas bench-train``'s bare loop.
+at most 64 system calls, about 1 ms of CPU time at 64 px (against 0.3 ms for the dense path's
+``index_select``, measured on this project's 2-core host) in a training step of 70 ms or more;
+``benchmarks.bench_dataset`` compares the first epoch with ``affnas bench-train``'s bare loop. Indexing
+the mapping directly costs about the same CPU time as the dense path, but grows RSS as said above.
 
 So a worker holds at most :data:`DENSE_MAX_BYTES` of dense split per prepared (train, validation) pair,
 and :data:`worker.training.PREPARED_CACHE_SIZE` pairs: bounded by constants, not by the dataset.
