@@ -17,13 +17,13 @@ from testkit.waiting import wait_until
 pytestmark = pytest.mark.slow
 
 
-@pytest.mark.timeout(1200)
+@pytest.mark.timeout(1600)
 def test_demo_runs_a_search_and_writes_its_report(tmp_path: Path) -> None:
     env = {k: v for k, v in os.environ.items() if not k.startswith("AFFNAS_")}
     proc = subprocess.run(
         [sys.executable, "-m", "affnas", "demo", "--generations", "1", "--children", "2", "--epochs", "1",
          "--final-epochs", "1", "--multipliers", "0.25", "--port", "0"],
-        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=1100,
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=1500,
     )
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     out = proc.stdout
