@@ -100,7 +100,8 @@ def add_parser(sub: Any) -> None:
                    help=f"first run the team's earlier search ({DEMO_PRIOR['strategy']}), which the demo's search "
                    "learns from (default: %(default)s)")
     p.add_argument("--serve", action="store_true", help="keep the API and workers running after the search")
-    p.add_argument("--timeout", type=float, default=900.0, help="give up after this many seconds")
+    p.add_argument("--timeout", type=float, default=1800.0,
+                   help="give up on a search after this many seconds (default: %(default)s)")
     p.set_defaults(handler=run_demo)
 
 
