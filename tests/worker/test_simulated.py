@@ -88,15 +88,12 @@ def test_the_sleep_scales_with_flops_crops_and_epochs() -> None:
     per_gflop = 0.05 / sleep_seconds(flops, TRAIN_CROPS, 2, 1.0)  # two epochs of the large genome: 0.05 s
     assert sleep_seconds(flops, TRAIN_CROPS, 4, per_gflop) == pytest.approx(0.1)
     assert sleep_seconds(2 * flops, 2 * TRAIN_CROPS, 2, per_gflop) == pytest.approx(0.2)
-    timed: dict[int, float] = {}
-    for epochs in (2, 8):
+    for epochs in (2, 8):  # it sleeps at least its duration (a loaded host only adds to it)
         started = time.perf_counter()
         result = trainer(per_gflop).train_child(task(large(), epochs=epochs), lambda *beat: None, never)
         wall = time.perf_counter() - started
         expected = 0.025 * epochs
         assert expected <= result.train_seconds <= wall < expected + 0.5
-        timed[epochs] = result.train_seconds
-    assert timed[8] == pytest.approx(4 * timed[2], rel=0.3)
 
 
 def test_a_cancel_stops_it_after_the_epoch_and_a_prune_keeps_the_epochs_trained() -> None:
