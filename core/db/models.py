@@ -197,8 +197,10 @@ class Generation(Base):
     closed_at: Mapped[datetime | None] = mapped_column(default=None)
 
 
-STATUS_INDEX_INCLUDES = ("id", "run_id", "slot", "penalty", "val_acc_mean", "images_trained", "train_seconds")
-"""The columns the ``(search_id, status)`` index of candidates carries besides its keys (PostgreSQL)."""
+SUMMARY_INDEX_INCLUDES = ("slot", "images_trained", "train_seconds")
+"""The columns the ``(search_id, run_id, status)`` index of candidates carries besides its keys (PostgreSQL)."""
+COLUMNS_INDEX_INCLUDES = ("run_id", "generation", "status", "predicted_latency_s", "val_acc_mean")
+"""The columns the ``(search_id, id)`` index of candidates carries besides its keys (PostgreSQL)."""
 
 
 class Candidate(Base):
@@ -213,10 +215,13 @@ class Candidate(Base):
         status_check(CandidateStatus),
         UniqueConstraint("generation_id", "slot"),
         Index(None, "search_id", "run_id", "generation"),
-        # Covering (PostgreSQL): a search's counts, progress and budget (GET /searches/{id}) and a page's
-        # status filter with its sort by accuracy or penalty read the index alone (migration 0016).
-        Index(None, "search_id", "status", postgresql_include=list(STATUS_INDEX_INCLUDES)),
-        Index(None, "search_id", "id"),
+        # Covering (PostgreSQL): a search's counts, progress and budget (GET /searches/{id}), one aggregate by run
+        # and status, read the index alone and in the aggregate's order (migration 0017).
+        Index(None, "search_id", "run_id", "status", postgresql_include=list(SUMMARY_INDEX_INCLUDES)),
+        # A page filtered by status in the default order (id), and its count.
+        Index(None, "search_id", "status", "id"),
+        # Covering (PostgreSQL): the sample of a huge search's columns (server.store.columns, migration 0017).
+        Index(None, "search_id", "id", postgresql_include=list(COLUMNS_INDEX_INCLUDES)),
         Index(None, "search_id", "flops"),
         Index(None, "search_id", "penalty"),
         Index(None, "run_id", "status"),
@@ -312,6 +317,17 @@ class CandidateCheckpoint(Base):
     sha256: Mapped[str] = mapped_column(String(64))
     content: Mapped[bytes] = mapped_column(LargeBinary, deferred=True)
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
+# A page of the most accurate first (``sort=-val_accuracy.mean``), with or without a status filter, and one
+# filtered by status in selection order (``sort=penalty``) read their index in the page's order, ties by id
+# (migration 0017): no sort of every matching row. ``DESC`` is ``NULLS LAST`` on SQLite already (it has no NULLS
+# in an index: see the migration).
+Index("ix_candidates_search_id_status_accuracy", Candidate.search_id, Candidate.status,
+      Candidate.val_acc_mean.desc().nulls_last(), Candidate.id)
+Index("ix_candidates_search_id_accuracy", Candidate.search_id, Candidate.val_acc_mean.desc().nulls_last(),
+      Candidate.id)
+Index(None, Candidate.search_id, Candidate.status, Candidate.penalty, Candidate.id)
 
 
 # -- a child's result in its columns -------------------------------------------------------

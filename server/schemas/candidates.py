@@ -103,8 +103,14 @@ class CandidateOut(Out):
     heartbeat_at: datetime | None = Field(description="UTC, last sign of life of the training job")
 
 
+MAX_COLUMN_POINTS = 10_000
+"""The most candidates a columns answer holds in full: the size the dashboard was measured with (BENCHMARKS.md:
+83 ms for the answer, the page drawn in 1.7 s); past it the answer is a sample (:mod:`server.store.columns`)."""
+
+
 class CandidateColumns(Out):
-    """Every candidate of a search, one list per field (index i of every list is one candidate), for plotting."""
+    """A search's candidates, one list per field (index i of every list is one candidate), for plotting: every one,
+    or for a search of more than MAX_COLUMN_POINTS a sample that keeps what the charts single out (see ``total``)."""
 
     id: list[int] = Field(description="Candidate ids, ascending")
     run: list[int] = Field(description="Run id of each candidate")
@@ -117,6 +123,9 @@ class CandidateColumns(Out):
     fits_device: list[bool] = Field(description="Whether each network fits the device's SRAM and flash at the "
                                     "search's precision (as a candidate's fits_device)")
     canonical: list[str] = Field(description="Canonical string of each genome")
+    total: int = Field(description=f"Candidates of the search. Up to {MAX_COLUMN_POINTS:,} the lists hold every one; "
+                       "past that an even sample by id, every candidate on the accuracy–latency front of the "
+                       "succeeded ones and each run's most accurate ranked candidate of each generation, in id order")
 
 
 class ResolvedBlockOut(Out):

@@ -13,6 +13,7 @@ from core.planner.starts import start_genome
 from core.states import CandidateStatus
 from server import views
 from server.schemas.candidates import CandidateColumns, CandidateDetail, CandidatePage
+from server.store.columns import MAX_COLUMN_POINTS, candidate_columns
 from server.store.common import SessionStore, device_names, owns
 
 SORT_COLUMNS: dict[str, Any] = {
@@ -53,24 +54,14 @@ class CandidateQuery:
 class CandidateStore(SessionStore):
     """Candidates of a team's searches."""
 
-    def candidate_columns(self, team_id: int, search_id: int) -> CandidateColumns | None:
-        """Every candidate of the team's search as columns (one query, narrow rows), for plotting."""
+    def candidate_columns(self, team_id: int, search_id: int,
+                          max_points: int = MAX_COLUMN_POINTS) -> CandidateColumns | None:
+        """The team's search's candidates as columns, for plotting: every one up to ``max_points``, else a sample
+        that keeps the front and each generation's best (:mod:`server.store.columns`)."""
         with self.session_factory() as session:
             if not owns(session, team_id, search_id):
                 return None
-            rows = session.execute(
-                select(Candidate.id, Candidate.run_id, Candidate.generation, Candidate.status, Candidate.flops,
-                       Candidate.predicted_latency_s, Candidate.val_acc_mean, Candidate.penalty,
-                       Candidate.fits_device, Candidate.canonical)
-                .where(Candidate.search_id == search_id).order_by(Candidate.id)
-            ).all()
-            ids, runs, generations, statuses, flops, latencies, accuracies, penalties, fits, canonicals = (
-                [list(column) for column in zip(*rows, strict=True)] if rows else [[] for _ in range(10)])
-            return CandidateColumns.model_construct(
-                id=ids, run=runs, generation=generations, status=statuses, flops=flops,
-                predicted_latency_s=latencies, val_accuracy_mean=accuracies, penalty=penalties, fits_device=fits,
-                canonical=canonicals,
-            )
+            return candidate_columns(session, search_id, max_points)
 
     def candidate_detail(self, team_id: int, search_id: int, candidate_id: int) -> CandidateDetail | None:
         """One candidate of the team's search with its parent, learning curve, network and the device."""

@@ -7,6 +7,7 @@ and every later change of state is the planner's, through the orchestrator too.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 from sqlalchemy import func, select
@@ -34,8 +35,9 @@ class SearchStore(SessionStore):
                 search_select().where(Search.team_id == team_id)
                 .order_by(Search.created_at.desc(), Search.id.desc()).limit(limit).offset(offset)
             ).all()
-            progress = _progress(session, [s for s, _, _ in rows])
-            budgets = _budgets(session, [s.id for s, _, _ in rows])
+            tallies = _tallies(session, [s.id for s, _, _ in rows])
+            progress = _progress(session, [s for s, _, _ in rows], tallies)
+            budgets = _budgets(tallies)
             items = [views.search_summary(s, dataset, device.name, progress[s.id], budgets[s.id])
                      for s, dataset, device in rows]
             return SearchPage(items=items, total=total, limit=limit, offset=offset)
@@ -55,7 +57,8 @@ class SearchStore(SessionStore):
                 return None
             search, dataset, device = row
             runs = session.scalars(select(Run).where(Run.search_id == search_id).order_by(Run.id)).all()
-            counts = _candidate_counts(session, search_id)
+            tallies = _tallies(session, [search_id])
+            counts = _candidate_counts(tallies.get(search_id, {}))
             finals = final_views(session, search, device)
             bests = _best_candidates(session, runs)
             names = device_names(session, list(bests.values()))
@@ -65,8 +68,9 @@ class SearchStore(SessionStore):
                               finals.get(run.id, []), names, predictor.get(run.id, []))
                 for run in runs
             ]
-            summary = views.search_summary(search, dataset, device.name, _progress(session, [search])[search.id],
-                                           _budgets(session, [search.id])[search.id])
+            summary = views.search_summary(search, dataset, device.name,
+                                           _progress(session, [search], tallies)[search.id],
+                                           _budgets(tallies)[search.id])
             return SearchOut(**dict(summary), device_profile=views.device_out(device), runs=run_views)
 
     def search_device(self, team_id: int, search_id: int) -> DeviceProfile | None:
@@ -108,29 +112,53 @@ def _predictor_records(session: Session, run_ids: Sequence[int]) -> dict[int, li
     return records
 
 
+@dataclass(frozen=True, slots=True)
+class Tally:
+    """The candidates of one run in one status: how many, how many hold a slot, their images trained and seconds."""
+
+    n: int
+    slotted: int
+    images_trained: int
+    train_seconds: float
+
+
+Tallies = dict[int, dict[tuple[int, CandidateStatus], Tally]]
+"""By search id: a :class:`Tally` per ``(run id, status)``."""
+
+
+def _tallies(session: Session, ids: Sequence[int]) -> Tallies:
+    """The searches' candidates counted and summed by run and status in one pass: what a search's counts, progress
+    and budget are made of. One aggregate over the ``(search_id, run_id, status)`` index, which covers it on
+    PostgreSQL and holds it in its order (an index-only scan grouped as it reads, migration 0017): the three
+    aggregates it replaces read a search's entries three times and hashed them."""
+    tallies: Tallies = {search_id: {} for search_id in ids}
+    for search_id, run_id, status, n, slotted, images, seconds in session.execute(
+        select(Candidate.search_id, Candidate.run_id, Candidate.status, func.count(), func.count(Candidate.slot),
+               func.coalesce(func.sum(Candidate.images_trained), 0),
+               func.coalesce(func.sum(Candidate.train_seconds), 0.0))
+        .where(Candidate.search_id.in_(ids)).group_by(Candidate.search_id, Candidate.run_id, Candidate.status)
+    ):
+        tallies[search_id][(run_id, CandidateStatus(status))] = Tally(n, slotted, int(images), float(seconds))
+    return tallies
+
+
 def _zero_counts() -> dict[str, int]:
     return {status.value: 0 for status in CandidateStatus}
 
 
-def _candidate_counts(session: Session, search_id: int) -> dict[int, dict[str, int]]:
+def _candidate_counts(tallies: dict[tuple[int, CandidateStatus], Tally]) -> dict[int, dict[str, int]]:
+    """A search's candidates by run id and status (every status present, zero when none)."""
     counts: dict[int, dict[str, int]] = {}
-    rows = session.execute(
-        select(Candidate.run_id, Candidate.status, func.count())
-        .where(Candidate.search_id == search_id).group_by(Candidate.run_id, Candidate.status)
-    ).all()
-    for run_id, status, n in rows:
-        counts.setdefault(run_id, _zero_counts())[status] = n
+    for (run_id, status), tally in tallies.items():
+        counts.setdefault(run_id, _zero_counts())[status.value] = tally.n
     return counts
 
 
-def _progress(session: Session, searches: Sequence[Search]) -> dict[int, SearchProgress]:
+def _progress(session: Session, searches: Sequence[Search], tallies: Tallies) -> dict[int, SearchProgress]:
     """For each search: children done (trained, cached or failed) and final trainings ended, against planned."""
     ids = [s.id for s in searches]
-    done: dict[int, int] = {search_id: n for search_id, n in session.execute(
-        select(Candidate.search_id, func.count()).where(
-            Candidate.search_id.in_(ids), Candidate.slot.is_not(None), Candidate.status.in_(BARRIER_DONE))
-        .group_by(Candidate.search_id)
-    )}
+    done = {search_id: sum(t.slotted for (_, status), t in by_key.items() if status in BARRIER_DONE)
+            for search_id, by_key in tallies.items()}
     finals: dict[int, int] = {search_id: n for search_id, n in session.execute(
         select(Run.search_id, func.count()).join(FinalModel, FinalModel.run_id == Run.id)
         .where(Run.search_id.in_(ids), FinalModel.status.in_(FINISHED)).group_by(Run.search_id)
@@ -160,17 +188,14 @@ def planned_finals(search: Search) -> int:
     return int(params.get(FINAL_FRONT.name, 1)) if FINAL_FRONT in objective_of(search).parameters else 1
 
 
-def _budgets(session: Session, ids: Sequence[int]) -> dict[int, TrainingBudget]:
+def _budgets(tallies: Tallies) -> dict[int, TrainingBudget]:
     """For each search: the children a worker trained to a result, their images × epochs and training seconds."""
-    budgets = {search_id: TrainingBudget(children_trained=0, images_trained=0, train_seconds=0.0) for search_id in ids}
-    for search_id, n, images, seconds in session.execute(
-        select(Candidate.search_id, func.count(), func.coalesce(func.sum(Candidate.images_trained), 0),
-               func.coalesce(func.sum(Candidate.train_seconds), 0.0))
-        .where(Candidate.search_id.in_(ids), Candidate.status == CandidateStatus.SUCCEEDED)
-        .group_by(Candidate.search_id)
-    ):
-        budgets[search_id] = TrainingBudget(children_trained=n, images_trained=int(images),
-                                            train_seconds=float(seconds))
+    budgets = {}
+    for search_id, by_key in tallies.items():
+        trained = [t for (_, status), t in by_key.items() if status == CandidateStatus.SUCCEEDED]
+        budgets[search_id] = TrainingBudget(children_trained=sum(t.n for t in trained),
+                                            images_trained=sum(t.images_trained for t in trained),
+                                            train_seconds=sum((t.train_seconds for t in trained), 0.0))
     return budgets
 
 

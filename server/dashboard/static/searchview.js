@@ -225,7 +225,13 @@
       affnas.clear(nodes.title, `Search #${search.id} `, affnas.badge(search.status), affnas.simulatedTag(search));
       affnas.clear(nodes.summary, ...summary(search));
       affnas.clear(nodes.runs, runsTable(search, href));
-      nodes.scatterNote.textContent = "Every trained child (open circles do not fit the device), rejected children "
+      // A huge search's columns are a sample (GET /searches/{id}/columns: `total`), its front and bests kept.
+      const lead = columns.total > columns.id.length
+        ? `A sample of ${columns.id.length.toLocaleString("en")} of the search's ${columns.total.toLocaleString("en")} `
+          + "candidates (an even sample by id, with every candidate on the front and each generation's best): "
+          + "its trained children (open circles do not fit the device), rejected children "
+        : "Every trained child (open circles do not fit the device), rejected children ";
+      nodes.scatterNote.textContent = lead
         + "along the bottom at their predicted latency, each run's threshold as a dashed line and "
         + (front ? "the front: the non-dominated candidates in validation error, predicted latency and predicted "
           + "arena (diamonds joined along latency; a ring marks one with a final model)"

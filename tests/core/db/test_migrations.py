@@ -41,7 +41,7 @@ def _tables(url):
 def test_upgrade_matches_the_orm_and_downgrade_empties(empty_url):
     assert current_revision(empty_url) is None
     upgrade(empty_url)
-    assert current_revision(empty_url) == head_revision() == "0016"
+    assert current_revision(empty_url) == head_revision() == "0017"
     assert _tables(empty_url) == set(Base.metadata.tables) | {"alembic_version"}
     assert _diff(empty_url) == []
     downgrade(empty_url, "base")
@@ -328,11 +328,8 @@ def test_0016_makes_the_search_status_index_cover_the_summary_on_postgresql(empt
     SQLite keeps the plain index throughout."""
     from sqlalchemy import text
 
-    from core.db.models import STATUS_INDEX_INCLUDES
-
     upgrade(empty_url, "0015")
-    upgrade(empty_url)
-    assert _diff(empty_url) == []
+    upgrade(empty_url, "0016")
     engine = make_engine(empty_url)
     try:
         with engine.begin() as c:
@@ -340,7 +337,8 @@ def test_0016_makes_the_search_status_index_cover_the_summary_on_postgresql(empt
             assert "ix_candidates_search_id_status" in names
             if not empty_url.startswith("postgresql"):
                 return
-            assert _included(c, "ix_candidates_search_id_status") == list(STATUS_INDEX_INCLUDES)
+            assert _included(c, "ix_candidates_search_id_status") == [
+                "id", "run_id", "slot", "penalty", "val_acc_mean", "images_trained", "train_seconds"]
             c.execute(text("SET LOCAL enable_seqscan = off"))
             plan = "\n".join(r[0] for r in c.execute(text(
                 "EXPLAIN SELECT count(*), sum(images_trained), sum(train_seconds) FROM candidates "
@@ -349,5 +347,81 @@ def test_0016_makes_the_search_status_index_cover_the_summary_on_postgresql(empt
         downgrade(empty_url, "0015")
         with engine.begin() as c:
             assert _included(c, "ix_candidates_search_id_status") is None
+    finally:
+        engine.dispose()
+
+
+PAGE_ORDER_INDEXES = ("ix_candidates_search_id_run_id_status", "ix_candidates_search_id_status_id",
+                      "ix_candidates_search_id_status_accuracy", "ix_candidates_search_id_accuracy",
+                      "ix_candidates_search_id_status_penalty_id")
+
+
+def _plan(c, sql):
+    from sqlalchemy import text
+
+    explain = "EXPLAIN " if c.dialect.name == "postgresql" else "EXPLAIN QUERY PLAN "
+    return "\n".join(str(row[-1]) for row in c.execute(text(explain + sql)))
+
+
+PAGES = (  # pages as server.store.candidates asks for them
+    "SELECT id FROM candidates WHERE search_id = 1 AND status IN ('succeeded') "
+    "ORDER BY val_acc_mean DESC NULLS LAST, id LIMIT 50 OFFSET 500",
+    "SELECT id FROM candidates WHERE search_id = 1 ORDER BY val_acc_mean DESC NULLS LAST, id LIMIT 50",
+    "SELECT id FROM candidates WHERE search_id = 1 AND status IN ('succeeded') ORDER BY id LIMIT 50 OFFSET 500",
+    "SELECT id FROM candidates WHERE search_id = 1 AND status IN ('succeeded') "
+    "ORDER BY penalty NULLS LAST, id LIMIT 50 OFFSET 500",
+)
+SUMMARY = ("SELECT search_id, run_id, status, count(*), count(slot), coalesce(sum(images_trained), 0), "
+           "coalesce(sum(train_seconds), 0.0) FROM candidates WHERE search_id IN (1) "
+           "GROUP BY search_id, run_id, status")
+
+
+def _sorts(c, sql):
+    """Whether the plan of ``sql`` sorts (PostgreSQL: a Sort node; SQLite: a temporary B-tree for the order)."""
+    from sqlalchemy import text
+
+    if c.dialect.name == "postgresql":
+        c.execute(text("SET LOCAL enable_seqscan = off"))
+        c.execute(text("SET LOCAL enable_bitmapscan = off"))
+    plan = _plan(c, sql)
+    return "Sort" in plan or "TEMP B-TREE" in plan
+
+
+def test_0017_holds_the_pages_and_the_summary_in_their_order(empty_url):
+    """Both backends: the pages of the common orders read an index in order at 0017 (the most accurate first
+    sorted at 0016; the others could read an index in order filtering out the other statuses); PostgreSQL:
+    the search's summary is one index-only aggregate in the index's order (no hash, no sort), and the
+    ``(search_id, id)`` index carries what a huge search's columns sample reads. Downgrading gives 0016's back."""
+    upgrade(empty_url, "0016")
+    engine = make_engine(empty_url)
+    postgresql = empty_url.startswith("postgresql")
+    try:
+        with engine.begin() as c:
+            assert all(_sorts(c, sql) for sql in PAGES[:2]), "the most accurate first had no index in its order"
+        engine.dispose()  # SQLite: a connection kept from before the upgrade may reuse its statements' old plans
+        upgrade(empty_url, "0017")
+        assert _diff(empty_url) == []
+        with engine.begin() as c:
+            names = {ix["name"] for ix in inspect(c).get_indexes("candidates")}
+            assert set(PAGE_ORDER_INDEXES) <= names and "ix_candidates_search_id_status" not in names
+            for sql in PAGES:
+                assert not _sorts(c, sql), _plan(c, sql)
+            if postgresql:
+                plan = _plan(c, SUMMARY)
+                assert "Index Only Scan using ix_candidates_search_id_run_id_status" in plan, plan
+                assert "GroupAggregate" in plan and "HashAggregate" not in plan and "Sort" not in plan, plan
+                assert _included(c, "ix_candidates_search_id_run_id_status") == [
+                    "slot", "images_trained", "train_seconds"]
+                assert _included(c, "ix_candidates_search_id_id") == [
+                    "run_id", "generation", "status", "predicted_latency_s", "val_acc_mean"]
+        downgrade(empty_url, "0016")
+        with engine.begin() as c:
+            names = {ix["name"] for ix in inspect(c).get_indexes("candidates")}
+            assert not set(PAGE_ORDER_INDEXES) & names
+            assert {"ix_candidates_search_id_status", "ix_candidates_search_id_id"} <= names
+            if postgresql:
+                assert _included(c, "ix_candidates_search_id_status") == [
+                    "id", "run_id", "slot", "penalty", "val_acc_mean", "images_trained", "train_seconds"]
+                assert _included(c, "ix_candidates_search_id_id") is None
     finally:
         engine.dispose()

@@ -127,7 +127,8 @@ def test_columns_hold_every_candidate_of_the_search_in_one_answer(api_client, au
     search_id, run_a, run_b = seeded
     columns = api_client.get(f"{API}/searches/{search_id}/columns", headers=auth).json()
     assert set(columns) == {"id", "run", "generation", "status", "flops", "predicted_latency_s",
-                            "val_accuracy_mean", "penalty", "fits_device", "canonical"}
+                            "val_accuracy_mean", "penalty", "fits_device", "canonical", "total"}
+    assert columns.pop("total") == 28
     assert {len(values) for values in columns.values()} == {28}
     assert columns["id"] == sorted(columns["id"])
     page = _page(api_client, auth, search_id, limit=500)["items"]
