@@ -6,7 +6,8 @@ The store is loaded by :func:`benchmarks.scale_rows.load_candidates` (one big se
 client-side from send to body read: a candidates page as the dashboard's runs table asks for it
 (succeeded only, best accuracy first, 50 a page) at offset 0 and deep in the big search, the
 search itself, and the scatter plot's data (``GET /searches/{id}/columns``). Then ``EXPLAIN
-ANALYZE`` of the page's queries and the columns query, and reconciler passes over that store.
+ANALYZE`` of the page's queries, the search's summary and the columns query, and reconciler passes
+over that store.
 """
 
 from __future__ import annotations
@@ -30,6 +31,8 @@ from core.queueing import JobQueue
 from core.reconciler import Reconciler
 from core.states import CandidateStatus
 from server.store.candidates import CandidateQuery, _candidate_filters, _candidate_order
+from server.store.columns import columns_query
+from server.store.searches import tallies_query
 from testkit.stack import open_stack
 
 SORT = "-val_accuracy.mean"
@@ -66,22 +69,23 @@ def _time_routes(client: httpx.Client, routes: dict[str, tuple[str, dict[str, An
     return {name: {**summary_ms(values), "body_bytes": sizes[name]} for name, values in timings.items()}
 
 
-def _explain(database_url: str, search_id: int, offset: int) -> dict[str, list[str]]:
-    """``EXPLAIN (ANALYZE, BUFFERS)`` of the page's ids and count queries (as the store builds them) and the columns."""
+def _explain(database_url: str, search_id: int, offset: int, total: int) -> dict[str, list[str]]:
+    """``EXPLAIN (ANALYZE, BUFFERS)`` of the page's ids (deep and first) and count queries, the search's summary and
+    the columns (of a search of ``total`` candidates), as the store builds them."""
     query = CandidateQuery(statuses=(CandidateStatus.SUCCEEDED,), sort=SORT, limit=50, offset=offset)
     where = _candidate_filters(search_id, query)
     statements = {
         "page_ids": select(Candidate.id).where(*where).order_by(*_candidate_order(query.sort)).limit(50).offset(offset),
         "page_count": select(func.count()).select_from(Candidate).where(*where),
-        "columns": select(Candidate.id, Candidate.run_id, Candidate.generation, Candidate.status, Candidate.flops,
-                          Candidate.predicted_latency_s, Candidate.val_acc_mean, Candidate.penalty,
-                          Candidate.fits_device, Candidate.canonical)
-        .where(Candidate.search_id == search_id).order_by(Candidate.id),
+        "page_ids_first": select(Candidate.id).where(*where).order_by(*_candidate_order(query.sort)).limit(50),
+        "search_summary": tallies_query([search_id]),
+        "columns": columns_query(search_id, total),
     }
     plans = {}
     with connect(database_url) as conn:
         for name, statement in statements.items():
-            sql = str(statement.compile(dialect=postgresql.dialect(), compile_kwargs={"literal_binds": True}))
+            sql = str(statement.compile(dialect=postgresql.dialect(), compile_kwargs={"literal_binds": True})).replace(
+                "%%", "%")
             plans[name] = [row[0] for row in conn.execute(f"EXPLAIN (ANALYZE, BUFFERS) {sql}").fetchall()]
     return plans
 
@@ -112,7 +116,7 @@ def reads(tmp: Path, rows: int, searches: int, big_share: float, requests: int, 
         deep = max(0, (int(succeeded * 0.9) // 50) * 50)
         with stack.client as client:
             timings = _time_routes(client, _routes(big, typical, deep), requests)
-        plans = _explain(stack.database_url, big, deep)
+        plans = _explain(stack.database_url, big, deep, load["rows_per_search"]["big"])
         reconciler = _reconciler_passes(stack.database_url, stack.redis_url, passes)
         dispose_engines()
     return {"load": load, "big_search_succeeded": succeeded, "deep_offset": deep, "page": PAGE,

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from sqlalchemy import func, literal, or_, select, union
+from sqlalchemy import Select, func, literal, or_, select, union
 from sqlalchemy.orm import Session
 
 from core.db.models import Candidate
@@ -36,15 +36,21 @@ FIELDS = (Candidate.id, Candidate.run_id, Candidate.generation, Candidate.status
 def candidate_columns(session: Session, search_id: int, max_points: int = MAX_COLUMN_POINTS) -> CandidateColumns:
     """The search's candidates as columns: all of them up to ``max_points``, else the sample of the module."""
     total = session.scalar(select(func.count()).select_from(Candidate).where(Candidate.search_id == search_id)) or 0
-    query = select(*FIELDS).where(Candidate.search_id == search_id)
-    if total > max_points:
-        query = query.where(Candidate.id.in_(_sample_ids(search_id, -(-total // max_points))))
-    rows = session.execute(query.order_by(Candidate.id)).all()
+    rows = session.execute(columns_query(search_id, total, max_points)).all()
     ids, runs, generations, statuses, flops, latencies, accuracies, penalties, fits, canonicals = (
         [list(column) for column in zip(*rows, strict=True)] if rows else [[] for _ in range(10)])
     return CandidateColumns.model_construct(
         id=ids, run=runs, generation=generations, status=statuses, flops=flops, predicted_latency_s=latencies,
         val_accuracy_mean=accuracies, penalty=penalties, fits_device=fits, canonical=canonicals, total=total)
+
+
+def columns_query(search_id: int, total: int, max_points: int = MAX_COLUMN_POINTS) -> Select[*tuple[Any, ...]]:
+    """The query of the search's columns, it having ``total`` candidates: all of them, or past ``max_points`` the
+    sample."""
+    query = select(*FIELDS).where(Candidate.search_id == search_id)
+    if total > max_points:
+        query = query.where(Candidate.id.in_(_sample_ids(search_id, -(-total // max_points))))
+    return query.order_by(Candidate.id)
 
 
 def _sample_ids(search_id: int, every: int) -> Any:

@@ -10,7 +10,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from sqlalchemy import func, select
+from sqlalchemy import Select, func, select
 from sqlalchemy.orm import Session
 
 from core.db.models import BoardMeasurement, Candidate, DeviceProfileRow, FinalModel, Generation, Run, Search
@@ -132,14 +132,17 @@ def _tallies(session: Session, ids: Sequence[int]) -> Tallies:
     PostgreSQL and holds it in its order (an index-only scan grouped as it reads, migration 0017): the three
     aggregates it replaces read a search's entries three times and hashed them."""
     tallies: Tallies = {search_id: {} for search_id in ids}
-    for search_id, run_id, status, n, slotted, images, seconds in session.execute(
-        select(Candidate.search_id, Candidate.run_id, Candidate.status, func.count(), func.count(Candidate.slot),
-               func.coalesce(func.sum(Candidate.images_trained), 0),
-               func.coalesce(func.sum(Candidate.train_seconds), 0.0))
-        .where(Candidate.search_id.in_(ids)).group_by(Candidate.search_id, Candidate.run_id, Candidate.status)
-    ):
+    for search_id, run_id, status, n, slotted, images, seconds in session.execute(tallies_query(ids)):
         tallies[search_id][(run_id, CandidateStatus(status))] = Tally(n, slotted, int(images), float(seconds))
     return tallies
+
+
+def tallies_query(ids: Sequence[int]) -> Select[*tuple[Any, ...]]:
+    """The aggregate of :func:`_tallies`, grouped in the order of the index that holds it."""
+    return (select(Candidate.search_id, Candidate.run_id, Candidate.status, func.count(), func.count(Candidate.slot),
+                   func.coalesce(func.sum(Candidate.images_trained), 0),
+                   func.coalesce(func.sum(Candidate.train_seconds), 0.0))
+            .where(Candidate.search_id.in_(ids)).group_by(Candidate.search_id, Candidate.run_id, Candidate.status))
 
 
 def _zero_counts() -> dict[str, int]:
