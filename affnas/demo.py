@@ -39,7 +39,8 @@ whose predictor is fitted on what the first trained and whose runs start from it
 record that shows another configuration best fails it until the demo follows."""
 DEMO_BASIS_RECORD = "cost-20261218-1358.json"
 """The cost record (``benchmarks/results/``) that chose :data:`DEMO_BASIS`."""
-DEMO_BASIS_FIGURE = "(figure pending)"
+DEMO_BASIS_FIGURE = ("retrained test mean 0.569 over 5 seeds × 3 thresholds, against random 0.528, tpe 0.509 and "
+                     "the default 0.483")
 """What the demo prints as the reason for its configuration: :func:`benchmarks.table_cost.demo_figure` of the
 record."""
 
