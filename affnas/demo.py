@@ -51,7 +51,7 @@ DEMO_SEARCH: dict[str, Any] = {
     "children": 4,
     "epochs": 2,
     "seed": 0,
-    "final_epochs": 15,
+    "final_epochs": 30,
     "strategy": EVOLUTION,
     "predictor": True,
     "prune": True,
@@ -59,7 +59,7 @@ DEMO_SEARCH: dict[str, Any] = {
 }
 """The search whose networks the demo delivers (the team's second): ``evolution`` with a performance predictor,
 learning-curve pruning and a warm start from the team's first search (:data:`DEMO_BASIS`), 4 generations of 4
-children of 2 epochs per threshold, as the cost benchmark ran it, at ×0.25 and ×1; then up to 15 epochs of final
+children of 2 epochs per threshold, as the cost benchmark ran it, at ×0.25 and ×1; then up to 30 epochs of final
 training, which ends the demo. Its quality goal (the ×1 network's test grasp accuracy above 0.4) and time are in
 BENCHMARKS.md, "The demo"."""
 
