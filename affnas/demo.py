@@ -1,9 +1,10 @@
 """`affnas demo`: the whole system on one machine, on embedded defaults.
 
 It migrates the embedded SQLite database, starts the embedded Redis, the API and two
-workers as real processes, creates a team, submits a small search on the built-in
-synthetic dataset through the REST API, shows live progress, and ends with a table per
-threshold and a report file. Everything it starts, it stops (unless ``--serve``).
+workers as real processes, creates a team, and submits through the REST API the team's first two
+small searches on the built-in synthetic dataset (the second learns from the first:
+:data:`DEMO_BASIS`), shows live progress, and ends with a table per threshold of the second and a
+report file. Everything it starts, it stops (unless ``--serve``).
 """
 
 from __future__ import annotations
