@@ -184,7 +184,8 @@ def demo_times(records: list[tuple[str, dict[str, Any]]]) -> list[str]:
              "|---|---|---|---|---|---|---|---|---|---|"]
     for name, r in records:
         p, machine = r["phases"], r["machine"]
-        load = f"{machine['load_average'][0]:.1f} / {machine['load_average_after'][0]:.1f}"
+        before = machine.get("load_average_at_start") or machine["load_average"]  # the older records' key
+        load = f"{before[0]:.1f} / {machine['load_average_after'][0]:.1f}"
         lines.append(f"| `{name}` | `{r['commit'][:7]}` | {r['exit_status']} | **{_seconds(r['total_s'])}** "
                      f"| {_seconds(p['setup_s'])} | {_seconds(p['search_s'])} | {_seconds(p['finals_s'])} "
                      f"| {_seconds(p['exit_s'])} | {load} | {r.get('note') or 'nothing recorded'} |")
