@@ -34,6 +34,7 @@ from typing import Any
 from benchmarks.bench_strategies import FIRST_TABLE
 from benchmarks.table_cost import cost_table
 from benchmarks.table_dataset import dataset_runs, dataset_table
+from benchmarks.table_demo import demo_times
 from benchmarks.table_pareto import pareto_rows, pareto_source
 from benchmarks.table_proxies import proxies_rows, proxies_source
 from benchmarks.table_scale import scale_tables
@@ -171,24 +172,6 @@ def demo_tflite(record: dict[str, Any]) -> list[str]:
             lines.append(f"| {label} | {precision} | {_kib(measured['arena_bytes'])} "
                          f"| {_kib(tfl['predicted'][f'{precision}_arena_bytes'])} | {_kib(measured['flash_bytes'])} "
                          f"| {'yes' if fits else 'no'} | {_accuracy(tfl[precision]['test_accuracy'])} |")
-    return lines
-
-
-def _seconds(value: float | None) -> str:
-    return "-" if value is None else f"{value:,.0f} s"
-
-
-def demo_times(records: list[tuple[str, dict[str, Any]]]) -> list[str]:
-    lines = ["| results file | commit | exit | wall time in all | set-up and start | search | final trainings after it "
-             "| exit after the last | load average before / after | what else ran |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
-    for name, r in records:
-        p, machine = r["phases"], r["machine"]
-        before = machine.get("load_average_at_start") or machine["load_average"]  # the older records' key
-        load = f"{before[0]:.1f} / {machine['load_average_after'][0]:.1f}"
-        lines.append(f"| `{name}` | `{r['commit'][:7]}` | {r['exit_status']} | **{_seconds(r['total_s'])}** "
-                     f"| {_seconds(p['setup_s'])} | {_seconds(p['search_s'])} | {_seconds(p['finals_s'])} "
-                     f"| {_seconds(p['exit_s'])} | {load} | {r.get('note') or 'nothing recorded'} |")
     return lines
 
 

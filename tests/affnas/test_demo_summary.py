@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import httpx
 
-from affnas.demo import _device_table, _report
+from affnas.demo_report import device_table
+from affnas.demo_report import report as summary
 from search_space.devices import STM32F746G_DISCO
 from search_space.precisions import FP32, INT8
 from tests.server.api.helpers import API
@@ -21,22 +22,22 @@ def _search(api_client, store, tmp_path, predicted_arena_bytes: int | None = Non
 
 def test_each_final_models_delivered_file_comes_first_then_the_other(api_client, store, tmp_path):
     search = _search(api_client, store, tmp_path)
-    rows = [line for line in _device_table(search) if line.startswith("| ") and line[2].isdigit()]
+    rows = [line for line in device_table(search) if line.startswith("| ") and line[2].isdigit()]
     assert [row.split(" | ")[1] for row in rows] == [f"{INT8} (delivered)", FP32] * len(search["runs"])
     for row, precision, run in zip(rows, [INT8, FP32] * 2, [r for r in search["runs"] for _ in (0, 1)], strict=True):
         measured = run["final"]["measured"][precision]
         assert f"| {measured['arena_bytes'] / 1024:.1f} |" in row and row.split(" | ")[5] == "yes"
-    assert not any("contradict" in line for line in _device_table(search))
+    assert not any("contradict" in line for line in device_table(search))
 
 
 def test_the_summary_says_where_a_measurement_contradicts_the_prediction(api_client, store, tmp_path):
     search = _search(api_client, store, tmp_path, predicted_arena_bytes=STM32F746G_DISCO.sram_bytes + 1)
     messages = [run["final"]["deliverable"]["contradictions"][0]["message"] for run in search["runs"]]
-    notes = [line for line in _device_table(search) if "contradict" in line]
+    notes = [line for line in device_table(search) if "contradict" in line]
     assert notes == [f"- x{run['multiplier']}: the measured figures contradict the prediction: {message}"
                      for run, message in zip(search["runs"], messages, strict=True)]
     with httpx.Client() as client:
-        report = _report(client, search, tmp_path)
+        report = summary(client, search, tmp_path)
     assert "| fits STM32F746 (int8 file, measured) |" in report
     table_i = [line for line in report.splitlines() if line.startswith("| ") and "`" in line]
     assert len(table_i) == len(search["runs"]) and all(" | yes | " in line for line in table_i)  # measured within
