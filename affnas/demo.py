@@ -63,6 +63,14 @@ children of 2 epochs per threshold, as the cost benchmark ran it, at ×0.25 and 
 training, which ends the demo. Its quality goal (the ×1 network's test grasp accuracy above 0.4) and time are in
 BENCHMARKS.md, "The demo"."""
 
+DEMO_OPTIONS: dict[str, Any] = {
+    "strategy": DEMO_SEARCH["strategy"], "mutation": DEMO_SEARCH.get("mutation", REACHES.default),
+    "fidelity": DEMO_SEARCH.get("fidelity", FIDELITIES.default), "start": DEMO_SEARCH.get("start", STARTS.default),
+    **{option: DEMO_SEARCH.get(option, False) for option in ("inherit", "predictor", "prune", "warm_start")},
+}
+"""The options of :data:`DEMO_SEARCH` that make its configuration (not its size), each as the request gives it: the
+command line's defaults."""
+
 DEMO_PRIOR: dict[str, Any] = {"strategy": RANDOM, "seed_offset": 1000, "final_epochs": 1}
 """The team's first search, which :data:`DEMO_SEARCH` learns from: :data:`DEMO_SEARCH`'s dataset, thresholds and
 recipe with ``strategy`` (as the benchmark's ``prior``) and the seed moved by ``seed_offset`` (the benchmark's
@@ -83,20 +91,20 @@ def add_parser(sub: Any) -> None:
                    help="upper bound on each run's final training (default: %(default)s)")
     p.add_argument("--multipliers", type=float, nargs="+", default=DEMO_SEARCH["flops_multipliers"],
                    help="Flops threshold multipliers, one run each (default: %(default)s)")
-    p.add_argument("--strategy", choices=STRATEGIES.names(), default=DEMO_SEARCH["strategy"],
+    p.add_argument("--strategy", choices=STRATEGIES.names(), default=DEMO_OPTIONS["strategy"],
                    help="how runs propose children (default: %(default)s)")
-    p.add_argument("--mutation", choices=REACHES.names(), default=DEMO_SEARCH.get("mutation", REACHES.default),
+    p.add_argument("--mutation", choices=REACHES.names(), default=DEMO_OPTIONS["mutation"],
                    help="how far a mutation moves (default: %(default)s)")
-    p.add_argument("--fidelity", choices=FIDELITIES.names(), default=DEMO_SEARCH.get("fidelity", FIDELITIES.default),
+    p.add_argument("--fidelity", choices=FIDELITIES.names(), default=DEMO_OPTIONS["fidelity"],
                    help="how long children train (default: %(default)s)")
-    p.add_argument("--start", choices=STARTS.names(), default=DEMO_SEARCH.get("start", STARTS.default),
+    p.add_argument("--start", choices=STARTS.names(), default=DEMO_OPTIONS["start"],
                    help="where each run's evolution starts (default: %(default)s)")
     for option, text in (("inherit", "children start from their parent's trained weights"),
                          ("predictor", "a performance predictor chooses which proposed children train"),
                          ("prune", "children whose learning curve cannot reach the best stop early"),
                          ("warm_start", "runs start from the team's best trained candidates")):
         p.add_argument(f"--{option.replace('_', '-')}", action=argparse.BooleanOptionalAction,
-                       default=DEMO_SEARCH.get(option, False), help=f"{text} (default: %(default)s)")
+                       default=DEMO_OPTIONS[option], help=f"{text} (default: %(default)s)")
     p.add_argument("--prior", action=argparse.BooleanOptionalAction, default=True,
                    help=f"first run the team's earlier search ({DEMO_PRIOR['strategy']}), which the demo's search "
                    "learns from (default: %(default)s)")
@@ -219,27 +227,17 @@ def _search_body(args: argparse.Namespace) -> dict[str, Any]:
 
 def _prior_body(body: dict[str, Any]) -> dict[str, Any]:
     """The request of the team's first search (:data:`DEMO_PRIOR`): ``body``'s dataset, thresholds and recipe."""
-    prior = DEMO_PRIOR
     shared = ("dataset", "flops_multipliers", "generations", "children", "epochs")
-    return {**{k: body[k] for k in shared}, "seed": body["seed"] + prior["seed_offset"],
-            "strategy": prior["strategy"], "final_epochs": prior["final_epochs"]}
+    return {**{k: body[k] for k in shared}, "seed": body["seed"] + DEMO_PRIOR["seed_offset"],
+            "strategy": DEMO_PRIOR["strategy"], "final_epochs": DEMO_PRIOR["final_epochs"]}
 
 
 def _configuration(args: argparse.Namespace) -> str:
     """What the demo runs and why, in a line: the benchmark's figure when it runs :data:`DEMO_BASIS` unchanged."""
-    defaults = _search_body(argparse.Namespace(**{**vars(args), **_demo_defaults()}))
-    if _search_body(args) != defaults or not args.prior:
+    if not args.prior or any(getattr(args, option) != value for option, value in DEMO_OPTIONS.items()):
         return "as given on the command line (the demo's own is " + DEMO_BASIS + ")"
     return (f"{DEMO_BASIS}, the best of BENCHMARKS.md's cost table ({DEMO_BASIS_FIGURE}; "
             f"benchmarks/results/{DEMO_BASIS_RECORD})")
-
-
-def _demo_defaults() -> dict[str, Any]:
-    """The command line's defaults of the options that make the configuration (not the search's size)."""
-    return {"strategy": DEMO_SEARCH["strategy"], "mutation": DEMO_SEARCH.get("mutation", REACHES.default),
-            "fidelity": DEMO_SEARCH.get("fidelity", FIDELITIES.default),
-            "start": DEMO_SEARCH.get("start", STARTS.default),
-            **{o: DEMO_SEARCH.get(o, False) for o in ("inherit", "predictor", "prune", "warm_start")}}
 
 
 def _submit(client: httpx.Client, body: dict[str, Any], what: str) -> dict[str, Any]:
